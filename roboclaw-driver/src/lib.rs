@@ -1,0 +1,1 @@
+//! roboclaw-driver (skeleton).

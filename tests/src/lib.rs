@@ -1,0 +1,1 @@
+//! End-to-end test support: spawning the real binaries against the emulator.
