@@ -1,1 +1,10 @@
-//! platform-ctl (skeleton).
+//! platform-ctl: kinematics, per-leg control and safety for the six-leg Stewart platform.
+//!
+//! The same code drives real RoboClaw controllers, `plant-emulator` on a pty, and the
+//! in-memory bus of the bench; it talks to hardware only through the driver and encoder traits.
+
+pub mod clock;
+pub mod pose;
+
+pub use clock::{Clock, WallClock};
+pub use pose::{PerLeg, Pose, LEGS};
