@@ -4,7 +4,13 @@
 //! in-memory bus of the bench; it talks to hardware only through the driver and encoder traits.
 
 pub mod clock;
+pub mod geometry;
+pub mod kinematics;
 pub mod pose;
 
 pub use clock::{Clock, WallClock};
+pub use geometry::{Dimensions, Geometry, GeometryError};
+pub use kinematics::{
+    FkError, FkErrorKind, FkOptions, FkSolution, IkError, IkErrorKind, StrokeLimit,
+};
 pub use pose::{PerLeg, Pose, LEGS};

@@ -1,0 +1,916 @@
+//! Inverse kinematics (seed paper eqs. 5-7), stroke limits, and forward kinematics by Newton's
+//! method on the analytic Jacobian.
+
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::fmt;
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use thiserror::Error;
+
+use crate::geometry::Geometry;
+use crate::pose::{PerLeg, Pose, LEGS};
+
+/// Which end of the stroke a leg would pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StrokeLimit {
+    /// Below the retracted end; the value is the limit, mm (0).
+    Min(f64),
+    /// Beyond the extended end; the value is the limit, mm (the usable stroke).
+    Max(f64),
+}
+
+/// What callers of the inverse kinematics branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum IkErrorKind {
+    /// A leg would leave its stroke.
+    Unreachable,
+    /// The pose has a NaN or infinite component.
+    InvalidPose,
+}
+
+/// A pose the legs cannot reach, or a stroke outside the actuator's range.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum IkError {
+    /// Leg `leg` (1-based) would need `stroke_mm`, beyond `limit`.
+    #[error("{}", UnreachableDisplay { leg: *leg, stroke_mm: *stroke_mm, limit: *limit })]
+    Unreachable {
+        /// The leg, 1-based.
+        leg: usize,
+        /// The stroke it would need, mm.
+        stroke_mm: f64,
+        /// The limit it passes.
+        limit: StrokeLimit,
+    },
+    /// A pose component is not finite.
+    #[error("pose component {component} is not finite ({value})")]
+    InvalidPose {
+        /// Name of the component (`x`, `roll`, ...).
+        component: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+struct UnreachableDisplay {
+    leg: usize,
+    stroke_mm: f64,
+    limit: StrokeLimit,
+}
+
+impl fmt::Display for UnreachableDisplay {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (side, limit) = match self.limit {
+            StrokeLimit::Min(v) => ("below", v),
+            StrokeLimit::Max(v) => ("above", v),
+        };
+        write!(
+            f,
+            "leg {} needs stroke {:.2} mm, {side} the {limit:.2} mm limit",
+            self.leg, self.stroke_mm
+        )
+    }
+}
+
+impl IkError {
+    /// The category of this error.
+    pub fn kind(&self) -> IkErrorKind {
+        match self {
+            Self::Unreachable { .. } => IkErrorKind::Unreachable,
+            Self::InvalidPose { .. } => IkErrorKind::InvalidPose,
+        }
+    }
+}
+
+/// Stopping rules of the forward kinematics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FkOptions {
+    /// Newton steps allowed before giving up.
+    pub max_iterations: u32,
+    /// Converged when every leg's length matches its target within this, mm.
+    pub tolerance_mm: f64,
+}
+
+impl Default for FkOptions {
+    fn default() -> Self {
+        // Newton converges quadratically: from home to anywhere in the workspace it needs about
+        // five steps, so 25 leaves room for poor starts while still failing fast on bad ones.
+        // 1e-11 mm is about a hundred ulps of a 400 mm leg, still well above rounding.
+        Self {
+            max_iterations: 25,
+            tolerance_mm: 1e-11,
+        }
+    }
+}
+
+/// A pose found by the forward kinematics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FkSolution {
+    /// The plate pose, angles wrapped to (−π, π].
+    pub pose: Pose,
+    /// Newton steps taken from the start pose.
+    pub iterations: u32,
+    /// Max |leg length from IK of `pose` − target length|, mm.
+    pub residual_mm: f64,
+}
+
+/// What callers of the forward kinematics branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum FkErrorKind {
+    /// A stroke or the start pose is not finite.
+    InvalidInput,
+    /// Newton's method ran out of iterations.
+    NotConverged,
+    /// The Jacobian is (numerically) singular at an iterate.
+    Singular,
+    /// It converged to a pose that is not the platform's physical branch.
+    WrongBranch,
+    /// The final pose does not reproduce the legs within tolerance.
+    Mismatch,
+}
+
+/// Why the forward kinematics refused to return a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum FkError {
+    /// The stroke of leg `leg` (1-based) is NaN or infinite.
+    #[error("leg {leg} stroke {stroke_mm} mm is not finite")]
+    NonFiniteStroke {
+        /// The leg, 1-based.
+        leg: usize,
+        /// Its stroke, mm.
+        stroke_mm: f64,
+    },
+    /// The start pose has a NaN or infinite component.
+    #[error("start pose is not finite: {0:?}")]
+    NonFiniteStart(Pose),
+    /// No convergence within the allowed iterations.
+    #[error("no convergence after {iterations} iterations (residual {residual_mm:.3e} mm)")]
+    NotConverged {
+        /// Newton steps taken.
+        iterations: u32,
+        /// Max |leg error| at the last iterate, mm.
+        residual_mm: f64,
+    },
+    /// The Jacobian lost rank at an iterate.
+    #[error("singular Jacobian at iteration {iterations}, pose {pose:?}")]
+    SingularJacobian {
+        /// Newton steps taken before it.
+        iterations: u32,
+        /// The iterate where it happened.
+        pose: Pose,
+    },
+    /// Converged on a mirror or flipped solution that the mechanism cannot take.
+    #[error("implausible branch: {reason} at {pose:?}")]
+    WrongBranch {
+        /// The pose it converged to.
+        pose: Pose,
+        /// Why it is implausible.
+        reason: &'static str,
+    },
+    /// The converged pose, re-checked by IK, misses the target legs.
+    #[error("pose {pose:?} reproduces the legs only within {residual_mm:.3e} mm")]
+    Mismatch {
+        /// The pose found.
+        pose: Pose,
+        /// Max |leg error| by IK, mm.
+        residual_mm: f64,
+    },
+}
+
+impl FkError {
+    /// The category of this error.
+    pub fn kind(&self) -> FkErrorKind {
+        match self {
+            Self::NonFiniteStroke { .. } | Self::NonFiniteStart(_) => FkErrorKind::InvalidInput,
+            Self::NotConverged { .. } => FkErrorKind::NotConverged,
+            Self::SingularJacobian { .. } => FkErrorKind::Singular,
+            Self::WrongBranch { .. } => FkErrorKind::WrongBranch,
+            Self::Mismatch { .. } => FkErrorKind::Mismatch,
+        }
+    }
+}
+
+/// Below this ratio of smallest to largest pivot (on the column-scaled Jacobian) the Newton step
+/// is meaningless: the legs no longer determine the pose.
+const SINGULAR_PIVOT_RATIO: f64 = 1e-10;
+
+/// A leg shorter than this, mm, has no direction: its Jacobian row is undefined.
+const MIN_LEG_LENGTH_MM: f64 = 1e-9;
+
+const POSE_COMPONENTS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+
+/// Sines and cosines of the three angles of a pose.
+struct Trig {
+    sr: f64,
+    cr: f64,
+    sp: f64,
+    cp: f64,
+    sy: f64,
+    cy: f64,
+}
+
+impl Trig {
+    fn of(pose: &Pose) -> Self {
+        let (sr, cr) = pose.roll.sin_cos();
+        let (sp, cp) = pose.pitch.sin_cos();
+        let (sy, cy) = pose.yaw.sin_cos();
+        Self {
+            sr,
+            cr,
+            sp,
+            cp,
+            sy,
+            cy,
+        }
+    }
+
+    fn rx(&self) -> Matrix3<f64> {
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, self.cr, -self.sr, 0.0, self.sr, self.cr)
+    }
+
+    fn ry(&self) -> Matrix3<f64> {
+        Matrix3::new(self.cp, 0.0, self.sp, 0.0, 1.0, 0.0, -self.sp, 0.0, self.cp)
+    }
+
+    fn rz(&self) -> Matrix3<f64> {
+        Matrix3::new(self.cy, -self.sy, 0.0, self.sy, self.cy, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    fn drx(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            0.0, 0.0, 0.0, 0.0, -self.sr, -self.cr, 0.0, self.cr, -self.sr,
+        )
+    }
+
+    fn dry(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            -self.sp, 0.0, self.cp, 0.0, 0.0, 0.0, -self.cp, 0.0, -self.sp,
+        )
+    }
+
+    fn drz(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            -self.sy, -self.cy, 0.0, self.cy, -self.sy, 0.0, 0.0, 0.0, 0.0,
+        )
+    }
+
+    /// Eq. 7 with φ and ψ swapped (DESIGN §5): the paper prints Rz(φ)·Ry(θ)·Rx(ψ) but its text
+    /// calls φ the roll about x and ψ the yaw about z, so T = Rz(ψ)·Ry(θ)·Rx(φ).
+    fn rotation(&self) -> Matrix3<f64> {
+        let (sr, cr, sp, cp, sy, cy) = (self.sr, self.cr, self.sp, self.cp, self.sy, self.cy);
+        Matrix3::new(
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+            -sp,
+            cp * sr,
+            cp * cr,
+        )
+    }
+}
+
+/// T^MF, the rotation from plate frame to base frame: eq. 7 with φ (roll, about x) and ψ (yaw,
+/// about z) swapped relative to the print, T = Rz(ψ)·Ry(θ)·Rx(φ) (DESIGN §5).
+pub fn plate_rotation(pose: &Pose) -> Matrix3<f64> {
+    Trig::of(pose).rotation()
+}
+
+fn check_pose_finite(pose: &Pose) -> Result<(), IkError> {
+    for (component, value) in POSE_COMPONENTS.iter().zip(pose.to_array()) {
+        if !value.is_finite() {
+            return Err(IkError::InvalidPose { component, value });
+        }
+    }
+    Ok(())
+}
+
+/// Wraps an angle to (−π, π].
+fn wrap_angle(a: f64) -> f64 {
+    // Leave angles already in range untouched: the shift below would round them.
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let w = (a + PI).rem_euclid(TAU) - PI;
+    if w <= -PI {
+        w + TAU
+    } else {
+        w
+    }
+}
+
+impl Geometry {
+    /// V_i = M + T·M_i − F_i for every leg, in the base frame, mm (eqs. 5-6).
+    pub fn leg_vectors(&self, pose: &Pose) -> [Vector3<f64>; LEGS] {
+        self.leg_vectors_with(pose, &plate_rotation(pose))
+    }
+
+    fn leg_vectors_with(&self, pose: &Pose, t: &Matrix3<f64>) -> [Vector3<f64>; LEGS] {
+        let centre = Vector3::new(pose.x, pose.y, pose.z);
+        let (base, plate) = (self.base_joints(), self.platform_joints());
+        // Eq. 6: {M_i}^F = {M}^F + T·{M_i}^M; eq. 5: V_i = {M_i}^F − {F_i}^F.
+        std::array::from_fn(|k| centre + t * plate[k] - base[k])
+    }
+
+    /// Joint-to-joint length |V_i| of every leg at `pose`, mm (eqs. 5-7), without limits.
+    pub fn leg_lengths(&self, pose: &Pose) -> PerLeg {
+        let v = self.leg_vectors(pose);
+        std::array::from_fn(|k| v[k].norm())
+    }
+
+    /// Stroke (length − retracted length) every leg needs for `pose`, mm, checked against the
+    /// stroke range.
+    pub fn strokes(&self, pose: &Pose) -> Result<PerLeg, IkError> {
+        check_pose_finite(pose)?;
+        let lengths = self.leg_lengths(pose);
+        let retracted = self.retracted_length_mm();
+        let strokes = lengths.map(|l| l - retracted);
+        self.check_strokes(&strokes)?;
+        Ok(strokes)
+    }
+
+    /// Checks every stroke against `0..=stroke_mm`, naming the first leg outside it.
+    pub fn check_strokes(&self, strokes: &PerLeg) -> Result<(), IkError> {
+        let max = self.stroke_mm();
+        for (k, &stroke_mm) in strokes.iter().enumerate() {
+            let leg = k + 1;
+            // NaN counts as below the range: it must not pass both comparisons.
+            if stroke_mm.is_nan() || stroke_mm < 0.0 {
+                return Err(IkError::Unreachable {
+                    leg,
+                    stroke_mm,
+                    limit: StrokeLimit::Min(0.0),
+                });
+            }
+            if stroke_mm > max {
+                return Err(IkError::Unreachable {
+                    leg,
+                    stroke_mm,
+                    limit: StrokeLimit::Max(max),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The pose whose legs have `strokes`, found by Newton's method from `start` with the
+    /// default [`FkOptions`].
+    pub fn forward(&self, strokes: &PerLeg, start: &Pose) -> Result<FkSolution, FkError> {
+        self.forward_with(strokes, start, &FkOptions::default())
+    }
+
+    /// The pose whose legs have `strokes`, by Newton's method from `start` under `options`.
+    ///
+    /// Refuses (never returns a pose) when it does not converge, when the Jacobian is
+    /// singular, or when it lands on a branch the mechanism cannot take (plate at or below the
+    /// base, or tilted past 90°).
+    pub fn forward_with(
+        &self,
+        strokes: &PerLeg,
+        start: &Pose,
+        options: &FkOptions,
+    ) -> Result<FkSolution, FkError> {
+        for (k, &stroke_mm) in strokes.iter().enumerate() {
+            if !stroke_mm.is_finite() {
+                return Err(FkError::NonFiniteStroke {
+                    leg: k + 1,
+                    stroke_mm,
+                });
+            }
+        }
+        if check_pose_finite(start).is_err() {
+            return Err(FkError::NonFiniteStart(*start));
+        }
+        let retracted = self.retracted_length_mm();
+        let target: PerLeg = strokes.map(|s| s + retracted);
+        // Angle columns are scaled by the plate radius so that every column is in mm per mm of
+        // joint travel; the pivot test then measures rank, not units.
+        let scale = self.dimensions().platform_radius_mm;
+
+        let mut q = Vector6::from(start.to_array());
+        let mut iterations = 0;
+        loop {
+            let pose = Pose::from_array(q.into());
+            let trig = Trig::of(&pose);
+            let vectors = self.leg_vectors_with(&pose, &trig.rotation());
+            let lengths: PerLeg = std::array::from_fn(|k| vectors[k].norm());
+            let residual = Vector6::from_fn(|k, _| lengths[k] - target[k]);
+            let residual_mm = residual.amax();
+            if residual_mm <= options.tolerance_mm {
+                return self.accept(pose, iterations, &target, options);
+            }
+            if iterations >= options.max_iterations || !residual_mm.is_finite() {
+                return Err(FkError::NotConverged {
+                    iterations,
+                    residual_mm,
+                });
+            }
+            if lengths.iter().any(|&l| l < MIN_LEG_LENGTH_MM) {
+                return Err(FkError::SingularJacobian { iterations, pose });
+            }
+            let jacobian = self.scaled_jacobian(&trig, &vectors, &lengths, scale);
+            let lu = jacobian.full_piv_lu();
+            let pivots = lu.u().diagonal().abs();
+            let (min_pivot, max_pivot) = (pivots.min(), pivots.max());
+            if min_pivot.is_nan() || min_pivot <= SINGULAR_PIVOT_RATIO * max_pivot {
+                return Err(FkError::SingularJacobian { iterations, pose });
+            }
+            let Some(step) = lu.solve(&(-residual)) else {
+                return Err(FkError::SingularJacobian { iterations, pose });
+            };
+            for k in 3..6 {
+                q[k] += step[k] / scale;
+            }
+            for k in 0..3 {
+                q[k] += step[k];
+            }
+            iterations += 1;
+        }
+    }
+
+    /// The analytic Jacobian d|V_i|/d(x, y, z, roll, pitch, yaw) at `pose`: mm/mm and mm/rad.
+    pub fn leg_length_jacobian(&self, pose: &Pose) -> Matrix6<f64> {
+        let trig = Trig::of(pose);
+        let vectors = self.leg_vectors_with(pose, &trig.rotation());
+        let lengths: PerLeg = std::array::from_fn(|k| vectors[k].norm());
+        self.scaled_jacobian(&trig, &vectors, &lengths, 1.0)
+    }
+
+    /// d|V_i|/d(pose) with the three angle columns divided by `scale`.
+    ///
+    /// Row i is u_iᵀ·∂V_i/∂q with u_i = V_i/|V_i|: ∂V_i/∂(x, y, z) is the identity, and
+    /// ∂V_i/∂angle = (∂T/∂angle)·M_i with T = Rz(ψ)·Ry(θ)·Rx(φ).
+    fn scaled_jacobian(
+        &self,
+        trig: &Trig,
+        vectors: &[Vector3<f64>; LEGS],
+        lengths: &PerLeg,
+        scale: f64,
+    ) -> Matrix6<f64> {
+        let (rx, ry, rz) = (trig.rx(), trig.ry(), trig.rz());
+        let d_roll = rz * ry * trig.drx();
+        let d_pitch = rz * trig.dry() * rx;
+        let d_yaw = trig.drz() * ry * rx;
+        let plate = self.platform_joints();
+        let mut j = Matrix6::zeros();
+        for k in 0..LEGS {
+            let u = vectors[k] / lengths[k];
+            let m = plate[k];
+            j[(k, 0)] = u.x;
+            j[(k, 1)] = u.y;
+            j[(k, 2)] = u.z;
+            j[(k, 3)] = u.dot(&(d_roll * m)) / scale;
+            j[(k, 4)] = u.dot(&(d_pitch * m)) / scale;
+            j[(k, 5)] = u.dot(&(d_yaw * m)) / scale;
+        }
+        j
+    }
+
+    /// Wraps the angles of a converged pose, rejects non-physical branches, and re-checks the
+    /// legs by IK.
+    fn accept(
+        &self,
+        pose: Pose,
+        iterations: u32,
+        target: &PerLeg,
+        options: &FkOptions,
+    ) -> Result<FkSolution, FkError> {
+        let pose = Pose {
+            roll: wrap_angle(pose.roll),
+            pitch: wrap_angle(pose.pitch),
+            yaw: wrap_angle(pose.yaw),
+            ..pose
+        };
+        if pose.z <= 0.0 {
+            return Err(FkError::WrongBranch {
+                pose,
+                reason: "plate at or below the base (z <= 0)",
+            });
+        }
+        if pose.roll.abs() >= FRAC_PI_2 || pose.pitch.abs() >= FRAC_PI_2 {
+            return Err(FkError::WrongBranch {
+                pose,
+                reason: "plate tilted 90° or more",
+            });
+        }
+        let lengths = self.leg_lengths(&pose);
+        let residual_mm = lengths
+            .iter()
+            .zip(target)
+            .map(|(l, t)| (l - t).abs())
+            .fold(0.0, f64::max);
+        if residual_mm.is_nan() || residual_mm > options.tolerance_mm {
+            return Err(FkError::Mismatch { pose, residual_mm });
+        }
+        Ok(FkSolution {
+            pose,
+            iterations,
+            residual_mm,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Dimensions;
+
+    const RF: f64 = 300.0;
+    const RM: f64 = 150.0;
+    const HOME_Z: f64 = 350.0;
+    const RETRACTED: f64 = 300.0;
+
+    fn geometry() -> Geometry {
+        Geometry::new(Dimensions {
+            base_radius_mm: RF,
+            platform_radius_mm: RM,
+            base_half_angle_rad: 15f64.to_radians(),
+            platform_half_angle_rad: 15f64.to_radians(),
+            home_height_mm: HOME_Z,
+            retracted_length_mm: RETRACTED,
+            stroke_mm: 200.0,
+        })
+        .unwrap()
+    }
+
+    /// Leg length of a level, centred plate at height z by the law of cosines: each base joint
+    /// and its plate joint are 30° apart seen from the centre (45° vs 15°, 75° vs 105°, ...).
+    fn level_leg_length(z: f64) -> f64 {
+        let horizontal_sq = RF * RF + RM * RM - 2.0 * RF * RM * 30f64.to_radians().cos();
+        (horizontal_sq + z * z).sqrt()
+    }
+
+    fn assert_close(a: f64, b: f64, tol: f64, what: &str) {
+        assert!((a - b).abs() <= tol, "{what}: {a} vs {b}");
+    }
+
+    #[test]
+    fn home_pose_gives_six_equal_legs_of_the_hand_computed_length() {
+        let g = geometry();
+        let lengths = g.leg_lengths(&g.home_pose());
+        // 300² + 150² − 2·300·150·cos 30° = 34557.71, plus 350², square root: 396.305076 mm.
+        let expected = level_leg_length(HOME_Z);
+        assert_close(expected, 396.305076, 1e-6, "hand value");
+        for (k, l) in lengths.iter().enumerate() {
+            assert_close(*l, expected, 1e-9, &format!("leg {}", k + 1));
+        }
+        let strokes = g.strokes(&g.home_pose()).unwrap();
+        for s in strokes {
+            assert_close(s, expected - RETRACTED, 1e-9, "stroke");
+        }
+    }
+
+    #[test]
+    fn pure_heave_lengthens_every_leg_by_the_same_hand_computed_amount() {
+        let g = geometry();
+        let lengths = g.leg_lengths(&Pose::new(0.0, 0.0, HOME_Z + 50.0, 0.0, 0.0, 0.0));
+        for l in lengths {
+            assert_close(l, level_leg_length(HOME_Z + 50.0), 1e-9, "heave");
+        }
+    }
+
+    #[test]
+    fn pure_yaw_shortens_odd_legs_and_lengthens_even_legs_by_the_hand_computed_amount() {
+        // Yaw +10° turns plate joint 1 from 15° to 25°, 20° from base joint 1 at 45°; plate joint
+        // 2 goes from 105° to 115°, 40° from base joint 2 at 75°.
+        let g = geometry();
+        let lengths = g.leg_lengths(&Pose::new(0.0, 0.0, HOME_Z, 0.0, 0.0, 10f64.to_radians()));
+        let at = |gap_deg: f64| {
+            (RF * RF + RM * RM - 2.0 * RF * RM * gap_deg.to_radians().cos() + HOME_Z * HOME_Z)
+                .sqrt()
+        };
+        for (k, l) in lengths.iter().enumerate() {
+            let expected = if k % 2 == 0 { at(20.0) } else { at(40.0) };
+            assert_close(*l, expected, 1e-9, &format!("leg {}", k + 1));
+        }
+    }
+
+    #[test]
+    fn pure_roll_raises_plate_joints_on_the_positive_y_side() {
+        // Roll φ about x maps plate joint (mx, my, 0) to (mx, my·cos φ, my·sin φ).
+        let g = geometry();
+        let roll = 5f64.to_radians();
+        let lengths = g.leg_lengths(&Pose::new(0.0, 0.0, HOME_Z, roll, 0.0, 0.0));
+        for (k, length) in lengths.iter().enumerate() {
+            let f = g.base_joints()[k];
+            let m = g.platform_joints()[k];
+            let mf = Vector3::new(m.x, m.y * roll.cos(), HOME_Z + m.y * roll.sin());
+            assert_close(*length, (mf - f).norm(), 1e-9, &format!("leg {}", k + 1));
+        }
+        // Legs 1 and 2 (joints at 15° and 105°, y > 0) lengthen; legs 5 and 6 (y < 0) shorten.
+        let home = level_leg_length(HOME_Z);
+        assert!(lengths[0] > home && lengths[1] > home);
+        assert!(lengths[4] < home && lengths[5] < home);
+    }
+
+    #[test]
+    fn rotation_is_eq_7_with_roll_and_yaw_swapped() {
+        let (roll, pitch, yaw) = (0.1, -0.2, 0.3);
+        let t = plate_rotation(&Pose::new(0.0, 0.0, 0.0, roll, pitch, yaw));
+        // Eq. 7 as printed, with its φ read as our yaw and its ψ as our roll.
+        let (cf, sf, ct, st, cs, ss) = (
+            yaw.cos(),
+            yaw.sin(),
+            pitch.cos(),
+            pitch.sin(),
+            roll.cos(),
+            roll.sin(),
+        );
+        let printed = Matrix3::new(
+            cf * ct,
+            cf * st * ss - sf * cs,
+            cf * st * cs + sf * ss,
+            sf * ct,
+            sf * st * ss + cf * cs,
+            sf * st * cs - cf * ss,
+            -st,
+            ct * ss,
+            ct * cs,
+        );
+        assert!((t - printed).amax() < 1e-15);
+        // And it is a proper rotation: orthonormal with determinant 1.
+        assert!((t * t.transpose() - Matrix3::identity()).amax() < 1e-15);
+        assert_close(t.determinant(), 1.0, 1e-15, "det");
+    }
+
+    #[test]
+    fn analytic_jacobian_matches_central_differences() {
+        let g = geometry();
+        let pose = Pose::new(12.0, -7.0, 370.0, 0.1, -0.15, 0.2);
+        let j = g.leg_length_jacobian(&pose);
+        let h = 1e-6;
+        for c in 0..6 {
+            let (mut plus, mut minus) = (pose.to_array(), pose.to_array());
+            plus[c] += h;
+            minus[c] -= h;
+            let (lp, lm) = (
+                g.leg_lengths(&Pose::from_array(plus)),
+                g.leg_lengths(&Pose::from_array(minus)),
+            );
+            for k in 0..LEGS {
+                let numeric = (lp[k] - lm[k]) / (2.0 * h);
+                assert_close(
+                    j[(k, c)],
+                    numeric,
+                    1e-5,
+                    &format!("leg {} column {c}", k + 1),
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn overlong_leg_is_reported_with_its_number_and_the_max_limit() {
+        let g = geometry();
+        let err = g
+            .strokes(&Pose::new(0.0, 0.0, HOME_Z + 250.0, 0.0, 0.0, 0.0))
+            .unwrap_err();
+        let IkError::Unreachable {
+            leg,
+            stroke_mm,
+            limit,
+        } = err
+        else {
+            panic!("expected Unreachable, got {err:?}");
+        };
+        assert_eq!(leg, 1);
+        assert_eq!(limit, StrokeLimit::Max(200.0));
+        assert!(stroke_mm > 200.0);
+        assert_eq!(err.kind(), IkErrorKind::Unreachable);
+    }
+
+    #[test]
+    fn unreachable_message_names_leg_stroke_and_limit() {
+        let err = IkError::Unreachable {
+            leg: 4,
+            stroke_mm: 213.2,
+            limit: StrokeLimit::Max(200.0),
+        };
+        assert_eq!(
+            err.to_string(),
+            "leg 4 needs stroke 213.20 mm, above the 200.00 mm limit"
+        );
+        let err = IkError::Unreachable {
+            leg: 2,
+            stroke_mm: -1.5,
+            limit: StrokeLimit::Min(0.0),
+        };
+        assert_eq!(
+            err.to_string(),
+            "leg 2 needs stroke -1.50 mm, below the 0.00 mm limit"
+        );
+    }
+
+    #[test]
+    fn leg_shorter_than_retracted_is_reported_against_the_min_limit() {
+        let g = geometry();
+        // Yaw 30° brings odd legs' joints right above each other's neighbourhood: 0° gap.
+        let err = g
+            .strokes(&Pose::new(0.0, 0.0, 250.0, 0.0, 0.0, 30f64.to_radians()))
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            IkError::Unreachable {
+                leg: 1,
+                limit: StrokeLimit::Min(_),
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn nan_stroke_fails_the_check_instead_of_passing_it() {
+        let g = geometry();
+        let mut strokes = [100.0; LEGS];
+        strokes[3] = f64::NAN;
+        let err = g.check_strokes(&strokes).unwrap_err();
+        assert!(matches!(err, IkError::Unreachable { leg: 4, .. }));
+    }
+
+    #[test]
+    fn non_finite_pose_is_rejected_by_component() {
+        let g = geometry();
+        let err = g
+            .strokes(&Pose::new(0.0, 0.0, HOME_Z, 0.0, f64::INFINITY, 0.0))
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            IkError::InvalidPose {
+                component: "pitch",
+                ..
+            }
+        ));
+        assert_eq!(err.kind(), IkErrorKind::InvalidPose);
+    }
+
+    /// A small deterministic generator (SplitMix64) so the round trip is the same on every run.
+    struct SplitMix64(u64);
+
+    impl SplitMix64 {
+        fn next_u64(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+
+        /// Uniform in [-half, half].
+        fn symmetric(&mut self, half: f64) -> f64 {
+            let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+            (2.0 * unit - 1.0) * half
+        }
+    }
+
+    /// Largest displacement, mm, between two poses: translation, or angle times plate radius
+    /// (how far a plate joint moves).
+    fn pose_error_mm(a: &Pose, b: &Pose) -> f64 {
+        let (a, b) = (a.to_array(), b.to_array());
+        (0..6)
+            .map(|k| {
+                let d = (a[k] - b[k]).abs();
+                if k < 3 {
+                    d
+                } else {
+                    d * RM
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn forward_kinematics_recovers_10000_random_reachable_poses_from_home() {
+        let g = geometry();
+        let mut rng = SplitMix64(0x5EED_0001);
+        let (mut solved, mut max_err, mut max_iter, mut total_iter, mut max_res) =
+            (0, 0.0f64, 0, 0u64, 0.0f64);
+        let mut histogram = [0u32; 26];
+        while solved < 10_000 {
+            let pose = Pose::new(
+                rng.symmetric(80.0),
+                rng.symmetric(80.0),
+                HOME_Z + rng.symmetric(80.0),
+                rng.symmetric(20f64.to_radians()),
+                rng.symmetric(20f64.to_radians()),
+                rng.symmetric(25f64.to_radians()),
+            );
+            let Ok(strokes) = g.strokes(&pose) else {
+                continue;
+            };
+            let fk = g
+                .forward(&strokes, &g.home_pose())
+                .unwrap_or_else(|e| panic!("{pose:?}: {e}"));
+            let err = pose_error_mm(&fk.pose, &pose);
+            max_err = max_err.max(err);
+            max_res = max_res.max(fk.residual_mm);
+            max_iter = max_iter.max(fk.iterations);
+            total_iter += u64::from(fk.iterations);
+            histogram[fk.iterations as usize] += 1;
+            solved += 1;
+        }
+        println!(
+            "FK round trip over {solved} poses from home: max pose error {max_err:.3e} mm, max residual \
+             {max_res:.3e} mm, iterations mean {:.2} max {max_iter}, histogram {histogram:?}",
+            total_iter as f64 / f64::from(solved)
+        );
+        assert!(max_err < 1e-9, "max pose error {max_err:e} mm");
+    }
+
+    #[test]
+    fn forward_kinematics_warm_started_nearby_takes_few_steps() {
+        let g = geometry();
+        let pose = Pose::new(10.0, -20.0, 360.0, 0.05, -0.03, 0.1);
+        let strokes = g.strokes(&pose).unwrap();
+        let near = Pose::new(10.2, -20.1, 360.3, 0.051, -0.031, 0.099);
+        let fk = g.forward(&strokes, &near).unwrap();
+        assert!(pose_error_mm(&fk.pose, &pose) < 1e-9);
+        assert!(fk.iterations <= 4, "{} iterations", fk.iterations);
+        assert!(fk.residual_mm <= FkOptions::default().tolerance_mm);
+    }
+
+    #[test]
+    fn start_at_the_exact_pose_takes_no_step() {
+        let g = geometry();
+        let strokes = g.strokes(&g.home_pose()).unwrap();
+        let fk = g.forward(&strokes, &g.home_pose()).unwrap();
+        assert_eq!(fk.iterations, 0);
+        assert_eq!(fk.pose, g.home_pose());
+    }
+
+    #[test]
+    fn mirror_start_below_the_base_is_refused_as_wrong_branch() {
+        // Joints lie in z = 0 on both plates, so the plate mirrored through the base plane has the
+        // same leg lengths: Newton started down there converges to the mirror.
+        let g = geometry();
+        let strokes = g
+            .strokes(&Pose::new(5.0, 3.0, 340.0, 0.02, 0.01, 0.03))
+            .unwrap();
+        let err = g
+            .forward(&strokes, &Pose::new(5.0, 3.0, -330.0, 0.0, 0.0, 0.0))
+            .unwrap_err();
+        assert_eq!(err.kind(), FkErrorKind::WrongBranch, "{err}");
+    }
+
+    #[test]
+    fn too_few_iterations_are_refused_as_not_converged() {
+        let g = geometry();
+        let strokes = g
+            .strokes(&Pose::new(60.0, -50.0, 400.0, 0.2, -0.1, 0.3))
+            .unwrap();
+        let options = FkOptions {
+            max_iterations: 2,
+            ..FkOptions::default()
+        };
+        let err = g
+            .forward_with(&strokes, &g.home_pose(), &options)
+            .unwrap_err();
+        let FkError::NotConverged {
+            iterations,
+            residual_mm,
+        } = err
+        else {
+            panic!("expected NotConverged, got {err:?}");
+        };
+        assert_eq!(iterations, 2);
+        assert!(residual_mm > options.tolerance_mm);
+    }
+
+    #[test]
+    fn start_in_the_base_plane_is_refused_as_singular() {
+        // With the plate in the base plane every leg is horizontal: no leg length changes to
+        // first order with z, so the Jacobian's z column is zero.
+        let g = geometry();
+        let strokes = g.strokes(&g.home_pose()).unwrap();
+        let err = g
+            .forward(&strokes, &Pose::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+            .unwrap_err();
+        assert_eq!(err.kind(), FkErrorKind::Singular, "{err}");
+    }
+
+    #[test]
+    fn non_finite_stroke_is_refused_naming_the_leg() {
+        let g = geometry();
+        let mut strokes = g.strokes(&g.home_pose()).unwrap();
+        strokes[2] = f64::NAN;
+        let err = g.forward(&strokes, &g.home_pose()).unwrap_err();
+        assert!(matches!(err, FkError::NonFiniteStroke { leg: 3, .. }));
+        assert_eq!(err.kind(), FkErrorKind::InvalidInput);
+    }
+
+    #[test]
+    fn angles_of_the_solution_are_wrapped() {
+        assert_close(wrap_angle(3.0 * PI / 2.0), -PI / 2.0, 1e-15, "3π/2");
+        assert_close(wrap_angle(-PI), PI, 1e-15, "-π");
+        assert_close(wrap_angle(0.25), 0.25, 0.0, "small");
+        let g = geometry();
+        let pose = Pose::new(0.0, 0.0, HOME_Z, 0.0, 0.0, 0.2);
+        let strokes = g.strokes(&pose).unwrap();
+        let fk = g
+            .forward(&strokes, &Pose::new(0.0, 0.0, HOME_Z, 0.0, 0.0, 0.2 + TAU))
+            .unwrap();
+        assert!(pose_error_mm(&fk.pose, &pose) < 1e-9, "{:?}", fk.pose);
+    }
+}
