@@ -4,6 +4,7 @@
 //! in-memory bus of the bench; it talks to hardware only through the driver and encoder traits.
 
 pub mod clock;
+pub mod control;
 pub mod geometry;
 pub mod kinematics;
 pub mod pose;
