@@ -8,6 +8,7 @@ pub mod control;
 pub mod geometry;
 pub mod kinematics;
 pub mod pose;
+pub mod trajectory;
 
 pub use clock::{Clock, WallClock};
 pub use geometry::{Dimensions, Geometry, GeometryError};
@@ -15,3 +16,4 @@ pub use kinematics::{
     FkError, FkErrorKind, FkOptions, FkSolution, IkError, IkErrorKind, StrokeLimit,
 };
 pub use pose::{PerLeg, Pose, LEGS};
+pub use trajectory::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};
