@@ -1,1 +1,18 @@
-//! encoder-io (skeleton).
+//! encoder-io: what an encoder counter is, the calibration line between counts and stroke
+//! (seed paper eq. 8), and counters backed by RoboClaw channels.
+//!
+//! Knows nothing of platforms or legs: a counter is a count that can be read, set and reset,
+//! and that wraps as an `i32`.
+
+pub mod calibration;
+pub mod channel;
+pub mod counter;
+pub mod memory;
+
+pub use calibration::{
+    Calibration, CalibrationError, CalibrationErrorKind, CalibrationFit, EQ8_MM_PER_COUNT,
+    EQ8_OFFSET_MM,
+};
+pub use channel::Channel;
+pub use counter::{delta, DualEncoderCounter, EncoderCounter, Error, ErrorKind, ErrorType};
+pub use memory::{MemoryCounter, MemoryDualCounter};
