@@ -1,1 +1,35 @@
-//! roboclaw-driver (skeleton).
+//! RoboClaw packet-serial protocol, written once for both sides: the host [`Client`] (sync
+//! over `serialport`, async over `tokio-serial`) and the device side ([`DeviceSide`]) that the
+//! plant emulator answers with.
+//!
+//! Map: [`command`] (the command table), [`request`] / [`reply`] (typed frames), [`crc`],
+//! [`status`] (cmd 90 flags), [`frame`] (host reply reading), [`device`] (device side),
+//! [`transport`] / [`serial`] / [`client`] (sync host), [`async_client`], [`error`].
+
+pub mod async_client;
+pub mod client;
+pub mod command;
+pub mod crc;
+pub mod device;
+pub mod error;
+pub mod frame;
+#[cfg(any(test, feature = "mock"))]
+pub mod mock;
+pub mod reply;
+pub mod request;
+pub mod serial;
+pub mod status;
+pub mod transport;
+mod wire;
+
+pub use async_client::{AsyncClient, AsyncClientBuilder};
+pub use client::{Client, ClientBuilder, Stats};
+pub use command::{Access, Command, CommandSpec, ReplyLen, ACK, NVM_KEY};
+pub use device::{encode_response, DeviceSide, Frame, FrameDecoder, Handler};
+pub use error::{CodecError, Error, ErrorKind};
+pub use frame::{parse_reply, ReplyReader};
+pub use reply::{Reply, Response};
+pub use request::{BufferMode, Request, VelocityPid, MAX_DUTY};
+pub use serial::SerialTransport;
+pub use status::{EncoderStatus, Status};
+pub use transport::{Transport, TransportError, TransportErrorKind};

@@ -1,0 +1,472 @@
+//! Host side: [`Client`], one method per command over any [`Transport`], with stale-input
+//! discarding, retries and counters.
+
+use core::time::Duration;
+use std::time::Instant;
+
+use crate::command::Command;
+use crate::error::{CodecError, Error};
+use crate::frame::{ReplyReader, MAX_REPLY_LEN};
+use crate::reply::{Reply, Response};
+use crate::request::{Request, VelocityPid, MAX_REQUEST_LEN};
+use crate::serial::SerialTransport;
+use crate::status::{EncoderStatus, Status};
+use crate::transport::Transport;
+
+/// Default time allowed for a whole reply (a pty or USB answers well inside it).
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_millis(20);
+/// Default number of extra attempts after the first.
+pub const DEFAULT_RETRIES: u32 = 2;
+/// Longest serial watchdog command 14 can carry (255 x 100 ms).
+pub const MAX_SERIAL_TIMEOUT: Duration = Duration::from_millis(25_500);
+/// Unit of the serial watchdog value.
+const SERIAL_TIMEOUT_UNIT_MS: u128 = 100;
+
+/// Transaction counters of one client.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Stats {
+    /// Transactions started.
+    pub transactions: u64,
+    /// Requests put on the wire (first attempts and retries).
+    pub attempts: u64,
+    /// Attempts after a first one failed.
+    pub retries: u64,
+    /// Transactions that failed after all their attempts.
+    pub failures: u64,
+}
+
+/// Client settings, in the style of `serialport::new(..).timeout(..).open()`.
+#[derive(Debug, Clone, Copy)]
+pub struct ClientBuilder {
+    timeout: Duration,
+    retries: u32,
+}
+
+impl Default for ClientBuilder {
+    fn default() -> Self {
+        ClientBuilder {
+            timeout: DEFAULT_TIMEOUT,
+            retries: DEFAULT_RETRIES,
+        }
+    }
+}
+
+impl ClientBuilder {
+    /// Default settings: 20 ms per reply, 2 retries.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Time allowed for a whole reply to arrive, per attempt.
+    pub fn timeout(mut self, timeout: Duration) -> Self {
+        self.timeout = timeout;
+        self
+    }
+
+    /// Extra attempts after the first (0 = try once).
+    pub fn retries(mut self, retries: u32) -> Self {
+        self.retries = retries;
+        self
+    }
+
+    /// A client over any transport.
+    pub fn build<T: Transport>(self, transport: T) -> Client<T> {
+        Client {
+            transport,
+            timeout: self.timeout,
+            retries: self.retries,
+            stats: Stats::default(),
+            tx: Vec::with_capacity(MAX_REQUEST_LEN),
+        }
+    }
+
+    /// Opens a serial port (raw 8N1 at `baud`) and builds a client over it.
+    pub fn open(self, path: &str, baud: u32) -> Result<Client<SerialTransport>, Error> {
+        Ok(self.build(SerialTransport::open(path, baud)?))
+    }
+}
+
+/// Packet-serial host: talks to any number of controller addresses over one transport.
+#[derive(Debug)]
+pub struct Client<T> {
+    transport: T,
+    timeout: Duration,
+    retries: u32,
+    stats: Stats,
+    tx: Vec<u8>,
+}
+
+impl Client<SerialTransport> {
+    /// Starts configuring a client (`.timeout(..).retries(..)`, then `.open(..)` or `.build(..)`).
+    pub fn builder() -> ClientBuilder {
+        ClientBuilder::new()
+    }
+}
+
+/// Converts a watchdog duration to command 14's units of 100 ms (rounded to nearest).
+pub fn serial_timeout_tenths(timeout: Duration) -> Result<u8, CodecError> {
+    let tenths = (timeout.as_millis() + SERIAL_TIMEOUT_UNIT_MS / 2) / SERIAL_TIMEOUT_UNIT_MS;
+    u8::try_from(tenths).map_err(|_| CodecError::OutOfRange {
+        field: "serial timeout (100 ms units)",
+        value: i64::try_from(tenths).unwrap_or(i64::MAX),
+    })
+}
+
+impl<T: Transport> Client<T> {
+    /// Counters so far.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// Reply timeout per attempt.
+    pub fn timeout(&self) -> Duration {
+        self.timeout
+    }
+
+    /// Extra attempts after the first.
+    pub fn retries(&self) -> u32 {
+        self.retries
+    }
+
+    /// The transport.
+    pub fn transport(&self) -> &T {
+        &self.transport
+    }
+
+    /// The transport, mutably.
+    pub fn transport_mut(&mut self) -> &mut T {
+        &mut self.transport
+    }
+
+    /// Gives back the transport.
+    pub fn into_transport(self) -> T {
+        self.transport
+    }
+
+    /// Sends `request` to `address` and returns its checked reply, retrying lost, late or
+    /// corrupted replies; the error of the last attempt is returned when all fail.
+    pub fn transact(&mut self, address: u8, request: &Request) -> Result<Response, Error> {
+        request.validate().map_err(Error::InvalidArgument)?;
+        self.tx.clear();
+        request.encode(address, &mut self.tx);
+        self.stats.transactions += 1;
+        let command = request.command();
+        let mut attempt = 0;
+        loop {
+            self.stats.attempts += 1;
+            match self.attempt(address, command) {
+                Ok(response) => return Ok(response),
+                Err(e) if e.is_retryable() && attempt < self.retries => {
+                    tracing::debug!(address, %command, error = %e, "retrying");
+                    attempt += 1;
+                    self.stats.retries += 1;
+                }
+                Err(e) => {
+                    self.stats.failures += 1;
+                    tracing::warn!(address, %command, error = %e, "transaction failed");
+                    return Err(e);
+                }
+            }
+        }
+    }
+
+    fn attempt(&mut self, address: u8, command: Command) -> Result<Response, Error> {
+        // Stale bytes (a late reply to an earlier attempt) must never be read as this reply.
+        self.transport.discard_input()?;
+        self.transport.write_all(&self.tx)?;
+        let deadline = Instant::now() + self.timeout;
+        let mut reader = ReplyReader::new(address, command);
+        let mut buf = [0u8; MAX_REPLY_LEN];
+        loop {
+            let remaining = deadline.saturating_duration_since(Instant::now());
+            let n = if remaining.is_zero() {
+                0
+            } else {
+                let want = reader.wanted();
+                self.transport.read(&mut buf[..want], remaining)?
+            };
+            if n == 0 {
+                return Err(Error::Timeout {
+                    address,
+                    command,
+                    received: reader.received(),
+                    expected: reader.expected(),
+                });
+            }
+            match reader.push(&buf[..n]) {
+                Ok(Some(response)) => return Ok(response),
+                Ok(None) => {}
+                Err(e) => return Err(Error::from_reply(address, command, e)),
+            }
+        }
+    }
+
+    /// Sends a write and expects its 0xFF.
+    pub fn write(&mut self, address: u8, request: &Request) -> Result<(), Error> {
+        match self.transact(address, request)? {
+            Response::Ack => Ok(()),
+            Response::Data(reply) => Err(Error::Protocol {
+                address,
+                command: request.command(),
+                source: CodecError::Mismatch {
+                    command: request.command(),
+                    reply: reply.name(),
+                },
+            }),
+        }
+    }
+
+    /// Sends a read and returns its typed reply.
+    pub fn read(&mut self, address: u8, request: &Request) -> Result<Reply, Error> {
+        match self.transact(address, request)? {
+            Response::Data(reply) => Ok(reply),
+            Response::Ack => Err(Error::Protocol {
+                address,
+                command: request.command(),
+                source: CodecError::Mismatch {
+                    command: request.command(),
+                    reply: "Ack",
+                },
+            }),
+        }
+    }
+
+    fn read_as<R>(
+        &mut self,
+        address: u8,
+        request: Request,
+        pick: impl FnOnce(Reply) -> Option<R>,
+    ) -> Result<R, Error> {
+        let reply = self.read(address, &request)?;
+        let name = reply.name();
+        pick(reply).ok_or(Error::Protocol {
+            address,
+            command: request.command(),
+            source: CodecError::Mismatch {
+                command: request.command(),
+                reply: name,
+            },
+        })
+    }
+
+    /// Cmd 78: both encoder counts (M1, M2).
+    pub fn read_encoders(&mut self, address: u8) -> Result<(i32, i32), Error> {
+        self.read_as(address, Request::ReadEncoders, |r| match r {
+            Reply::Encoders { m1, m2 } => Some((m1, m2)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 16: encoder M1 count and status.
+    pub fn read_encoder_m1(&mut self, address: u8) -> Result<(i32, EncoderStatus), Error> {
+        self.read_encoder(address, Request::ReadEncoderM1)
+    }
+
+    /// Cmd 17: encoder M2 count and status.
+    pub fn read_encoder_m2(&mut self, address: u8) -> Result<(i32, EncoderStatus), Error> {
+        self.read_encoder(address, Request::ReadEncoderM2)
+    }
+
+    fn read_encoder(&mut self, address: u8, req: Request) -> Result<(i32, EncoderStatus), Error> {
+        self.read_as(address, req, |r| match r {
+            Reply::Encoder { count, status } => Some((count, status)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 18: encoder speed M1 in counts/s (signed).
+    pub fn read_speed_m1(&mut self, address: u8) -> Result<i32, Error> {
+        self.read_speed(address, Request::ReadSpeedM1)
+    }
+
+    /// Cmd 19: encoder speed M2 in counts/s (signed).
+    pub fn read_speed_m2(&mut self, address: u8) -> Result<i32, Error> {
+        self.read_speed(address, Request::ReadSpeedM2)
+    }
+
+    fn read_speed(&mut self, address: u8, req: Request) -> Result<i32, Error> {
+        self.read_as(address, req, |r| match r {
+            Reply::Speed { speed, .. } => Some(speed),
+            _ => None,
+        })
+    }
+
+    /// Cmd 79: both raw (1/300 s) speeds in counts/s.
+    pub fn read_instant_speeds(&mut self, address: u8) -> Result<(i32, i32), Error> {
+        self.read_speeds(address, Request::ReadInstantSpeeds)
+    }
+
+    /// Cmd 108: both average speeds in counts/s.
+    pub fn read_average_speeds(&mut self, address: u8) -> Result<(i32, i32), Error> {
+        self.read_speeds(address, Request::ReadAverageSpeeds)
+    }
+
+    fn read_speeds(&mut self, address: u8, req: Request) -> Result<(i32, i32), Error> {
+        self.read_as(address, req, |r| match r {
+            Reply::Speeds { m1, m2 } => Some((m1, m2)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 21: firmware version text (without the LF and NUL).
+    pub fn read_version(&mut self, address: u8) -> Result<String, Error> {
+        self.read_as(address, Request::ReadVersion, |r| match r {
+            Reply::Version(text) => Some(text),
+            _ => None,
+        })
+    }
+
+    /// Cmd 24: main battery voltage in volts.
+    pub fn read_main_battery(&mut self, address: u8) -> Result<f64, Error> {
+        self.read_voltage(address, Request::ReadMainBattery)
+    }
+
+    /// Cmd 25: logic battery voltage in volts.
+    pub fn read_logic_battery(&mut self, address: u8) -> Result<f64, Error> {
+        self.read_voltage(address, Request::ReadLogicBattery)
+    }
+
+    fn read_voltage(&mut self, address: u8, req: Request) -> Result<f64, Error> {
+        self.read_as(address, req, |r| match r {
+            Reply::Voltage(tenths) => Some(f64::from(tenths) / 10.0),
+            _ => None,
+        })
+    }
+
+    /// Cmd 15: the serial watchdog.
+    pub fn read_serial_timeout(&mut self, address: u8) -> Result<Duration, Error> {
+        self.read_as(address, Request::ReadSerialTimeout, |r| match r {
+            Reply::SerialTimeout(t) => Some(Duration::from_millis(u64::from(t) * 100)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 47: buffer lengths (M1, M2); 0x80 = empty and idle.
+    pub fn read_buffers(&mut self, address: u8) -> Result<(u8, u8), Error> {
+        self.read_as(address, Request::ReadBuffers, |r| match r {
+            Reply::Buffers { m1, m2 } => Some((m1, m2)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 48: duty the motors are driven with (M1, M2), +-32767.
+    pub fn read_pwms(&mut self, address: u8) -> Result<(i16, i16), Error> {
+        self.read_as(address, Request::ReadPwms, |r| match r {
+            Reply::Pwms { m1, m2 } => Some((m1, m2)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 49: motor currents (M1, M2) in amps.
+    pub fn read_currents(&mut self, address: u8) -> Result<(f64, f64), Error> {
+        self.read_as(address, Request::ReadCurrents, |r| match r {
+            Reply::Currents { m1, m2 } => Some((f64::from(m1) / 100.0, f64::from(m2) / 100.0)),
+            _ => None,
+        })
+    }
+
+    /// Cmd 55: velocity PID M1.
+    pub fn read_velocity_pid_m1(&mut self, address: u8) -> Result<VelocityPid, Error> {
+        self.read_pid(address, Request::ReadVelocityPidM1)
+    }
+
+    /// Cmd 56: velocity PID M2.
+    pub fn read_velocity_pid_m2(&mut self, address: u8) -> Result<VelocityPid, Error> {
+        self.read_pid(address, Request::ReadVelocityPidM2)
+    }
+
+    fn read_pid(&mut self, address: u8, req: Request) -> Result<VelocityPid, Error> {
+        self.read_as(address, req, |r| match r {
+            Reply::VelocityPid(pid) => Some(pid),
+            _ => None,
+        })
+    }
+
+    /// Cmd 82: temperature 1 in degC.
+    pub fn read_temperature(&mut self, address: u8) -> Result<f64, Error> {
+        self.read_as(address, Request::ReadTemperature1, |r| match r {
+            Reply::Temperature(t) => Some(f64::from(t) / 10.0),
+            _ => None,
+        })
+    }
+
+    /// Cmd 90: status and warning flags.
+    pub fn read_status(&mut self, address: u8) -> Result<Status, Error> {
+        self.read_as(address, Request::ReadStatus, |r| match r {
+            Reply::Status(s) => Some(s),
+            _ => None,
+        })
+    }
+
+    /// Cmd 14: arms the serial watchdog (rounded to 100 ms; at most 25.5 s; 0 disarms on
+    /// the firmware seen so far).
+    pub fn set_serial_timeout(&mut self, address: u8, timeout: Duration) -> Result<(), Error> {
+        let tenths = serial_timeout_tenths(timeout).map_err(Error::InvalidArgument)?;
+        self.write(address, &Request::SetSerialTimeout { tenths })
+    }
+
+    /// Cmd 20: resets both encoders to zero.
+    pub fn reset_encoders(&mut self, address: u8) -> Result<(), Error> {
+        self.write(address, &Request::ResetEncoders)
+    }
+
+    /// Cmd 22: sets the encoder M1 count.
+    pub fn set_encoder_m1(&mut self, address: u8, count: i32) -> Result<(), Error> {
+        self.write(address, &Request::SetEncoderM1(count))
+    }
+
+    /// Cmd 23: sets the encoder M2 count.
+    pub fn set_encoder_m2(&mut self, address: u8, count: i32) -> Result<(), Error> {
+        self.write(address, &Request::SetEncoderM2(count))
+    }
+
+    /// Cmd 32: duty M1, -32767..=32767.
+    pub fn duty_m1(&mut self, address: u8, duty: i16) -> Result<(), Error> {
+        self.write(address, &Request::DutyM1(duty))
+    }
+
+    /// Cmd 33: duty M2, -32767..=32767.
+    pub fn duty_m2(&mut self, address: u8, duty: i16) -> Result<(), Error> {
+        self.write(address, &Request::DutyM2(duty))
+    }
+
+    /// Cmd 34: duty M1 and M2, -32767..=32767 each.
+    pub fn duty_m1m2(&mut self, address: u8, m1: i16, m2: i16) -> Result<(), Error> {
+        self.write(address, &Request::DutyM1M2 { m1, m2 })
+    }
+
+    /// Both motors to duty 0 (cmd 34).
+    pub fn stop(&mut self, address: u8) -> Result<(), Error> {
+        self.duty_m1m2(address, 0, 0)
+    }
+
+    /// Cmd 35: speed M1 in counts/s.
+    pub fn speed_m1(&mut self, address: u8, speed: i32) -> Result<(), Error> {
+        self.write(address, &Request::SpeedM1(speed))
+    }
+
+    /// Cmd 36: speed M2 in counts/s.
+    pub fn speed_m2(&mut self, address: u8, speed: i32) -> Result<(), Error> {
+        self.write(address, &Request::SpeedM2(speed))
+    }
+
+    /// Cmd 37: speeds M1 and M2 in counts/s.
+    pub fn speed_m1m2(&mut self, address: u8, m1: i32, m2: i32) -> Result<(), Error> {
+        self.write(address, &Request::SpeedM1M2 { m1, m2 })
+    }
+
+    /// Cmd 28: velocity PID M1.
+    pub fn set_velocity_pid_m1(&mut self, address: u8, pid: VelocityPid) -> Result<(), Error> {
+        self.write(address, &Request::SetVelocityPidM1(pid))
+    }
+
+    /// Cmd 29: velocity PID M2.
+    pub fn set_velocity_pid_m2(&mut self, address: u8, pid: VelocityPid) -> Result<(), Error> {
+        self.write(address, &Request::SetVelocityPidM2(pid))
+    }
+
+    /// Cmd 94: writes the settings to non-volatile memory (sent with its key).
+    pub fn write_settings(&mut self, address: u8) -> Result<(), Error> {
+        self.write(address, &Request::WriteSettings)
+    }
+}

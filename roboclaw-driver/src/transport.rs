@@ -1,0 +1,93 @@
+//! The byte transport under the host client: write, read with a deadline, discard input.
+
+use core::time::Duration;
+use std::io;
+
+/// What a transport failure was; callers branch on this.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum TransportErrorKind {
+    /// The port reported an I/O error.
+    Io,
+    /// The port went away (unplugged, hung up, closed by the other side).
+    Disconnected,
+}
+
+/// A failure of the port itself (not of the protocol).
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// An I/O error, keeping its `io::ErrorKind`.
+    #[error("{0}")]
+    Io(#[from] io::Error),
+    /// The port went away.
+    #[error("port disconnected")]
+    Disconnected,
+}
+
+impl TransportError {
+    /// The kind of failure.
+    pub fn kind(&self) -> TransportErrorKind {
+        match self {
+            TransportError::Io(_) => TransportErrorKind::Io,
+            TransportError::Disconnected => TransportErrorKind::Disconnected,
+        }
+    }
+
+    /// The underlying `io::ErrorKind`, for an I/O error.
+    pub fn io_kind(&self) -> Option<io::ErrorKind> {
+        match self {
+            TransportError::Io(e) => Some(e.kind()),
+            TransportError::Disconnected => None,
+        }
+    }
+}
+
+/// A half-duplex byte link to one or more controllers.
+pub trait Transport {
+    /// Sends all of `bytes`.
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError>;
+    /// Reads what has arrived into `buf`, waiting at most `timeout` for the first byte;
+    /// `Ok(0)` means nothing arrived in time.
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError>;
+    /// Drops every byte received and not yet read.
+    fn discard_input(&mut self) -> Result<(), TransportError>;
+}
+
+impl<T: Transport + ?Sized> Transport for &mut T {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        (**self).write_all(bytes)
+    }
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        (**self).read(buf, timeout)
+    }
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        (**self).discard_input()
+    }
+}
+
+impl<T: Transport + ?Sized> Transport for Box<T> {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        (**self).write_all(bytes)
+    }
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        (**self).read(buf, timeout)
+    }
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        (**self).discard_input()
+    }
+}
+
+/// Maps an I/O error of a serial port: hang-ups become [`TransportError::Disconnected`].
+pub(crate) fn classify_io(e: io::Error) -> TransportError {
+    /// EIO: what a tty read returns once the other side of a pty is gone.
+    const EIO: i32 = 5;
+    /// ENXIO: the device no longer exists.
+    const ENXIO: i32 = 6;
+    match e.kind() {
+        io::ErrorKind::BrokenPipe | io::ErrorKind::NotConnected | io::ErrorKind::UnexpectedEof => {
+            TransportError::Disconnected
+        }
+        _ if matches!(e.raw_os_error(), Some(EIO | ENXIO)) => TransportError::Disconnected,
+        _ => TransportError::Io(e),
+    }
+}
