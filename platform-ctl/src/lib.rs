@@ -7,6 +7,7 @@ pub mod clock;
 pub mod control;
 pub mod geometry;
 pub mod kinematics;
+pub mod metrics;
 pub mod pose;
 pub mod trajectory;
 
@@ -17,3 +18,4 @@ pub use kinematics::{
 };
 pub use pose::{PerLeg, Pose, LEGS};
 pub use trajectory::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};
+pub use metrics::{step_metrics, StepMetrics, StepSpec};
