@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod kinematics;
 pub mod metrics;
 pub mod pose;
+pub mod telemetry;
 pub mod trajectory;
 
 pub use clock::{Clock, WallClock};
@@ -19,3 +20,4 @@ pub use kinematics::{
 pub use pose::{PerLeg, Pose, LEGS};
 pub use trajectory::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};
 pub use metrics::{step_metrics, StepMetrics, StepSpec};
+pub use telemetry::{TelemetryReader, TelemetryRow, TelemetryWriter};
