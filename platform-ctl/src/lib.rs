@@ -4,6 +4,7 @@
 //! in-memory bus of the bench; it talks to hardware only through the driver and encoder traits.
 
 pub mod clock;
+pub mod config;
 pub mod control;
 pub mod geometry;
 pub mod kinematics;
@@ -13,6 +14,7 @@ pub mod telemetry;
 pub mod trajectory;
 
 pub use clock::{Clock, WallClock};
+pub use config::{Config, ConfigError, ConfigErrorKind, LegChannel};
 pub use geometry::{Dimensions, Geometry, GeometryError};
 pub use kinematics::{
     FkError, FkErrorKind, FkOptions, FkSolution, IkError, IkErrorKind, StrokeLimit,
