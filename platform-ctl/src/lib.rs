@@ -19,7 +19,7 @@ pub use geometry::{Dimensions, Geometry, GeometryError};
 pub use kinematics::{
     FkError, FkErrorKind, FkOptions, FkSolution, IkError, IkErrorKind, StrokeLimit,
 };
-pub use pose::{PerLeg, Pose, LEGS};
-pub use trajectory::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};
 pub use metrics::{step_metrics, StepMetrics, StepSpec};
+pub use pose::{PerLeg, Pose, LEGS};
 pub use telemetry::{TelemetryReader, TelemetryRow, TelemetryWriter};
+pub use trajectory::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};
