@@ -116,7 +116,7 @@ pub struct LegReading {
     pub applied_v: f64,
     /// Effective voltage after the dead zone of eq. 14, in volts.
     pub effective_v: f64,
-    /// Estimated motor current, in amps (sign of the applied voltage's drive).
+    /// Estimated motor current, in amps; positive while driving outward.
     pub current_a: f64,
 }
 

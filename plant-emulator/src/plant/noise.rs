@@ -2,9 +2,11 @@
 //!
 //! Noise is drawn from a hash of where and when it is sampled rather than from a stream, so the
 //! value at a given sub-step does not depend on how often the plant was read or advanced. The
-//! hash is SplitMix64 (Steele, Lea & Flood 2014; the finaliser used by `java.util.SplittableRandom`),
-//! integer-only and so identical on every platform; the Gaussian is Box-Muller on two uniforms
-//! built from 53-bit mantissas.
+//! hash is SplitMix64 (Steele, Lea & Flood 2014; the generator behind
+//! `java.util.SplittableRandom`): integer-only, with no crate whose algorithm could change under
+//! us, so the uniforms are identical on every platform. The Gaussian is Box-Muller on two
+//! uniforms built from 53-bit mantissas; it uses std's `ln`, `sqrt` and `cos`, so it is bit for
+//! bit repeatable on a given target, and matches across targets as far as their libm agrees.
 
 /// SplitMix64's golden-ratio increment.
 const GOLDEN_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
