@@ -14,7 +14,7 @@
 
 use nalgebra::Complex;
 
-use super::pid::{FeedForward, Gains};
+use super::pid::{check_model, FeedForward, Gains};
 use super::ControlError;
 
 /// The identified actuator model (eqs. 9, 16); only `a` and `k2` enter the design.
@@ -133,12 +133,7 @@ impl ClosedLoopPoles {
 /// Fails when the poles are not in the left half-plane or would need a negative kd
 /// (the requested s² coefficient is below the plant's own `a`).
 pub fn place_poles(model: &ActuatorModel, poles: &ClosedLoopPoles) -> Result<Gains, ControlError> {
-    if !(model.a.is_finite() && model.k2.is_finite() && model.k2 > 0.0 && model.a >= 0.0) {
-        return Err(ControlError::InvalidParameter {
-            name: "actuator model (a >= 0, k2 > 0)",
-            value: model.k2,
-        });
-    }
+    check_model(model.a, model.k2)?;
     poles.validate()?;
     let [c0, c1, c2] = poles.polynomial();
     if c2 < model.a {
@@ -234,6 +229,18 @@ mod tests {
             Err(ControlError::Unrealisable { .. })
         ));
         assert!(place_poles(&model, &ClosedLoopPoles::Triple { p: 4.3 }).is_ok());
+    }
+
+    #[test]
+    fn a_model_without_gain_is_refused_by_name() {
+        let model = ActuatorModel {
+            k2: 0.0,
+            ..ActuatorModel::paper()
+        };
+        assert!(matches!(
+            place_poles(&model, &ClosedLoopPoles::Triple { p: 8.0 }),
+            Err(ControlError::InvalidParameter { name: "k2", .. })
+        ));
     }
 
     #[test]

@@ -26,12 +26,7 @@ impl FeedForward {
     /// The inverse of the first-order velocity model k2/(s+a) (eq. 9's dominant part):
     /// `u_ff = (a·v_ref + acc_ref)/k2`.
     pub fn from_model(a: f64, k2: f64) -> Result<Self, ControlError> {
-        if !(a.is_finite() && k2.is_finite() && k2 > 0.0 && a >= 0.0) {
-            return Err(ControlError::InvalidParameter {
-                name: "feed-forward model (a >= 0, k2 > 0)",
-                value: if k2 > 0.0 { a } else { k2 },
-            });
-        }
+        check_model(a, k2)?;
         Ok(Self {
             kv: a / k2,
             ka: 1.0 / k2,
@@ -42,6 +37,23 @@ impl FeedForward {
     pub fn voltage(&self, velocity: f64, acceleration: f64) -> f64 {
         self.kv * velocity + self.ka * acceleration
     }
+}
+
+/// Check an identified model's `a >= 0` and `k2 > 0`; errors name the parameter.
+pub(crate) fn check_model(a: f64, k2: f64) -> Result<(), ControlError> {
+    if !(a.is_finite() && a >= 0.0) {
+        return Err(ControlError::InvalidParameter {
+            name: "a",
+            value: a,
+        });
+    }
+    if !(k2.is_finite() && k2 > 0.0) {
+        return Err(ControlError::InvalidParameter {
+            name: "k2",
+            value: k2,
+        });
+    }
+    Ok(())
 }
 
 /// Everything a [`Pid`] needs besides its state.
@@ -121,7 +133,10 @@ pub struct PidTerms {
 
 /// Discrete eq. 17 for one leg, with filtered derivative on the measurement and anti-windup.
 ///
-/// No heap: the state is four numbers.
+/// The integral uses the rectangle rule (ki·e·dt per cycle) and the derivative a backward
+/// difference through a backward-Euler first-order filter; both are exact enough at the 100 Hz
+/// loop rate against a plant whose dominant pole is 12.79 rad/s, and neither can go unstable for
+/// any positive period. No heap: the state is three numbers and an option.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pid {
     params: PidParams,
