@@ -470,3 +470,251 @@ impl<T: Transport> Client<T> {
         self.write(address, &Request::WriteSettings)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::ErrorKind;
+    use crate::mock::MockTransport;
+    use crate::request::MAX_DUTY;
+
+    const ENC_M1_7: [u8; 7] = [0x00, 0x00, 0x00, 0x07, 0x00, 0x28, 0xEA];
+    const ENC_M1_123456: [u8; 7] = [0x00, 0x01, 0xE2, 0x40, 0x00, 0x04, 0x54];
+    const ENC_M1_BAD_CRC: [u8; 7] = [0x00, 0x01, 0xE2, 0x40, 0x00, 0x04, 0x55];
+    const ENC_M1_DATA_ONLY_CRC: [u8; 7] = [0x00, 0x01, 0xE2, 0x40, 0x00, 0xB5, 0x29];
+    const DUTY_M1_100: [u8; 6] = [0x80, 0x20, 0x00, 0x64, 0x77, 0xDC];
+
+    fn client(retries: u32) -> Client<MockTransport> {
+        ClientBuilder::new()
+            .retries(retries)
+            .build(MockTransport::new())
+    }
+
+    #[test]
+    fn retry_after_one_lost_reply_succeeds_and_is_counted() {
+        let mut c = client(2);
+        c.transport_mut().silence().reply(ENC_M1_7);
+        let (count, status) = c.read_encoder_m1(0x80).unwrap();
+        assert_eq!((count, status), (7, EncoderStatus::empty()));
+        assert_eq!(c.transport().writes(), [vec![0x80, 0x10], vec![0x80, 0x10]]);
+        let stats = c.stats();
+        assert_eq!(
+            stats,
+            Stats {
+                transactions: 1,
+                attempts: 2,
+                retries: 1,
+                failures: 0
+            }
+        );
+    }
+
+    #[test]
+    fn crc_mismatch_surfaces_as_a_crc_error_with_both_values() {
+        let mut c = client(1);
+        c.transport_mut()
+            .reply(ENC_M1_BAD_CRC)
+            .reply(ENC_M1_BAD_CRC);
+        let err = c.read_encoder_m1(0x80).unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::Crc);
+        assert!(matches!(
+            err,
+            Error::Crc {
+                address: 0x80,
+                command: Command::ReadEncoderM1,
+                expected: 0x0454,
+                received: 0x0455
+            }
+        ));
+        assert_eq!(c.stats().attempts, 2);
+        assert_eq!(c.stats().failures, 1);
+    }
+
+    #[test]
+    fn reply_crc_over_data_only_is_rejected() {
+        let mut c = client(1);
+        c.transport_mut()
+            .reply(ENC_M1_DATA_ONLY_CRC)
+            .reply(ENC_M1_DATA_ONLY_CRC);
+        let err = c.read_encoder_m1(0x80).unwrap_err();
+        assert!(matches!(
+            err,
+            Error::Crc {
+                expected: 0x0454,
+                received: 0xB529,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn garbage_waiting_before_the_request_is_discarded() {
+        let mut c = client(0);
+        c.transport_mut()
+            .inject_input(&[0x13, 0xFF, 0x00])
+            .reply(ENC_M1_123456);
+        assert_eq!(c.read_encoder_m1(0x80).unwrap().0, 123_456);
+        assert_eq!(c.stats().attempts, 1);
+        assert!(c.transport().discards() >= 1);
+    }
+
+    #[test]
+    fn garbage_arriving_ahead_of_a_reply_fails_its_crc_and_the_retry_recovers() {
+        let mut noisy = vec![0x13];
+        noisy.extend_from_slice(&ENC_M1_123456);
+        let mut c = client(1);
+        c.transport_mut().reply(noisy.clone()).reply(ENC_M1_123456);
+        assert_eq!(c.read_encoder_m1(0x80).unwrap().0, 123_456);
+        assert_eq!(c.stats().retries, 1);
+
+        let mut once = client(0);
+        once.transport_mut().reply(noisy);
+        assert_eq!(
+            once.read_encoder_m1(0x80).unwrap_err().kind(),
+            ErrorKind::Crc
+        );
+    }
+
+    #[test]
+    fn late_stale_ack_is_never_taken_as_the_next_ack() {
+        let mut c = client(0);
+        // The first write's ack comes only after the host gave up ...
+        c.transport_mut().late_reply([0xFF]).silence();
+        let first = c.duty_m1(0x80, 100).unwrap_err();
+        assert_eq!(first.kind(), ErrorKind::Timeout);
+        // ... and must not be read as the ack of the next write, which gets none.
+        let second = c.duty_m1(0x80, 100).unwrap_err();
+        assert!(matches!(
+            second,
+            Error::Timeout {
+                received: 0,
+                expected: 1,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn late_stale_reply_byte_is_not_read_as_a_bad_ack() {
+        let mut c = client(0);
+        c.transport_mut().late_reply(ENC_M1_7).reply([0xFF]);
+        assert!(c.read_encoder_m1(0x80).is_err());
+        c.duty_m1(0x80, 100).unwrap();
+    }
+
+    #[test]
+    fn unacknowledged_write_is_sent_once_per_attempt_then_times_out() {
+        let mut c = client(1);
+        let err = c.duty_m1(0x80, 100).unwrap_err();
+        assert_eq!(
+            c.transport().writes(),
+            [DUTY_M1_100.to_vec(), DUTY_M1_100.to_vec()]
+        );
+        assert!(matches!(
+            err,
+            Error::Timeout {
+                address: 0x80,
+                command: Command::DutyM1,
+                received: 0,
+                expected: 1
+            }
+        ));
+    }
+
+    #[test]
+    fn timeout_says_which_reply_byte_was_missing() {
+        let mut c = client(0);
+        c.transport_mut().reply([0x00, 0x01, 0xE2]);
+        let err = c.read_encoder_m1(0x80).unwrap_err();
+        assert!(matches!(
+            err,
+            Error::Timeout {
+                received: 3,
+                expected: 7,
+                ..
+            }
+        ));
+        assert!(err.to_string().contains("timed out"));
+    }
+
+    #[test]
+    fn unanswered_version_read_is_an_error_not_an_empty_string() {
+        let mut c = client(1);
+        let err = c.read_version(0x80).unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::Timeout);
+        assert_eq!(c.transport().writes(), [vec![0x80, 0x15], vec![0x80, 0x15]]);
+    }
+
+    #[test]
+    fn ack_other_than_ff_is_a_bad_ack_error() {
+        let mut c = client(0);
+        c.transport_mut().reply([0x00]);
+        let err = c.duty_m1(0x80, 16384).unwrap_err();
+        assert!(matches!(err, Error::BadAck { byte: 0x00, .. }));
+    }
+
+    #[test]
+    fn duty_of_minus_32768_is_refused_before_anything_is_sent() {
+        let mut c = client(0);
+        let err = c.duty_m1m2(0x80, i16::MIN, 0).unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::InvalidArgument);
+        assert!(c.transport().writes().is_empty());
+        c.transport_mut().reply([0xFF]);
+        c.duty_m1m2(0x80, -MAX_DUTY, MAX_DUTY).unwrap();
+    }
+
+    #[test]
+    fn disconnected_port_fails_at_once_without_retries() {
+        let mut c = client(2);
+        c.transport_mut().disconnect();
+        let err = c.read_encoders(0x80).unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::Disconnected);
+        assert_eq!(c.stats().retries, 0);
+        assert_eq!(c.stats().failures, 1);
+    }
+
+    #[test]
+    fn several_addresses_share_one_port() {
+        let mut c = client(0);
+        c.transport_mut()
+            .reply([0xFF])
+            .reply([0x00, 0x00, 0x03, 0xE8, 0xFF, 0xFF, 0xFC, 0x18, 0x7E, 0x0E]);
+        c.duty_m1(0x81, 32767).unwrap();
+        assert_eq!(c.read_encoders(0x80).unwrap(), (1000, -1000));
+        assert_eq!(
+            c.transport().writes(),
+            [vec![0x81, 0x20, 0x7F, 0xFF, 0x2B, 0xDD], vec![0x80, 0x4E]]
+        );
+    }
+
+    #[test]
+    fn serial_timeout_is_sent_in_tenths_and_limited_to_25_5_s() {
+        let mut c = client(0);
+        c.transport_mut().reply([0xFF]);
+        c.set_serial_timeout(0x80, Duration::from_secs(1)).unwrap();
+        assert_eq!(c.transport().writes(), [vec![0x80, 0x0E, 0x0A, 0xB9, 0x1F]]);
+        let err = c
+            .set_serial_timeout(0x80, Duration::from_secs(30))
+            .unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::InvalidArgument);
+        assert_eq!(serial_timeout_tenths(MAX_SERIAL_TIMEOUT), Ok(255));
+    }
+
+    #[test]
+    fn status_flags_are_decoded() {
+        let mut c = client(0);
+        c.transport_mut()
+            .reply([0x00, 0x04, 0x00, 0x01, 0x4B, 0x5D]);
+        let s = c.read_status(0x80).unwrap();
+        assert_eq!(s, Status::E_STOP | Status::MAIN_BATTERY_HIGH_WARNING);
+    }
+
+    #[test]
+    fn version_text_is_read_to_its_nul() {
+        let mut c = client(0);
+        let mut reply = b"USB Roboclaw 2x7a v4.1.34\n\0".to_vec();
+        reply.extend_from_slice(&[0x0B, 0xF6]);
+        c.transport_mut().reply(reply);
+        assert_eq!(c.read_version(0x80).unwrap(), "USB Roboclaw 2x7a v4.1.34");
+    }
+}
