@@ -1,0 +1,313 @@
+//! Step-response records: the CSV format, the stroke calibration (eq. 8) and the speed signal.
+//!
+//! A record is one voltage step from rest: rows `t_s,voltage_v,count` with the time in seconds,
+//! the voltage applied from that row on, and the encoder count. Rows before the step (if any)
+//! carry 0 V; every row from the step on carries the same step voltage.
+
+use std::io::{Read, Write};
+use std::path::Path;
+
+use serde::Deserialize;
+
+use super::error::IdentifyError;
+
+/// Header the record CSV must start with.
+pub const CSV_HEADER: [&str; 3] = ["t_s", "voltage_v", "count"];
+
+/// Two voltages closer than this are the same command (duty quantisation is ~0.4 mV).
+const SAME_VOLTAGE_V: f64 = 1e-6;
+
+/// Fewest samples a record must have after its step.
+const MIN_STEP_SAMPLES: usize = 20;
+
+/// The calibration line of eq. 8 between encoder counts and stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct Calibration {
+    /// Stroke per encoder count, mm (eq. 8 slope).
+    pub mm_per_count: f64,
+    /// Stroke at count 0, mm (eq. 8 intercept).
+    pub offset_mm: f64,
+}
+
+impl Calibration {
+    /// Eq. 8 as published: y_c = 0.000813·P + 7.8485 mm.
+    pub const PAPER: Calibration = Calibration {
+        mm_per_count: 0.000813,
+        offset_mm: 7.8485,
+    };
+
+    /// Stroke in mm at an encoder count (eq. 8).
+    pub fn stroke_mm(&self, count: i32) -> f64 {
+        self.mm_per_count * f64::from(count) + self.offset_mm
+    }
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Calibration::PAPER
+    }
+}
+
+/// One row of a step record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time, s.
+    pub t_s: f64,
+    /// Voltage applied from this sample on, V.
+    pub voltage_v: f64,
+    /// Encoder count.
+    pub count: i32,
+}
+
+/// One step-response record: a named sequence of samples in increasing time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRecord {
+    /// Where the record came from (file path or a label), used in error messages.
+    pub name: String,
+    /// The samples, strictly increasing in time.
+    pub samples: Vec<Sample>,
+}
+
+/// Where the step of a record lies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Index of the first sample carrying the step voltage.
+    pub index: usize,
+    /// Time of the step t_0, s.
+    pub t0_s: f64,
+    /// Step voltage u_D, V.
+    pub voltage_v: f64,
+}
+
+impl StepRecord {
+    /// Parses a record from CSV text with the header `t_s,voltage_v,count`.
+    ///
+    /// Errors name the record and the 1-based line of the offending row.
+    pub fn from_csv_reader<R: Read>(
+        name: impl Into<String>,
+        reader: R,
+    ) -> Result<Self, IdentifyError> {
+        let name = name.into();
+        let malformed = |line: u64, reason: String| IdentifyError::Malformed {
+            record: name.clone(),
+            line,
+            reason,
+        };
+        let mut csv = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .trim(csv::Trim::All)
+            .from_reader(reader);
+        let mut rows = csv.records();
+        let header = match rows.next() {
+            Some(row) => row.map_err(|e| malformed(csv_line(&e), e.to_string()))?,
+            None => return Err(malformed(1, "empty file: no header".into())),
+        };
+        if header.iter().ne(CSV_HEADER.iter().copied()) {
+            return Err(malformed(
+                1,
+                format!(
+                    "header is `{}`, expected `{}`",
+                    header.iter().collect::<Vec<_>>().join(","),
+                    CSV_HEADER.join(",")
+                ),
+            ));
+        }
+        let mut samples: Vec<Sample> = Vec::new();
+        for row in rows {
+            let row = row.map_err(|e| malformed(csv_line(&e), e.to_string()))?;
+            let line = row.position().map_or(0, |p| p.line());
+            let field = |i: usize| row.get(i).unwrap_or("");
+            let t_s: f64 = field(0)
+                .parse()
+                .map_err(|_| malformed(line, format!("t_s `{}` is not a number", field(0))))?;
+            let voltage_v: f64 = field(1).parse().map_err(|_| {
+                malformed(line, format!("voltage_v `{}` is not a number", field(1)))
+            })?;
+            let count: i32 = field(2).parse().map_err(|_| {
+                malformed(
+                    line,
+                    format!("count `{}` is not a 32-bit signed integer", field(2)),
+                )
+            })?;
+            if !t_s.is_finite() || !voltage_v.is_finite() {
+                return Err(malformed(line, "t_s and voltage_v must be finite".into()));
+            }
+            if let Some(prev) = samples.last() {
+                if t_s <= prev.t_s {
+                    return Err(malformed(
+                        line,
+                        format!("time {t_s} s does not increase (previous {} s)", prev.t_s),
+                    ));
+                }
+            }
+            samples.push(Sample {
+                t_s,
+                voltage_v,
+                count,
+            });
+        }
+        if samples.is_empty() {
+            return Err(malformed(2, "no samples after the header".into()));
+        }
+        Ok(StepRecord { name, samples })
+    }
+
+    /// Reads a record from a CSV file, named by its path.
+    pub fn from_csv_path(path: &Path) -> Result<Self, IdentifyError> {
+        let name = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|source| IdentifyError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        StepRecord::from_csv_reader(name, std::io::BufReader::new(file))
+    }
+
+    /// Writes the record as CSV with the header `t_s,voltage_v,count`.
+    pub fn write_csv<W: Write>(&self, writer: W) -> Result<(), IdentifyError> {
+        let fail = |e: csv::Error| IdentifyError::Write {
+            record: self.name.clone(),
+            reason: e.to_string(),
+        };
+        let mut csv = csv::Writer::from_writer(writer);
+        csv.write_record(CSV_HEADER).map_err(fail)?;
+        for s in &self.samples {
+            csv.write_record([
+                s.t_s.to_string(),
+                s.voltage_v.to_string(),
+                s.count.to_string(),
+            ])
+            .map_err(fail)?;
+        }
+        csv.flush().map_err(|e| fail(e.into()))
+    }
+
+    /// Locates the step: 0 V before it, one constant voltage from it to the end.
+    pub fn step(&self) -> Result<Step, IdentifyError> {
+        let bad = |reason: String| IdentifyError::BadRecord {
+            record: self.name.clone(),
+            reason,
+        };
+        let last = self
+            .samples
+            .last()
+            .ok_or_else(|| bad("no samples".into()))?;
+        let u = last.voltage_v;
+        if u.abs() <= SAME_VOLTAGE_V {
+            return Err(bad("the record ends at 0 V: it holds no step".into()));
+        }
+        let index = self
+            .samples
+            .iter()
+            .rposition(|s| (s.voltage_v - u).abs() > SAME_VOLTAGE_V)
+            .map_or(0, |i| i + 1);
+        if let Some((i, s)) = self.samples[..index]
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.voltage_v.abs() > SAME_VOLTAGE_V)
+        {
+            return Err(bad(format!(
+                "sample {} (t = {} s) applies {} V: a record must rest at 0 V until one step \
+                 to {u} V",
+                i + 1,
+                s.t_s,
+                s.voltage_v
+            )));
+        }
+        let after = self.samples.len() - index;
+        if after < MIN_STEP_SAMPLES {
+            return Err(bad(format!(
+                "only {after} samples after the step, need at least {MIN_STEP_SAMPLES}"
+            )));
+        }
+        Ok(Step {
+            index,
+            t0_s: self.samples[index].t_s,
+            voltage_v: u,
+        })
+    }
+}
+
+/// Line number carried by a csv error, 0 when it has none.
+fn csv_line(e: &csv::Error) -> u64 {
+    e.position().map_or(0, |p| p.line())
+}
+
+/// One speed sample from a central difference of the stroke.
+///
+/// The speed is (y(τ_hi) − y(τ_lo)) / (τ_hi − τ_lo) with τ_lo, τ_hi the times `h` samples
+/// before and after the centre sample: a linear filter whose effect on any model can be
+/// reproduced exactly by applying the same difference to the model's stroke, which is how the
+/// estimators use it (no filter-gain correction is needed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SpeedSample {
+    /// Time since the step of the earlier end, s.
+    pub tau_lo: f64,
+    /// Time since the step of the centre sample, s.
+    pub tau: f64,
+    /// Time since the step of the later end, s.
+    pub tau_hi: f64,
+    /// Speed, mm/s.
+    pub speed: f64,
+}
+
+impl SpeedSample {
+    /// The same central difference applied to a stroke-level function of τ.
+    pub fn difference(&self, f: impl Fn(f64) -> f64) -> f64 {
+        (f(self.tau_hi) - f(self.tau_lo)) / (self.tau_hi - self.tau_lo)
+    }
+}
+
+/// A record prepared for estimation: times relative to the step, stroke in mm, speed.
+#[derive(Debug, Clone)]
+pub(crate) struct Trace {
+    /// Record name, for errors.
+    pub name: String,
+    /// Step voltage u_D, V.
+    pub u_d: f64,
+    /// Time since the step τ = t − t_0 for every sample (negative before the step), s.
+    pub tau: Vec<f64>,
+    /// Stroke from eq. 8 for every sample, mm.
+    pub stroke: Vec<f64>,
+    /// Half-span of the central difference, samples.
+    pub h: usize,
+    /// Central-difference speed wherever both ends exist.
+    pub speed: Vec<SpeedSample>,
+}
+
+impl Trace {
+    /// Converts a record with eq. 8 and differentiates it with half-span `h` samples.
+    pub fn new(record: &StepRecord, cal: &Calibration, h: usize) -> Result<Self, IdentifyError> {
+        let step = record.step()?;
+        let tau: Vec<f64> = record.samples.iter().map(|s| s.t_s - step.t0_s).collect();
+        let stroke: Vec<f64> = record
+            .samples
+            .iter()
+            .map(|s| cal.stroke_mm(s.count))
+            .collect();
+        let speed = central_difference(&tau, &stroke, h);
+        Ok(Trace {
+            name: record.name.clone(),
+            u_d: step.voltage_v,
+            tau,
+            stroke,
+            h,
+            speed,
+        })
+    }
+}
+
+/// Central difference of `y` over ±`h` samples (h ≥ 1).
+pub(crate) fn central_difference(tau: &[f64], y: &[f64], h: usize) -> Vec<SpeedSample> {
+    let h = h.max(1);
+    if tau.len() <= 2 * h {
+        return Vec::new();
+    }
+    (h..tau.len() - h)
+        .map(|i| SpeedSample {
+            tau_lo: tau[i - h],
+            tau: tau[i],
+            tau_hi: tau[i + h],
+            speed: (y[i + h] - y[i - h]) / (tau[i + h] - tau[i - h]),
+        })
+        .collect()
+}

@@ -1,0 +1,118 @@
+//! What an identification takes (options) and gives (the model, its dead zone, its fit).
+
+use std::fmt;
+
+use super::dataset::{Calibration, StepRecord, Trace};
+use super::error::IdentifyError;
+use super::model::{DeadZone, FitError, PlantModel};
+
+/// Settings shared by both identification methods.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentifyOptions {
+    /// Counts to stroke (eq. 8).
+    pub calibration: Calibration,
+    /// Time after the step from which the response counts as steady, s: the oscillation and
+    /// the mean speed are taken after it, eq. 12's points before it.
+    pub settle_s: f64,
+    /// Half-span h of the central difference that turns stroke into speed, samples: speed_i =
+    /// (y_{i+h} − y_{i−h}) / (t_{i+h} − t_{i−h}). It averages the quantisation noise over
+    /// 2h samples; its low-pass effect is reproduced exactly in every model comparison.
+    pub speed_half_span: usize,
+    /// A step whose mean steady speed is below this is taken as stalled in the dead zone, mm/s.
+    pub stall_speed_mm_s: f64,
+    /// Known dead-zone edges: when set they are used as given instead of being fitted.
+    pub dead_zone: Option<DeadZone>,
+}
+
+impl Default for IdentifyOptions {
+    fn default() -> Self {
+        IdentifyOptions {
+            calibration: Calibration::PAPER,
+            settle_s: 1.0,
+            speed_half_span: 5,
+            stall_speed_mm_s: 0.5,
+            dead_zone: None,
+        }
+    }
+}
+
+/// Which method produced a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The seed paper's step-response characteristics (eqs. 8, 10-14).
+    Paper,
+    /// Levenberg-Marquardt prediction-error fit of the stroke of all records.
+    LeastSquares,
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Method::Paper => f.write_str("paper (eqs. 8, 10-14)"),
+            Method::LeastSquares => f.write_str("least squares (prediction error)"),
+        }
+    }
+}
+
+/// One record as the paper method saw it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepSummary {
+    /// Record name.
+    pub record: String,
+    /// Step voltage u_D, V.
+    pub voltage_v: f64,
+    /// Mean steady speed y_M, mm/s.
+    pub mean_speed_mm_s: f64,
+    /// Amplitude A_0 of the steady speed oscillation, mm/s (0 for a stalled step).
+    pub amplitude_mm_s: f64,
+    /// Whether the step stalled inside the dead zone.
+    pub stalled: bool,
+}
+
+/// An identified actuator: eq. 9's parameters, eq. 14's edges and how well they fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Identified {
+    /// Method that produced it.
+    pub method: Method,
+    /// Eq. 9's parameters.
+    pub plant: PlantModel,
+    /// Eq. 14's edges.
+    pub dead_zone: DeadZone,
+    /// Fit errors over the records it was identified from.
+    pub fit: FitError,
+    /// Per-record characteristics (the paper method's; the least-squares fit keeps its start's).
+    pub steps: Vec<StepSummary>,
+}
+
+/// Converts and differentiates every record, checking the options first.
+pub(crate) fn prepare(
+    records: &[StepRecord],
+    options: &IdentifyOptions,
+) -> Result<Vec<Trace>, IdentifyError> {
+    if records.is_empty() {
+        return Err(IdentifyError::degenerate("no records given"));
+    }
+    if !(options.settle_s.is_finite() && options.settle_s > 0.0) {
+        return Err(IdentifyError::degenerate(format!(
+            "settle time {} s must be positive",
+            options.settle_s
+        )));
+    }
+    if options.speed_half_span == 0 {
+        return Err(IdentifyError::degenerate(
+            "speed half-span must be at least one sample",
+        ));
+    }
+    if let Some(dz) = options.dead_zone {
+        if dz.low_v.is_nan() || dz.high_v.is_nan() || dz.low_v > dz.high_v {
+            return Err(IdentifyError::degenerate(format!(
+                "dead zone low edge {} V above high edge {} V",
+                dz.low_v, dz.high_v
+            )));
+        }
+    }
+    records
+        .iter()
+        .map(|r| Trace::new(r, &options.calibration, options.speed_half_span))
+        .collect()
+}

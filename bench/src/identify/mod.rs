@@ -1,0 +1,19 @@
+//! Identification of the actuator model (eq. 9) and its dead zone (eq. 14) from step records:
+//! the seed paper's method (eqs. 8, 10-14) and a least-squares prediction-error fit.
+
+mod cli;
+mod dataset;
+mod error;
+mod identified;
+mod least_squares;
+mod model;
+mod oscillation;
+mod paper;
+
+pub use cli::{model_toml, report, run_identify, IdentifyArgs, ModelChoice};
+pub use dataset::{Calibration, Sample, Step, StepRecord, CSV_HEADER};
+pub use error::{ErrorKind, IdentifyError, Side};
+pub use identified::{Identified, IdentifyOptions, Method, StepSummary};
+pub use least_squares::{identify_both, identify_least_squares, identify_least_squares_with};
+pub use model::{DeadZone, DeadZoneKeys, FitError, ModelFile, PlantModel, StrokeTransferFunction};
+pub use paper::{identify_paper, identify_paper_with};

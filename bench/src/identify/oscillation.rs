@@ -1,0 +1,255 @@
+//! The steady-state oscillation of the speed: a least-squares sinusoid fit shared by several
+//! records (one frequency, each record its own level, trend, amplitude and phase).
+//!
+//! Each basis function is the central difference of a stroke-level function, so the fit
+//! models exactly what the differenced speed contains and the amplitude it returns is that of
+//! the true speed oscillation, with no correction for the differentiator's gain.
+
+use nalgebra::{Matrix4, Vector4};
+
+use super::dataset::SpeedSample;
+use super::error::IdentifyError;
+
+/// Explained power of the best sinusoid, in units of the noise variance, below which there is
+/// no oscillation to speak of (pure noise reaches about 2·ln(grid size) ≈ 15).
+const MIN_DETECTION_RATIO: f64 = 50.0;
+
+/// Fewest whole periods a window must hold at the lowest frequency searched.
+const MIN_PERIODS: f64 = 3.0;
+
+/// Grid points per main-lobe half-width (π / window length) of the periodogram.
+const GRID_PER_LOBE: f64 = 4.0;
+
+/// Golden-section iterations refining the grid's best frequency.
+const REFINE_ITERATIONS: usize = 60;
+
+/// One record's share of the fit at the common frequency.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct WindowFit {
+    /// Mean of the fitted non-oscillating part over the window, mm/s.
+    pub mean_speed: f64,
+    /// Amplitude A_0 of the speed oscillation, mm/s.
+    pub amplitude: f64,
+}
+
+/// The common oscillation found in a set of steady windows.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Oscillation {
+    /// Frequency, rad/s.
+    pub omega: f64,
+    /// Per-window level and amplitude, in the order of the windows given.
+    pub windows: Vec<WindowFit>,
+}
+
+/// Fits one sinusoid frequency, searched in (ω_min, `omega_max`), to all windows.
+pub(crate) fn fit_oscillation(
+    windows: &[&[SpeedSample]],
+    omega_max: f64,
+) -> Result<Oscillation, IdentifyError> {
+    let spans: Vec<f64> = windows.iter().map(|w| span(w)).collect();
+    let shortest = spans.iter().copied().fold(f64::INFINITY, f64::min);
+    let longest = spans.iter().copied().fold(0.0, f64::max);
+    if windows.is_empty() || shortest <= 0.0 {
+        return Err(IdentifyError::degenerate(
+            "no steady window to look for an oscillation in",
+        ));
+    }
+    let omega_min = 2.0 * std::f64::consts::PI * MIN_PERIODS / shortest;
+    if omega_max <= omega_min {
+        return Err(IdentifyError::degenerate(format!(
+            "steady windows of {shortest:.3} s and the speed filter leave no frequency band \
+             to search ({omega_min:.1}..{omega_max:.1} rad/s)"
+        )));
+    }
+    let centred: Vec<Window<'_>> = windows.iter().map(|w| Window::new(w)).collect();
+    let total_rss = |omega: f64| centred.iter().map(|w| w.solve(omega).1).sum::<f64>();
+
+    let step = std::f64::consts::PI / longest / GRID_PER_LOBE;
+    let mut best = (omega_min, f64::INFINITY);
+    let mut omega = omega_min;
+    while omega <= omega_max {
+        let rss = total_rss(omega);
+        if rss < best.1 {
+            best = (omega, rss);
+        }
+        omega += step;
+    }
+    let omega = golden_minimum(
+        &total_rss,
+        (best.0 - step).max(omega_min),
+        (best.0 + step).min(omega_max),
+    );
+
+    let rss = total_rss(omega);
+    let baseline: f64 = centred.iter().map(|w| w.baseline_rss).sum();
+    let n: usize = windows.iter().map(|w| w.len()).sum();
+    let dof = n.saturating_sub(4 * windows.len()).max(1) as f64;
+    let ratio = (baseline - rss) / (rss / dof);
+    if !ratio.is_finite() || ratio < MIN_DETECTION_RATIO {
+        return Err(IdentifyError::NoOscillation {
+            ratio,
+            needed: MIN_DETECTION_RATIO,
+        });
+    }
+    let fits = centred
+        .iter()
+        .map(|w| {
+            let (theta, _) = w.solve(omega);
+            WindowFit {
+                mean_speed: theta[0] + theta[1] * w.trend_mean,
+                amplitude: theta[2].hypot(theta[3]),
+            }
+        })
+        .collect();
+    Ok(Oscillation {
+        omega,
+        windows: fits,
+    })
+}
+
+/// Time covered by a window, s.
+fn span(w: &[SpeedSample]) -> f64 {
+    match (w.first(), w.last()) {
+        (Some(first), Some(last)) => last.tau - first.tau,
+        _ => 0.0,
+    }
+}
+
+/// A window with its trend centred and its no-oscillation residual precomputed.
+struct Window<'a> {
+    samples: &'a [SpeedSample],
+    centre: f64,
+    trend_mean: f64,
+    yy: f64,
+    baseline_rss: f64,
+}
+
+impl<'a> Window<'a> {
+    fn new(samples: &'a [SpeedSample]) -> Self {
+        let n = samples.len() as f64;
+        let centre = samples.iter().map(|s| s.tau).sum::<f64>() / n;
+        let trend = |s: &SpeedSample| s.difference(|t| (t - centre).powi(2));
+        let trend_mean = samples.iter().map(trend).sum::<f64>() / n;
+        let yy = samples.iter().map(|s| s.speed * s.speed).sum::<f64>();
+        // Level and trend alone: a 2×2 least-squares fit.
+        let (mut s11, mut s12, mut s22, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for s in samples {
+            let b = trend(s);
+            s11 += 1.0;
+            s12 += b;
+            s22 += b * b;
+            y1 += s.speed;
+            y2 += b * s.speed;
+        }
+        let det = s11 * s22 - s12 * s12;
+        let baseline_rss = if det.abs() > f64::EPSILON * s11 * s22 {
+            let c0 = (s22 * y1 - s12 * y2) / det;
+            let c1 = (s11 * y2 - s12 * y1) / det;
+            yy - c0 * y1 - c1 * y2
+        } else {
+            yy - y1 * y1 / s11
+        };
+        Window {
+            samples,
+            centre,
+            trend_mean,
+            yy,
+            baseline_rss,
+        }
+    }
+
+    /// Least-squares coefficients (level, trend, cos-like, sin-like) and the residual sum of
+    /// squares at frequency `omega`.
+    fn solve(&self, omega: f64) -> (Vector4<f64>, f64) {
+        let mut ata = Matrix4::<f64>::zeros();
+        let mut aty = Vector4::<f64>::zeros();
+        for s in self.samples {
+            let b = Vector4::new(
+                1.0,
+                s.difference(|t| (t - self.centre).powi(2)),
+                s.difference(|t| (omega * t).sin() / omega),
+                s.difference(|t| -(omega * t).cos() / omega),
+            );
+            ata += b * b.transpose();
+            aty += b * s.speed;
+        }
+        match ata.cholesky() {
+            Some(ch) => {
+                let theta = ch.solve(&aty);
+                (theta, self.yy - theta.dot(&aty))
+            }
+            None => (Vector4::zeros(), self.yy),
+        }
+    }
+}
+
+/// Minimum of a function on [lo, hi] by golden-section search.
+fn golden_minimum(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let r = (5.0_f64.sqrt() - 1.0) / 2.0;
+    let mut x1 = hi - r * (hi - lo);
+    let mut x2 = lo + r * (hi - lo);
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..REFINE_ITERATIONS {
+        if f1 < f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - r * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + r * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    (lo + hi) / 2.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::dataset::central_difference;
+
+    #[test]
+    fn finds_frequency_and_amplitude_of_a_sampled_sinusoid() {
+        let tau: Vec<f64> = (0..2000).map(|i| 1.0 + i as f64 * 1e-3).collect();
+        // Stroke whose speed is 20 + 0.3·cos(80 τ + 0.4).
+        let y: Vec<f64> = tau
+            .iter()
+            .map(|t| 20.0 * t + 0.3 * (80.0 * t + 0.4).sin() / 80.0)
+            .collect();
+        let speed = central_difference(&tau, &y, 5);
+        let osc = fit_oscillation(&[&speed], 300.0).expect("oscillation");
+        assert!((osc.omega - 80.0).abs() < 1e-6, "omega {}", osc.omega);
+        assert!(
+            (osc.windows[0].amplitude - 0.3).abs() < 1e-6,
+            "{:?}",
+            osc.windows[0]
+        );
+        assert!(
+            (osc.windows[0].mean_speed - 20.0).abs() < 1e-6,
+            "{:?}",
+            osc.windows[0]
+        );
+    }
+
+    #[test]
+    fn a_steady_speed_without_oscillation_is_reported() {
+        let tau: Vec<f64> = (0..2000).map(|i| i as f64 * 1e-3).collect();
+        // A constant speed plus white pseudo-noise (splitmix64), which has no dominant tone.
+        let mut state = 7_u64;
+        let mut uniform = move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            (z ^ (z >> 31)) as f64 / u64::MAX as f64 - 0.5
+        };
+        let y: Vec<f64> = tau.iter().map(|t| 5.0 * t + 1e-4 * uniform()).collect();
+        let speed = central_difference(&tau, &y, 5);
+        let err = fit_oscillation(&[&speed], 300.0).expect_err("noise only");
+        assert!(matches!(err, IdentifyError::NoOscillation { .. }), "{err}");
+    }
+}

@@ -1,0 +1,270 @@
+//! The seed paper's identification from step-response characteristics (eqs. 8, 10-14).
+//!
+//! 1. Stroke from counts (eq. 8), speed by central difference.
+//! 2. Steady state (τ ≥ settle): mean speed y_M and one sinusoid frequency common to all
+//!    records by least squares; ω is that frequency, A_0 each record's amplitude.
+//! 3. Dead zone: on each side, the line y_M = G·(u_D − edge) through that side's steps; its
+//!    zero crossing is the edge (eq. 14's constants).
+//! 4. u_E from eq. 14; k1 = A_0/u_E (eq. 10) and k2/a = y_M/u_E − k1 (eq. 11), both as
+//!    least-squares ratios over all steps.
+//! 5. a from eq. 12 at every transient point whose exponential term is well resolved, taking
+//!    the median over points and steps (robust to the speed noise); k2 = (k2/a)·a (eq. 13).
+
+use super::dataset::{SpeedSample, StepRecord, Trace};
+use super::error::{IdentifyError, Side};
+use super::identified::{prepare, Identified, IdentifyOptions, Method, StepSummary};
+use super::model::{fit_error, DeadZone, PlantModel};
+use super::oscillation::fit_oscillation;
+
+/// Fewest speed samples a steady window must hold.
+const MIN_STEADY_SAMPLES: usize = 50;
+
+/// Eq. 12 uses points whose remaining exponential e^{−aτ} lies in this range: above it the
+/// term is swamped by the filter's start-up, below it by noise.
+const EXPONENTIAL_RANGE: (f64, f64) = (0.1, 0.9);
+
+/// Fewest eq. 12 points the estimate of a must rest on.
+const MIN_POLE_POINTS: usize = 10;
+
+/// Two step voltages closer than this count as the same voltage for the dead-zone lines, V.
+const DISTINCT_VOLTAGE_V: f64 = 0.01;
+
+/// Identifies eq. 9's model and eq. 14's dead zone with the paper's method and default options.
+pub fn identify_paper(records: &[StepRecord]) -> Result<Identified, IdentifyError> {
+    identify_paper_with(records, &IdentifyOptions::default())
+}
+
+/// Identifies eq. 9's model and eq. 14's dead zone with the paper's method.
+pub fn identify_paper_with(
+    records: &[StepRecord],
+    options: &IdentifyOptions,
+) -> Result<Identified, IdentifyError> {
+    let traces = prepare(records, options)?;
+    let windows = traces
+        .iter()
+        .map(|tr| steady_window(tr, options.settle_s))
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let plain_means: Vec<f64> = windows
+        .iter()
+        .map(|w| w.iter().map(|s| s.speed).sum::<f64>() / w.len() as f64)
+        .collect();
+    let moving: Vec<usize> = (0..traces.len())
+        .filter(|&i| plain_means[i].abs() >= options.stall_speed_mm_s)
+        .collect();
+    if moving.is_empty() {
+        return Err(IdentifyError::NoMotion {
+            records: traces.len(),
+            stall_speed_mm_s: options.stall_speed_mm_s,
+        });
+    }
+
+    // ω and A_0 from the steady oscillation; the filter passes ω with gain ≥ 2/π below this.
+    let dt = mean_interval(&traces);
+    let omega_max = std::f64::consts::PI / (2.0 * options.speed_half_span as f64 * dt);
+    let moving_windows: Vec<&[SpeedSample]> = moving.iter().map(|&i| windows[i]).collect();
+    let osc = fit_oscillation(&moving_windows, omega_max)?;
+    let omega = osc.omega;
+
+    let mut steps: Vec<StepSummary> = traces
+        .iter()
+        .zip(&plain_means)
+        .map(|(tr, &mean)| StepSummary {
+            record: tr.name.clone(),
+            voltage_v: tr.u_d,
+            mean_speed_mm_s: mean,
+            amplitude_mm_s: 0.0,
+            stalled: true,
+        })
+        .collect();
+    for (&i, fit) in moving.iter().zip(&osc.windows) {
+        steps[i].mean_speed_mm_s = fit.mean_speed;
+        steps[i].amplitude_mm_s = fit.amplitude;
+        steps[i].stalled = false;
+    }
+
+    let dead_zone = match options.dead_zone {
+        Some(dz) => dz,
+        None => DeadZone {
+            low_v: dead_zone_edge(&steps, Side::Negative)?,
+            high_v: dead_zone_edge(&steps, Side::Positive)?,
+        },
+    };
+    if dead_zone.low_v.is_nan() || dead_zone.high_v.is_nan() || dead_zone.low_v >= dead_zone.high_v
+    {
+        return Err(IdentifyError::degenerate(format!(
+            "dead-zone edges cross: low {} V, high {} V",
+            dead_zone.low_v, dead_zone.high_v
+        )));
+    }
+
+    // Eqs. 10 and 11 as least-squares ratios over the moving steps.
+    let mut uu = 0.0;
+    let mut au = 0.0;
+    let mut yu = 0.0;
+    let mut u_effective = Vec::with_capacity(moving.len());
+    for &i in &moving {
+        let s = &steps[i];
+        let u_e = dead_zone.effective_voltage(s.voltage_v);
+        if u_e == 0.0 || u_e.signum() != s.mean_speed_mm_s.signum() {
+            return Err(IdentifyError::BadRecord {
+                record: s.record.clone(),
+                reason: format!(
+                    "moves at {:.3} mm/s but its {} V step has effective voltage {u_e} V with \
+                     the dead zone {}..{} V",
+                    s.mean_speed_mm_s, s.voltage_v, dead_zone.low_v, dead_zone.high_v
+                ),
+            });
+        }
+        uu += u_e * u_e;
+        au += s.amplitude_mm_s * u_e.abs();
+        yu += s.mean_speed_mm_s * u_e;
+        u_effective.push(u_e);
+    }
+    let k1 = au / uu; // eq. 10
+    let k2_over_a = yu / uu - k1; // eq. 11
+    if k2_over_a.is_nan() || k2_over_a <= 0.0 {
+        return Err(IdentifyError::degenerate(format!(
+            "k2/a = {k2_over_a} from eq. 11 is not positive"
+        )));
+    }
+
+    // Eq. 12 at each well-resolved transient point, each step with its own eq. 11 ratio.
+    let mut poles = Vec::new();
+    for (&i, &u_e) in moving.iter().zip(&u_effective) {
+        let k2a_step = steps[i].mean_speed_mm_s / u_e - k1;
+        if k2a_step.is_nan() || k2a_step <= 0.0 {
+            return Err(IdentifyError::BadRecord {
+                record: steps[i].record.clone(),
+                reason: format!(
+                    "mean speed {:.3} mm/s leaves k2/a = {k2a_step} by eq. 11: the first-order \
+                     part would not move",
+                    steps[i].mean_speed_mm_s
+                ),
+            });
+        }
+        for s in &traces[i].speed {
+            if s.tau_lo <= 0.0 || s.tau >= options.settle_s {
+                continue;
+            }
+            // The second-order part's speed through the same difference: k1·(1 − cos ωτ).
+            let second = k1 * s.difference(|t| t - (omega * t).sin() / omega);
+            let remaining = 1.0 - (s.speed / u_e - second) / k2a_step;
+            if remaining > EXPONENTIAL_RANGE.0 && remaining < EXPONENTIAL_RANGE.1 {
+                poles.push(-remaining.ln() / s.tau);
+            }
+        }
+    }
+    if poles.len() < MIN_POLE_POINTS {
+        return Err(IdentifyError::degenerate(format!(
+            "only {} transient points resolve the exponential for eq. 12 (need \
+             {MIN_POLE_POINTS}): is the settle time {} s after the transient?",
+            poles.len(),
+            options.settle_s
+        )));
+    }
+    let a = median(&mut poles);
+    let k2 = k2_over_a * a; // eq. 13
+
+    let plant = PlantModel { a, omega, k1, k2 };
+    check_plant(&plant)?;
+    Ok(Identified {
+        method: Method::Paper,
+        plant,
+        dead_zone,
+        fit: fit_error(&traces, &plant, &dead_zone),
+        steps,
+    })
+}
+
+/// Speed samples wholly after the settle time.
+fn steady_window(tr: &Trace, settle_s: f64) -> Result<&[SpeedSample], IdentifyError> {
+    let start = tr.speed.partition_point(|s| s.tau_lo < settle_s);
+    let window = &tr.speed[start..];
+    if window.len() < MIN_STEADY_SAMPLES {
+        return Err(IdentifyError::BadRecord {
+            record: tr.name.clone(),
+            reason: format!(
+                "{} speed samples after the settle time {settle_s} s, need at least \
+                 {MIN_STEADY_SAMPLES}: record longer steps",
+                window.len()
+            ),
+        });
+    }
+    Ok(window)
+}
+
+/// Mean sampling interval over all traces, s.
+fn mean_interval(traces: &[Trace]) -> f64 {
+    let (span, n) = traces.iter().fold((0.0, 0usize), |(span, n), tr| {
+        match (tr.tau.first(), tr.tau.last()) {
+            (Some(f), Some(l)) if tr.tau.len() > 1 => (span + (l - f), n + tr.tau.len() - 1),
+            _ => (span, n),
+        }
+    });
+    span / n.max(1) as f64
+}
+
+/// The voltage at which one side's speed-vs-voltage line crosses zero.
+fn dead_zone_edge(steps: &[StepSummary], side: Side) -> Result<f64, IdentifyError> {
+    let points: Vec<(f64, f64)> = steps
+        .iter()
+        .filter(|s| {
+            !s.stalled
+                && match side {
+                    Side::Negative => s.voltage_v < 0.0,
+                    Side::Positive => s.voltage_v > 0.0,
+                }
+        })
+        .map(|s| (s.voltage_v, s.mean_speed_mm_s))
+        .collect();
+    let mut voltages: Vec<f64> = points.iter().map(|p| p.0).collect();
+    voltages.sort_by(f64::total_cmp);
+    voltages.dedup_by(|a, b| (*a - *b).abs() < DISTINCT_VOLTAGE_V);
+    if voltages.len() < 2 {
+        return Err(IdentifyError::TooFewSteps {
+            side,
+            found: voltages.len(),
+        });
+    }
+    let n = points.len() as f64;
+    let mu = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let suu: f64 = points.iter().map(|p| (p.0 - mu).powi(2)).sum();
+    let suy: f64 = points.iter().map(|p| (p.0 - mu) * (p.1 - my)).sum();
+    let gain = suy / suu;
+    if gain.is_nan() || gain <= 0.0 {
+        return Err(IdentifyError::degenerate(format!(
+            "{side} steps: speed does not grow with voltage (slope {gain} mm/s per V)"
+        )));
+    }
+    Ok(mu - my / gain)
+}
+
+/// Median of a non-empty slice (reorders it).
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        (values[n / 2 - 1] + values[n / 2]) / 2.0
+    }
+}
+
+/// Rejects a plant with non-finite or unphysical parameters.
+pub(crate) fn check_plant(p: &PlantModel) -> Result<(), IdentifyError> {
+    let ok = [p.a, p.omega, p.k1, p.k2].iter().all(|x| x.is_finite())
+        && p.a > 0.0
+        && p.omega > 0.0
+        && p.k1 >= 0.0
+        && p.k2 > 0.0;
+    if ok {
+        Ok(())
+    } else {
+        Err(IdentifyError::degenerate(format!(
+            "a = {}, ω = {}, k1 = {}, k2 = {}: need a, ω, k2 > 0 and k1 ≥ 0",
+            p.a, p.omega, p.k1, p.k2
+        )))
+    }
+}

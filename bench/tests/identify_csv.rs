@@ -1,0 +1,110 @@
+//! The step-record CSV format: what is accepted, and errors that name the offending line.
+
+use bench::identify::{ErrorKind, IdentifyError, Sample, StepRecord};
+
+fn parse(text: &str) -> Result<StepRecord, IdentifyError> {
+    StepRecord::from_csv_reader("step.csv", text.as_bytes())
+}
+
+fn malformed_line(err: &IdentifyError) -> u64 {
+    match err {
+        IdentifyError::Malformed { line, .. } => *line,
+        other => panic!("expected a malformed-line error, got {other}"),
+    }
+}
+
+#[test]
+fn a_count_that_is_not_an_integer_names_its_line() {
+    let err = parse("t_s,voltage_v,count\n0.000,0,10\n0.001,5,11\n0.002,5,12x\n0.003,5,13\n")
+        .expect_err("bad count");
+    assert_eq!(err.kind(), ErrorKind::Malformed);
+    assert_eq!(malformed_line(&err), 4);
+    let message = err.to_string();
+    assert!(message.contains("step.csv"), "{message}");
+    assert!(message.contains("line 4"), "{message}");
+    assert!(message.contains("12x"), "{message}");
+}
+
+#[test]
+fn a_row_with_a_missing_field_names_its_line() {
+    let err = parse("t_s,voltage_v,count\n0.000,0,10\n0.001,5\n").expect_err("short row");
+    assert_eq!(malformed_line(&err), 3);
+    assert!(err.to_string().contains("line 3"), "{err}");
+}
+
+#[test]
+fn a_wrong_header_names_line_1() {
+    let err = parse("time,volts,count\n0.0,0,1\n").expect_err("bad header");
+    assert_eq!(malformed_line(&err), 1);
+    assert!(err.to_string().contains("t_s,voltage_v,count"), "{err}");
+}
+
+#[test]
+fn time_that_does_not_increase_names_its_line() {
+    let err = parse("t_s,voltage_v,count\n0.000,0,10\n0.002,5,11\n0.002,5,12\n")
+        .expect_err("repeated time");
+    assert_eq!(malformed_line(&err), 4);
+}
+
+#[test]
+fn a_voltage_that_is_not_a_number_names_its_line() {
+    let err = parse("t_s,voltage_v,count\n0.000,0,10\n0.001,five,11\n").expect_err("bad voltage");
+    assert_eq!(malformed_line(&err), 3);
+}
+
+#[test]
+fn a_header_without_samples_is_an_error() {
+    let err = parse("t_s,voltage_v,count\n").expect_err("no samples");
+    assert_eq!(err.kind(), ErrorKind::Malformed);
+}
+
+fn record(voltages: &[f64]) -> StepRecord {
+    StepRecord {
+        name: "r".into(),
+        samples: voltages
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| Sample {
+                t_s: i as f64 * 1e-3,
+                voltage_v: v,
+                count: i as i32,
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn the_step_is_the_first_sample_of_the_final_voltage() {
+    let mut volts = vec![0.0; 10];
+    volts.extend([-7.5; 30]);
+    let step = record(&volts).step().expect("one step");
+    assert_eq!(step.index, 10);
+    assert_eq!(step.voltage_v, -7.5);
+    assert!((step.t0_s - 0.010).abs() < 1e-12);
+}
+
+#[test]
+fn a_record_with_two_steps_is_rejected() {
+    let mut volts = vec![0.0; 5];
+    volts.extend([3.0; 10]);
+    volts.extend([6.0; 30]);
+    let err = record(&volts).step().expect_err("two steps");
+    assert_eq!(err.kind(), ErrorKind::BadRecord);
+}
+
+#[test]
+fn a_record_ending_at_zero_volts_holds_no_step() {
+    let err = record(&[0.0; 40]).step().expect_err("no step");
+    assert_eq!(err.kind(), ErrorKind::BadRecord);
+}
+
+#[test]
+fn a_written_record_reads_back_identically() {
+    let mut volts = vec![0.0; 3];
+    volts.extend([12.0 * 20000.0 / 32767.0; 25]);
+    let original = record(&volts);
+    let mut csv = Vec::new();
+    original.write_csv(&mut csv).expect("write");
+    let back = StepRecord::from_csv_reader("r", csv.as_slice()).expect("read");
+    assert_eq!(back, original);
+}

@@ -1,0 +1,254 @@
+//! Both identification methods on synthetic step records made from the analytic step response
+//! of eq. 9 with eq. 16's constants and eq. 14's dead zone, quantised to whole encoder counts
+//! with seeded Gaussian measurement noise, sampled at 1 kHz.
+
+use bench::identify::{
+    identify_least_squares, identify_least_squares_with, identify_paper, identify_paper_with,
+    model_toml, run_identify, Calibration, DeadZone, ErrorKind, Identified, IdentifyArgs,
+    IdentifyError, IdentifyOptions, ModelChoice, PlantModel, Sample, Side, StepRecord,
+};
+
+/// Gaussian measurement noise on the encoder count before rounding, counts (1 count = 0.813 µm).
+const NOISE_COUNTS: f64 = 2.0;
+/// Sampling interval, s (1 kHz).
+const DT: f64 = 1e-3;
+/// Rest before the step, samples.
+const REST_SAMPLES: usize = 50;
+/// Record length, s.
+const DURATION_S: f64 = 3.0;
+/// Stroke at rest before each step, mm.
+const START_STROKE_MM: f64 = 100.0;
+/// The step voltages of the paper's experiment.
+const PAPER_STEPS_V: [f64; 6] = [-12.0, -10.0, -5.0, 5.0, 10.0, 12.0];
+
+/// splitmix64 with Box-Muller: a seeded Gaussian source with no dependency.
+struct Gaussian(u64);
+
+impl Gaussian {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn sample(&mut self) -> f64 {
+        let u1 = self.uniform().max(f64::MIN_POSITIVE);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+/// A step record from rest to `u_d` volts made from the analytic stroke response.
+fn synthetic_step(u_d: f64, noise_counts: f64, seed: u64) -> StepRecord {
+    let plant = PlantModel::paper();
+    let u_e = DeadZone::PAPER.effective_voltage(u_d);
+    let cal = Calibration::PAPER;
+    let mut noise = Gaussian(seed);
+    let n = (DURATION_S / DT).round() as usize + 1;
+    let samples = (0..n)
+        .map(|i| {
+            let tau = (i as f64 - REST_SAMPLES as f64) * DT;
+            let stroke = START_STROKE_MM + plant.stroke_step_response(u_e, tau);
+            let counts =
+                (stroke - cal.offset_mm) / cal.mm_per_count + noise_counts * noise.sample();
+            Sample {
+                t_s: i as f64 * DT,
+                voltage_v: if i >= REST_SAMPLES { u_d } else { 0.0 },
+                count: counts.round() as i32,
+            }
+        })
+        .collect();
+    StepRecord {
+        name: format!("synthetic {u_d:+} V"),
+        samples,
+    }
+}
+
+/// The paper's six steps, each through a CSV round trip as a recorder would store it.
+fn paper_steps(noise_counts: f64, seed: u64) -> Vec<StepRecord> {
+    PAPER_STEPS_V
+        .iter()
+        .enumerate()
+        .map(|(i, &u)| {
+            let record = synthetic_step(u, noise_counts, seed + i as u64);
+            let mut csv = Vec::new();
+            record.write_csv(&mut csv).expect("write CSV");
+            StepRecord::from_csv_reader(record.name.clone(), csv.as_slice()).expect("read CSV")
+        })
+        .collect()
+}
+
+fn assert_within(what: &str, got: f64, want: f64, relative: f64) {
+    let err = (got - want).abs() / want.abs();
+    assert!(
+        err <= relative,
+        "{what}: got {got}, want {want} (error {:.2} % > {:.2} %)",
+        err * 100.0,
+        relative * 100.0
+    );
+}
+
+fn assert_recovers_paper_model(id: &Identified) {
+    let truth = PlantModel::paper();
+    assert_within("a", id.plant.a, truth.a, 0.03);
+    assert_within("omega", id.plant.omega, truth.omega, 0.03);
+    assert_within("k1", id.plant.k1, truth.k1, 0.03);
+    assert_within("k2", id.plant.k2, truth.k2, 0.03);
+    let dz = DeadZone::PAPER;
+    assert!(
+        (id.dead_zone.low_v - dz.low_v).abs() <= 0.05,
+        "low edge {} V, want {} V",
+        id.dead_zone.low_v,
+        dz.low_v
+    );
+    assert!(
+        (id.dead_zone.high_v - dz.high_v).abs() <= 0.05,
+        "high edge {} V, want {} V",
+        id.dead_zone.high_v,
+        dz.high_v
+    );
+}
+
+/// Stroke RMS the measurement itself carries: Gaussian noise plus rounding, in mm.
+fn measurement_rms_mm(noise_counts: f64) -> f64 {
+    (noise_counts * noise_counts + 1.0 / 12.0).sqrt() * Calibration::PAPER.mm_per_count
+}
+
+#[test]
+fn paper_method_recovers_eq_16_constants_and_dead_zone_from_noisy_steps() {
+    let records = paper_steps(NOISE_COUNTS, 1);
+    let id = identify_paper(&records).expect("paper method");
+    assert_recovers_paper_model(&id);
+    assert!(id.steps.iter().all(|s| !s.stalled));
+}
+
+#[test]
+fn least_squares_from_the_paper_estimate_recovers_eq_16_constants_and_dead_zone() {
+    let records = paper_steps(NOISE_COUNTS, 1);
+    let paper = identify_paper(&records).expect("paper method");
+    let fitted = identify_least_squares(&records, &paper).expect("least squares");
+    assert_recovers_paper_model(&fitted);
+}
+
+#[test]
+fn least_squares_fits_the_stroke_down_to_the_measurement_noise() {
+    let records = paper_steps(NOISE_COUNTS, 1);
+    let paper = identify_paper(&records).expect("paper method");
+    let fitted = identify_least_squares(&records, &paper).expect("least squares");
+    let floor = measurement_rms_mm(NOISE_COUNTS);
+    assert!(
+        fitted.fit.stroke_rms_mm <= 1.05 * floor,
+        "stroke RMS {} mm, measurement noise {floor} mm",
+        fitted.fit.stroke_rms_mm
+    );
+    assert!(fitted.fit.stroke_rms_mm <= paper.fit.stroke_rms_mm);
+    assert!(fitted.fit.speed_rms_mm_s <= paper.fit.speed_rms_mm_s * 1.001);
+}
+
+#[test]
+fn a_step_inside_the_dead_zone_is_reported_stalled_and_left_out() {
+    let mut records = paper_steps(NOISE_COUNTS, 11);
+    records.push(synthetic_step(1.0, NOISE_COUNTS, 99));
+    let id = identify_paper(&records).expect("paper method");
+    let stalled: Vec<f64> = id
+        .steps
+        .iter()
+        .filter(|s| s.stalled)
+        .map(|s| s.voltage_v)
+        .collect();
+    assert_eq!(stalled, vec![1.0]);
+    assert_recovers_paper_model(&id);
+}
+
+#[test]
+fn known_dead_zone_lets_two_steps_identify_the_dynamics() {
+    let records = vec![
+        synthetic_step(-12.0, NOISE_COUNTS, 21),
+        synthetic_step(10.0, NOISE_COUNTS, 22),
+    ];
+    let options = IdentifyOptions {
+        dead_zone: Some(DeadZone::PAPER),
+        ..IdentifyOptions::default()
+    };
+    let paper = identify_paper_with(&records, &options).expect("paper method");
+    let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
+    for id in [&paper, &fitted] {
+        assert_eq!(id.dead_zone, DeadZone::PAPER);
+        assert_recovers_paper_model(id);
+    }
+}
+
+#[test]
+fn one_voltage_per_side_cannot_locate_the_dead_zone() {
+    let records = vec![
+        synthetic_step(-12.0, NOISE_COUNTS, 31),
+        synthetic_step(5.0, NOISE_COUNTS, 32),
+        synthetic_step(12.0, NOISE_COUNTS, 33),
+    ];
+    let err = identify_paper(&records).expect_err("one negative step");
+    assert_eq!(err.kind(), ErrorKind::Insufficient);
+    assert!(
+        matches!(
+            err,
+            IdentifyError::TooFewSteps {
+                side: Side::Negative,
+                found: 1
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn model_toml_uses_the_platform_config_key_names() {
+    let records = paper_steps(NOISE_COUNTS, 1);
+    let paper = identify_paper(&records).expect("paper method");
+    let text = model_toml(&paper, records.len()).expect("serialise");
+    let value: toml::Table = toml::from_str(&text).expect("parse model TOML");
+    let plant = value["plant"].as_table().expect("[plant]");
+    let actuator = value["actuator"].as_table().expect("[actuator]");
+    assert_eq!(plant["a"].as_float(), Some(paper.plant.a));
+    assert_eq!(plant["omega"].as_float(), Some(paper.plant.omega));
+    assert_eq!(plant["k1"].as_float(), Some(paper.plant.k1));
+    assert_eq!(plant["k2"].as_float(), Some(paper.plant.k2));
+    assert_eq!(
+        actuator["dead_zone_low_v"].as_float(),
+        Some(paper.dead_zone.low_v)
+    );
+    assert_eq!(
+        actuator["dead_zone_high_v"].as_float(),
+        Some(paper.dead_zone.high_v)
+    );
+}
+
+#[test]
+fn run_identify_reads_csv_files_and_writes_the_model_file() {
+    let dir = std::env::temp_dir().join(format!("bench-identify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut paths = Vec::new();
+    for (i, record) in paper_steps(NOISE_COUNTS, 41).iter().enumerate() {
+        let path = dir.join(format!("step{i}.csv"));
+        let file = std::fs::File::create(&path).expect("create CSV");
+        record.write_csv(file).expect("write CSV");
+        paths.push(path);
+    }
+    let out = dir.join("model.toml");
+    let args = IdentifyArgs {
+        records: paths,
+        config: Some(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml").into()),
+        out: Some(out.clone()),
+        model: ModelChoice::LeastSquares,
+        settle_s: 1.0,
+        speed_half_span: 5,
+        dead_zone_low_v: None,
+        dead_zone_high_v: None,
+    };
+    run_identify(&args).expect("run_identify");
+    let text = std::fs::read_to_string(&out).expect("model file");
+    let model: bench::identify::ModelFile = toml::from_str(&text).expect("model TOML");
+    std::fs::remove_dir_all(&dir).expect("clean temp dir");
+    assert_within("a", model.plant.a, PlantModel::paper().a, 0.03);
+    assert!((model.dead_zone().high_v - DeadZone::PAPER.high_v).abs() <= 0.05);
+}
