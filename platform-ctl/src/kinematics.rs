@@ -832,6 +832,26 @@ mod tests {
     }
 
     #[test]
+    fn warm_start_one_period_away_takes_fewer_steps_than_home() {
+        let g = geometry();
+        let pose = Pose::new(40.0, -30.0, 380.0, 0.10, -0.08, 0.15);
+        let strokes = g.strokes(&pose).unwrap();
+        let near = g
+            .forward(
+                &strokes,
+                &Pose::new(40.5, -30.5, 380.5, 0.105, -0.085, 0.155),
+            )
+            .unwrap();
+        let home = g.forward(&strokes, &g.home_pose()).unwrap();
+        println!(
+            "iterations: nearby {}, home {}",
+            near.iterations, home.iterations
+        );
+        assert!(near.iterations < home.iterations);
+        assert!(pose_error_mm(&near.pose, &home.pose) < 1e-9);
+    }
+
+    #[test]
     fn start_at_the_exact_pose_takes_no_step() {
         let g = geometry();
         let strokes = g.strokes(&g.home_pose()).unwrap();
