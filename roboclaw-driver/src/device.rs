@@ -23,7 +23,10 @@ pub struct Frame {
 /// A gap of more than 10 ms drops a partial frame (the controller's own rule). A frame with a
 /// bad CRC, an unknown command or undecodable fields yields nothing, like the controller,
 /// which answers nothing; a byte that cannot start or continue a frame is skipped, and an
-/// unknown command byte that is itself an address starts a new frame.
+/// unknown command byte that is itself an address starts a new frame. Where firmware versions
+/// differ in length (cmd 57: 4 or 5 data bytes) the first length whose CRC checks wins; a
+/// 5-byte frame whose fifth byte equals the high byte of the 4-byte form's CRC therefore reads
+/// as the 4-byte form (an ambiguity of the protocol itself, one offset value in 256).
 #[derive(Debug, Clone, Default)]
 pub struct FrameDecoder {
     buf: [u8; MAX_REQUEST_LEN],

@@ -687,3 +687,41 @@ fn device_side_refuses_a_reply_of_the_wrong_shape() {
         Ok(Response::Data(Reply::Voltage(120)))
     );
 }
+
+#[test]
+fn five_byte_battery_limits_ending_in_the_short_crc_high_byte_read_as_the_short_form() {
+    // 83 39 CA CE 46 83 has CRC 0x5E2A; with auto offset 0x5E the 5-byte frame's first 8 bytes
+    // are a valid 4-byte frame, and the controller rule "first CRC that checks" takes it.
+    let long = Request::SetMainBatteryLimits {
+        min: 0xCACE,
+        max: 0x4683,
+        auto_offset: Some(0x5E),
+    };
+    let frame = long.to_frame(0x83);
+    assert_eq!(frame, hex("83 39 CA CE 46 83 5E 2A 00"));
+    let short = Request::SetMainBatteryLimits {
+        min: 0xCACE,
+        max: 0x4683,
+        auto_offset: None,
+    };
+    assert_eq!(
+        decode_all(&frame),
+        vec![Frame {
+            address: 0x83,
+            request: short
+        }]
+    );
+    // Any other offset keeps its 5-byte meaning.
+    let other = Request::SetMainBatteryLimits {
+        min: 0xCACE,
+        max: 0x4683,
+        auto_offset: Some(0),
+    };
+    assert_eq!(
+        decode_all(&other.to_frame(0x83)),
+        vec![Frame {
+            address: 0x83,
+            request: other
+        }]
+    );
+}
