@@ -8,6 +8,7 @@ pub mod calibration;
 pub mod channel;
 pub mod counter;
 pub mod memory;
+pub mod roboclaw;
 
 pub use calibration::{
     Calibration, CalibrationError, CalibrationErrorKind, CalibrationFit, EQ8_MM_PER_COUNT,
@@ -16,3 +17,4 @@ pub use calibration::{
 pub use channel::Channel;
 pub use counter::{delta, DualEncoderCounter, EncoderCounter, Error, ErrorKind, ErrorType};
 pub use memory::{MemoryCounter, MemoryDualCounter};
+pub use roboclaw::{RoboClawEncoder, RoboClawEncoders};
