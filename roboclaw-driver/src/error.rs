@@ -139,9 +139,9 @@ pub enum Error {
     /// A request the protocol cannot carry (a duty of -32768, a watchdog above 25.5 s, ...).
     #[error("invalid argument: {0}")]
     InvalidArgument(CodecError),
-    /// The port failed.
+    /// The port failed (its message is part of this one, so it is not repeated as a source).
     #[error("serial port error: {0}")]
-    Io(#[source] TransportError),
+    Io(TransportError),
     /// The port went away.
     #[error("serial port disconnected")]
     Disconnected,

@@ -16,12 +16,18 @@ pub enum TransportErrorKind {
 /// A failure of the port itself (not of the protocol).
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
-    /// An I/O error, keeping its `io::ErrorKind`.
+    /// An I/O error, keeping its `io::ErrorKind` (its message is this error's message).
     #[error("{0}")]
-    Io(#[from] io::Error),
+    Io(io::Error),
     /// The port went away.
     #[error("port disconnected")]
     Disconnected,
+}
+
+impl From<io::Error> for TransportError {
+    fn from(e: io::Error) -> Self {
+        TransportError::Io(e)
+    }
 }
 
 impl TransportError {

@@ -1,0 +1,241 @@
+//! `roboclaw`: diagnostic CLI for RoboClaw controllers over packet serial.
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use clap::{Parser, Subcommand, ValueEnum};
+use roboclaw_driver::{Client, ErrorKind, SerialTransport, Status};
+use serde_json::json;
+
+/// First and last address `scan` probes.
+const SCAN_ADDRESSES: core::ops::RangeInclusive<u8> = 0x80..=0x87;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "roboclaw",
+    version,
+    about = "RoboClaw packet-serial diagnostics"
+)]
+struct Cli {
+    /// Serial port (e.g. /dev/ttyACM0, or a pty).
+    #[arg(long)]
+    port: String,
+    /// Baud rate (ignored by USB controllers, used by TTL and ptys).
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// Controller address, 0x80..0x87.
+    #[arg(long, default_value = "0x80", value_parser = parse_address)]
+    address: u8,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Reply timeout per attempt, in milliseconds.
+    #[arg(long, default_value_t = 20)]
+    timeout_ms: u64,
+    /// Extra attempts after the first.
+    #[arg(long, default_value_t = 2)]
+    retries: u32,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Firmware version (cmd 21).
+    Version,
+    /// Status and warning flags (cmd 90).
+    Status,
+    /// Both encoder counts (cmd 78).
+    Encoders,
+    /// Both average speeds in counts/s (cmd 108).
+    Speeds,
+    /// Main and logic battery voltages (cmds 24, 25).
+    Battery,
+    /// Motor currents in amps (cmd 49).
+    Currents,
+    /// Drive one motor at a duty of -32767..=32767 (cmds 32, 33).
+    Duty {
+        /// Which motor.
+        motor: Motor,
+        /// Duty, +-32767 = +-100 % of the supply.
+        #[arg(allow_negative_numbers = true, value_parser = clap::value_parser!(i16).range(-32767..=32767))]
+        value: i16,
+    },
+    /// Both motors to duty 0 (cmd 34).
+    Stop,
+    /// Reset both encoders to zero (cmd 20).
+    ResetEncoders,
+    /// Probe 0x80..0x87 and list who answers (cmd 21).
+    Scan,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Motor {
+    M1,
+    M2,
+}
+
+fn parse_address(s: &str) -> Result<u8, String> {
+    let value = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(hex) => u8::from_str_radix(hex, 16),
+        None => s.parse::<u8>(),
+    }
+    .map_err(|e| format!("not an address: {e}"))?;
+    if SCAN_ADDRESSES.contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("address {value:#04X} is outside 0x80..0x87"))
+    }
+}
+
+fn flag_list(s: Status) -> Vec<&'static str> {
+    s.flag_names().collect()
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let mut client = Client::builder()
+        .timeout(Duration::from_millis(cli.timeout_ms))
+        .retries(cli.retries)
+        .open(&cli.port, cli.baud)
+        .with_context(|| format!("cannot open {}", cli.port))?;
+    let a = cli.address;
+    let addr = format!("{a:#04X}");
+    let (text, value) = match cli.command {
+        Cmd::Version => {
+            let v = client.read_version(a)?;
+            (v.clone(), json!({ "address": addr, "version": v }))
+        }
+        Cmd::Status => {
+            let s = client.read_status(a)?;
+            let (errors, warnings) = (flag_list(s.errors()), flag_list(s.warnings()));
+            let text = format!(
+                "status {:#010X}\nerrors: {}\nwarnings: {}",
+                s.bits(),
+                if errors.is_empty() {
+                    "none".into()
+                } else {
+                    errors.join(", ")
+                },
+                if warnings.is_empty() {
+                    "none".into()
+                } else {
+                    warnings.join(", ")
+                },
+            );
+            let value = json!({
+                "address": addr, "status": s.bits(), "errors": errors, "warnings": warnings,
+            });
+            (text, value)
+        }
+        Cmd::Encoders => {
+            let (m1, m2) = client.read_encoders(a)?;
+            (
+                format!("m1 {m1}\nm2 {m2}"),
+                json!({ "address": addr, "m1": m1, "m2": m2 }),
+            )
+        }
+        Cmd::Speeds => {
+            let (m1, m2) = client.read_average_speeds(a)?;
+            (
+                format!("m1 {m1} counts/s\nm2 {m2} counts/s"),
+                json!({ "address": addr, "m1_counts_per_s": m1, "m2_counts_per_s": m2 }),
+            )
+        }
+        Cmd::Battery => {
+            let main = client.read_main_battery(a)?;
+            let logic = client.read_logic_battery(a)?;
+            (
+                format!("main {main:.1} V\nlogic {logic:.1} V"),
+                json!({ "address": addr, "main_v": main, "logic_v": logic }),
+            )
+        }
+        Cmd::Currents => {
+            let (m1, m2) = client.read_currents(a)?;
+            (
+                format!("m1 {m1:.2} A\nm2 {m2:.2} A"),
+                json!({ "address": addr, "m1_a": m1, "m2_a": m2 }),
+            )
+        }
+        Cmd::Duty { motor, value } => {
+            match motor {
+                Motor::M1 => client.duty_m1(a, value)?,
+                Motor::M2 => client.duty_m2(a, value)?,
+            }
+            let m = match motor {
+                Motor::M1 => "m1",
+                Motor::M2 => "m2",
+            };
+            (
+                format!("{m} duty {value}"),
+                json!({ "address": addr, "motor": m, "duty": value }),
+            )
+        }
+        Cmd::Stop => {
+            client.stop(a)?;
+            (
+                "stopped".into(),
+                json!({ "address": addr, "stopped": true }),
+            )
+        }
+        Cmd::ResetEncoders => {
+            client.reset_encoders(a)?;
+            (
+                "encoders reset".into(),
+                json!({ "address": addr, "reset": true }),
+            )
+        }
+        Cmd::Scan => scan(&mut client, &cli.port)?,
+    };
+    if cli.json {
+        println!("{value}");
+    } else {
+        println!("{text}");
+    }
+    Ok(())
+}
+
+fn scan(
+    client: &mut Client<SerialTransport>,
+    port: &str,
+) -> anyhow::Result<(String, serde_json::Value)> {
+    let mut found = Vec::new();
+    for a in SCAN_ADDRESSES {
+        match client.read_version(a) {
+            Ok(v) => found.push((a, v)),
+            Err(e) if e.kind() == ErrorKind::Timeout => {}
+            Err(e) => return Err(e).with_context(|| format!("probing {a:#04X}")),
+        }
+    }
+    if found.is_empty() {
+        bail!("no controller answered on {port} (0x80..0x87)");
+    }
+    let text = found
+        .iter()
+        .map(|(a, v)| format!("{a:#04X} {v}"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let list: Vec<_> = found
+        .iter()
+        .map(|(a, v)| json!({ "address": format!("{a:#04X}"), "version": v }))
+        .collect();
+    Ok((text, json!({ "controllers": list })))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // Library warnings would add lines to the one-line error; show them only when asked.
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("off"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("roboclaw: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
