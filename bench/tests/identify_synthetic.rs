@@ -148,6 +148,27 @@ fn least_squares_fits_the_stroke_down_to_the_measurement_noise() {
 }
 
 #[test]
+fn least_squares_converges_from_a_start_several_percent_off() {
+    let records = paper_steps(NOISE_COUNTS, 5);
+    let truth = PlantModel::paper();
+    let start = Identified {
+        plant: PlantModel {
+            a: truth.a * 1.15,
+            omega: truth.omega * 1.002,
+            k1: truth.k1 * 0.8,
+            k2: truth.k2 * 0.9,
+        },
+        dead_zone: DeadZone {
+            low_v: DeadZone::PAPER.low_v - 0.2,
+            high_v: DeadZone::PAPER.high_v + 0.2,
+        },
+        ..identify_paper(&records).expect("paper method")
+    };
+    let fitted = identify_least_squares(&records, &start).expect("least squares");
+    assert_recovers_paper_model(&fitted);
+}
+
+#[test]
 fn a_step_inside_the_dead_zone_is_reported_stalled_and_left_out() {
     let mut records = paper_steps(NOISE_COUNTS, 11);
     records.push(synthetic_step(1.0, NOISE_COUNTS, 99));

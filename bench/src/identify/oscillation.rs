@@ -20,6 +20,10 @@ const MIN_PERIODS: f64 = 3.0;
 /// Grid points per main-lobe half-width (π / window length) of the periodogram.
 const GRID_PER_LOBE: f64 = 4.0;
 
+/// Offsets, in main lobes (2π / window length), of the frequencies that sample the noise
+/// around the oscillation.
+const NOISE_LOBES: [f64; 4] = [3.0, 4.0, 5.0, 6.0];
+
 /// Golden-section iterations refining the grid's best frequency.
 const REFINE_ITERATIONS: usize = 60;
 
@@ -28,7 +32,7 @@ const REFINE_ITERATIONS: usize = 60;
 pub(crate) struct WindowFit {
     /// Mean of the fitted non-oscillating part over the window, mm/s.
     pub mean_speed: f64,
-    /// Amplitude A_0 of the speed oscillation, mm/s.
+    /// Amplitude A_0 of the speed oscillation with the noise's share removed, mm/s.
     pub amplitude: f64,
 }
 
@@ -95,9 +99,10 @@ pub(crate) fn fit_oscillation(
         .iter()
         .map(|w| {
             let (theta, _) = w.solve(omega);
+            let power = theta[2] * theta[2] + theta[3] * theta[3];
             WindowFit {
                 mean_speed: theta[0] + theta[1] * w.trend_mean,
-                amplitude: theta[2].hypot(theta[3]),
+                amplitude: (power - w.noise_power(omega)).max(0.0).sqrt(),
             }
         })
         .collect();
@@ -183,6 +188,33 @@ impl<'a> Window<'a> {
     }
 }
 
+impl Window<'_> {
+    /// Expected c² + s² that noise alone puts into a sinusoid fit at `omega`: the mean fitted
+    /// power at frequencies a few main lobes away on both sides, where the noise spectrum is
+    /// nearly the same but the oscillation is absent. Subtracting it removes the upward bias
+    /// of an amplitude taken as √(c² + s²) from noisy data.
+    fn noise_power(&self, omega: f64) -> f64 {
+        let lobe = 2.0 * std::f64::consts::PI / span(self.samples);
+        let mut total = 0.0;
+        let mut n = 0;
+        for k in NOISE_LOBES {
+            for side in [-1.0, 1.0] {
+                let probe = omega + side * k * lobe;
+                if probe > lobe {
+                    let (theta, _) = self.solve(probe);
+                    total += theta[2] * theta[2] + theta[3] * theta[3];
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            0.0
+        } else {
+            total / f64::from(n)
+        }
+    }
+}
+
 /// Minimum of a function on [lo, hi] by golden-section search.
 fn golden_minimum(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
     let r = (5.0_f64.sqrt() - 1.0) / 2.0;
@@ -223,8 +255,9 @@ mod tests {
         let speed = central_difference(&tau, &y, 5);
         let osc = fit_oscillation(&[&speed], 300.0).expect("oscillation");
         assert!((osc.omega - 80.0).abs() < 1e-6, "omega {}", osc.omega);
+        // The noise probes a few lobes away see a sliver of the tone's leakage (~1e-5).
         assert!(
-            (osc.windows[0].amplitude - 0.3).abs() < 1e-6,
+            (osc.windows[0].amplitude - 0.3).abs() < 1e-4,
             "{:?}",
             osc.windows[0]
         );

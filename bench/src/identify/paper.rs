@@ -23,6 +23,9 @@ const MIN_STEADY_SAMPLES: usize = 50;
 /// term is swamped by the filter's start-up, below it by noise.
 const EXPONENTIAL_RANGE: (f64, f64) = (0.1, 0.9);
 
+/// Passes that reselect eq. 12's points by time around the previous estimate of a.
+const POLE_PASSES: usize = 4;
+
 /// Fewest eq. 12 points the estimate of a must rest on.
 const MIN_POLE_POINTS: usize = 10;
 
@@ -129,8 +132,9 @@ pub fn identify_paper_with(
         )));
     }
 
-    // Eq. 12 at each well-resolved transient point, each step with its own eq. 11 ratio.
-    let mut poles = Vec::new();
+    // Eq. 12's remaining exponential at every transient point, each step with its own eq. 11
+    // ratio.
+    let mut points = Vec::new();
     for (&i, &u_e) in moving.iter().zip(&u_effective) {
         let k2a_step = steps[i].mean_speed_mm_s / u_e - k1;
         if k2a_step.is_nan() || k2a_step <= 0.0 {
@@ -149,21 +153,14 @@ pub fn identify_paper_with(
             }
             // The second-order part's speed through the same difference: k1·(1 − cos ωτ).
             let second = k1 * s.difference(|t| t - (omega * t).sin() / omega);
-            let remaining = 1.0 - (s.speed / u_e - second) / k2a_step;
-            if remaining > EXPONENTIAL_RANGE.0 && remaining < EXPONENTIAL_RANGE.1 {
-                poles.push(-remaining.ln() / s.tau);
-            }
+            points.push(TransientPoint {
+                tau: s.tau,
+                half_span: (s.tau_hi - s.tau_lo) / 2.0,
+                remaining: 1.0 - (s.speed / u_e - second) / k2a_step,
+            });
         }
     }
-    if poles.len() < MIN_POLE_POINTS {
-        return Err(IdentifyError::degenerate(format!(
-            "only {} transient points resolve the exponential for eq. 12 (need \
-             {MIN_POLE_POINTS}): is the settle time {} s after the transient?",
-            poles.len(),
-            options.settle_s
-        )));
-    }
-    let a = median(&mut poles);
+    let a = pole_from_transient(&points, options.settle_s)?;
     let k2 = k2_over_a * a; // eq. 13
 
     let plant = PlantModel { a, omega, k1, k2 };
@@ -175,6 +172,60 @@ pub fn identify_paper_with(
         fit: fit_error(&traces, &plant, &dead_zone),
         steps,
     })
+}
+
+/// One transient speed sample seen through eq. 12: the share e^{−aτ} of the first-order
+/// part's speed still to come, as measured (through the central difference).
+struct TransientPoint {
+    tau: f64,
+    half_span: f64,
+    remaining: f64,
+}
+
+/// The pole a from eq. 12's points: a = −ln(e^{−aτ})/τ at each point, the median over all.
+///
+/// A first pass keeps the points whose measured remainder lies well inside (0, 1); selecting
+/// on the noisy value itself biases a low, so later passes select by time instead (the points
+/// where the previous estimate puts the remainder in that range), keep every point so chosen
+/// (a remainder pushed to ≤ 0 by noise counts as an infinite pole, which the median absorbs)
+/// and divide out the central difference's gain sinh(a·h)/(a·h) on the exponential.
+fn pole_from_transient(points: &[TransientPoint], settle_s: f64) -> Result<f64, IdentifyError> {
+    let (low, high) = EXPONENTIAL_RANGE;
+    let mut poles: Vec<f64> = points
+        .iter()
+        .filter(|p| p.remaining > low && p.remaining < high)
+        .map(|p| -p.remaining.ln() / p.tau)
+        .collect();
+    if poles.len() < MIN_POLE_POINTS {
+        return Err(IdentifyError::degenerate(format!(
+            "only {} transient points resolve the exponential for eq. 12 (need \
+             {MIN_POLE_POINTS}): is the settle time {settle_s} s after the transient?",
+            poles.len()
+        )));
+    }
+    let mut a = median(&mut poles);
+    for _ in 0..POLE_PASSES {
+        let (tau_min, tau_max) = (-high.ln() / a, -low.ln() / a);
+        let mut poles: Vec<f64> = points
+            .iter()
+            .filter(|p| p.tau >= tau_min && p.tau <= tau_max)
+            .map(|p| {
+                let x = a * p.half_span;
+                let gain = x.sinh() / x;
+                let remaining = p.remaining / gain;
+                if remaining > 0.0 {
+                    -remaining.ln() / p.tau
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
+        if poles.len() < MIN_POLE_POINTS {
+            break;
+        }
+        a = median(&mut poles);
+    }
+    Ok(a)
 }
 
 /// Speed samples wholly after the settle time.
