@@ -12,8 +12,8 @@ use bench::identify::{
 const NOISE_COUNTS: f64 = 2.0;
 /// Sampling interval, s (1 kHz).
 const DT: f64 = 1e-3;
-/// Rest before the step, samples.
-const REST_SAMPLES: usize = 50;
+/// Rest before the step, s.
+const REST_S: f64 = 0.05;
 /// Record length, s.
 const DURATION_S: f64 = 3.0;
 /// Stroke at rest before each step, mm.
@@ -40,22 +40,28 @@ impl Gaussian {
     }
 }
 
-/// A step record from rest to `u_d` volts made from the analytic stroke response.
+/// A step record from rest to `u_d` volts made from the analytic stroke response at 1 kHz.
 fn synthetic_step(u_d: f64, noise_counts: f64, seed: u64) -> StepRecord {
+    synthetic_step_sampled(u_d, noise_counts, seed, DT)
+}
+
+/// A step record sampled every `dt` seconds, at rest for [`REST_S`] before the step.
+fn synthetic_step_sampled(u_d: f64, noise_counts: f64, seed: u64, dt: f64) -> StepRecord {
     let plant = PlantModel::paper();
     let u_e = DeadZone::PAPER.effective_voltage(u_d);
     let cal = Calibration::PAPER;
     let mut noise = Gaussian(seed);
-    let n = (DURATION_S / DT).round() as usize + 1;
+    let n = (DURATION_S / dt).round() as usize + 1;
+    let rest = (REST_S / dt).round() as usize;
     let samples = (0..n)
         .map(|i| {
-            let tau = (i as f64 - REST_SAMPLES as f64) * DT;
+            let tau = (i as f64 - rest as f64) * dt;
             let stroke = START_STROKE_MM + plant.stroke_step_response(u_e, tau);
             let counts =
                 (stroke - cal.offset_mm) / cal.mm_per_count + noise_counts * noise.sample();
             Sample {
-                t_s: i as f64 * DT,
-                voltage_v: if i >= REST_SAMPLES { u_d } else { 0.0 },
+                t_s: i as f64 * dt,
+                voltage_v: if i >= rest { u_d } else { 0.0 },
                 count: counts.round() as i32,
             }
         })
@@ -169,6 +175,19 @@ fn least_squares_converges_from_a_start_several_percent_off() {
 }
 
 #[test]
+fn both_methods_work_on_records_sampled_at_the_100_hz_control_rate() {
+    let records: Vec<StepRecord> = PAPER_STEPS_V
+        .iter()
+        .enumerate()
+        .map(|(i, &u)| synthetic_step_sampled(u, NOISE_COUNTS, 50 + i as u64, 0.01))
+        .collect();
+    let paper = identify_paper(&records).expect("paper method");
+    assert_recovers_paper_model(&paper);
+    let fitted = identify_least_squares(&records, &paper).expect("least squares");
+    assert_recovers_paper_model(&fitted);
+}
+
+#[test]
 fn a_step_inside_the_dead_zone_is_reported_stalled_and_left_out() {
     let mut records = paper_steps(NOISE_COUNTS, 11);
     records.push(synthetic_step(1.0, NOISE_COUNTS, 99));
@@ -262,7 +281,7 @@ fn run_identify_reads_csv_files_and_writes_the_model_file() {
         out: Some(out.clone()),
         model: ModelChoice::LeastSquares,
         settle_s: 1.0,
-        speed_half_span: 5,
+        speed_half_span_s: 0.005,
         dead_zone_low_v: None,
         dead_zone_high_v: None,
     };

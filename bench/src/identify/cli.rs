@@ -39,9 +39,9 @@ pub struct IdentifyArgs {
     /// Time after each step from which the response counts as steady, s.
     #[arg(long, default_value_t = IdentifyOptions::default().settle_s)]
     pub settle_s: f64,
-    /// Half-span of the central difference giving speed from stroke, samples.
-    #[arg(long, default_value_t = IdentifyOptions::default().speed_half_span)]
-    pub speed_half_span: usize,
+    /// Half-span of the central difference giving speed from stroke, s (at least one sample).
+    #[arg(long, default_value_t = IdentifyOptions::default().speed_half_span_s)]
+    pub speed_half_span_s: f64,
     /// Known low dead-zone edge, V (with --dead-zone-high-v: edges are then not fitted).
     #[arg(long, requires = "dead_zone_high_v", allow_hyphen_values = true)]
     pub dead_zone_low_v: Option<f64>,
@@ -76,7 +76,7 @@ pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
     let options = IdentifyOptions {
         calibration,
         settle_s: args.settle_s,
-        speed_half_span: args.speed_half_span,
+        speed_half_span_s: args.speed_half_span_s,
         dead_zone,
         ..IdentifyOptions::default()
     };

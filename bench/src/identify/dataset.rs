@@ -268,6 +268,8 @@ pub(crate) struct Trace {
     pub tau: Vec<f64>,
     /// Stroke from eq. 8 for every sample, mm.
     pub stroke: Vec<f64>,
+    /// Mean sampling interval, s.
+    pub interval: f64,
     /// Half-span of the central difference, samples.
     pub h: usize,
     /// Central-difference speed wherever both ends exist.
@@ -275,10 +277,20 @@ pub(crate) struct Trace {
 }
 
 impl Trace {
-    /// Converts a record with eq. 8 and differentiates it with half-span `h` samples.
-    pub fn new(record: &StepRecord, cal: &Calibration, h: usize) -> Result<Self, IdentifyError> {
+    /// Converts a record with eq. 8 and differentiates it over ±`half_span_s` (at least one
+    /// sample).
+    pub fn new(
+        record: &StepRecord,
+        cal: &Calibration,
+        half_span_s: f64,
+    ) -> Result<Self, IdentifyError> {
         let step = record.step()?;
         let tau: Vec<f64> = record.samples.iter().map(|s| s.t_s - step.t0_s).collect();
+        let interval = match (tau.first(), tau.last()) {
+            (Some(first), Some(last)) if tau.len() > 1 => (last - first) / (tau.len() - 1) as f64,
+            _ => f64::INFINITY,
+        };
+        let h = ((half_span_s / interval).round() as usize).max(1);
         let stroke: Vec<f64> = record
             .samples
             .iter()
@@ -290,6 +302,7 @@ impl Trace {
             u_d: step.voltage_v,
             tau,
             stroke,
+            interval,
             h,
             speed,
         })

@@ -14,10 +14,11 @@ pub struct IdentifyOptions {
     /// Time after the step from which the response counts as steady, s: the oscillation and
     /// the mean speed are taken after it, eq. 12's points before it.
     pub settle_s: f64,
-    /// Half-span h of the central difference that turns stroke into speed, samples: speed_i =
-    /// (y_{i+h} − y_{i−h}) / (t_{i+h} − t_{i−h}). It averages the quantisation noise over
-    /// 2h samples; its low-pass effect is reproduced exactly in every model comparison.
-    pub speed_half_span: usize,
+    /// Half-span of the central difference that turns stroke into speed, s: with h the nearest
+    /// whole number of sample intervals (at least 1), speed_i = (y_{i+h} − y_{i−h}) /
+    /// (t_{i+h} − t_{i−h}). It averages the quantisation noise over 2h samples; its low-pass
+    /// effect is reproduced exactly in every model comparison.
+    pub speed_half_span_s: f64,
     /// A step whose mean steady speed is below this is taken as stalled in the dead zone, mm/s.
     pub stall_speed_mm_s: f64,
     /// Known dead-zone edges: when set they are used as given instead of being fitted.
@@ -29,7 +30,7 @@ impl Default for IdentifyOptions {
         IdentifyOptions {
             calibration: Calibration::PAPER,
             settle_s: 1.0,
-            speed_half_span: 5,
+            speed_half_span_s: 0.005,
             stall_speed_mm_s: 0.5,
             dead_zone: None,
         }
@@ -98,10 +99,11 @@ pub(crate) fn prepare(
             options.settle_s
         )));
     }
-    if options.speed_half_span == 0 {
-        return Err(IdentifyError::degenerate(
-            "speed half-span must be at least one sample",
-        ));
+    if !(options.speed_half_span_s.is_finite() && options.speed_half_span_s >= 0.0) {
+        return Err(IdentifyError::degenerate(format!(
+            "speed half-span {} s must be a non-negative time",
+            options.speed_half_span_s
+        )));
     }
     if let Some(dz) = options.dead_zone {
         if dz.low_v.is_nan() || dz.high_v.is_nan() || dz.low_v > dz.high_v {
@@ -113,6 +115,6 @@ pub(crate) fn prepare(
     }
     records
         .iter()
-        .map(|r| Trace::new(r, &options.calibration, options.speed_half_span))
+        .map(|r| Trace::new(r, &options.calibration, options.speed_half_span_s))
         .collect()
 }

@@ -62,9 +62,12 @@ pub fn identify_paper_with(
         });
     }
 
-    // ω and A_0 from the steady oscillation; the filter passes ω with gain ≥ 2/π below this.
-    let dt = mean_interval(&traces);
-    let omega_max = std::f64::consts::PI / (2.0 * options.speed_half_span as f64 * dt);
+    // ω and A_0 from the steady oscillation, searched where every record's difference filter
+    // passes it with gain ≥ 2/π (ω·h·Δt ≤ π/2).
+    let omega_max = moving
+        .iter()
+        .map(|&i| std::f64::consts::PI / (2.0 * traces[i].h as f64 * traces[i].interval))
+        .fold(f64::INFINITY, f64::min);
     let moving_windows: Vec<&[SpeedSample]> = moving.iter().map(|&i| windows[i]).collect();
     let osc = fit_oscillation(&moving_windows, omega_max)?;
     let omega = osc.omega;
@@ -243,17 +246,6 @@ fn steady_window(tr: &Trace, settle_s: f64) -> Result<&[SpeedSample], IdentifyEr
         });
     }
     Ok(window)
-}
-
-/// Mean sampling interval over all traces, s.
-fn mean_interval(traces: &[Trace]) -> f64 {
-    let (span, n) = traces.iter().fold((0.0, 0usize), |(span, n), tr| {
-        match (tr.tau.first(), tr.tau.last()) {
-            (Some(f), Some(l)) if tr.tau.len() > 1 => (span + (l - f), n + tr.tau.len() - 1),
-            _ => (span, n),
-        }
-    });
-    span / n.max(1) as f64
 }
 
 /// The voltage at which one side's speed-vs-voltage line crosses zero.
