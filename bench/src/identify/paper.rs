@@ -2,13 +2,19 @@
 //!
 //! 1. Stroke from counts (eq. 8), speed by central difference.
 //! 2. Steady state (τ ≥ settle): mean speed y_M and one sinusoid frequency common to all
-//!    records by least squares; ω is that frequency, A_0 each record's amplitude.
+//!    records by least squares; ω is that frequency, A_0 each record's amplitude (with the
+//!    noise's share of the fitted power removed).
 //! 3. Dead zone: on each side, the line y_M = G·(u_D − edge) through that side's steps; its
 //!    zero crossing is the edge (eq. 14's constants).
 //! 4. u_E from eq. 14; k1 = A_0/u_E (eq. 10) and k2/a = y_M/u_E − k1 (eq. 11), both as
 //!    least-squares ratios over all steps.
 //! 5. a from eq. 12 at every transient point whose exponential term is well resolved, taking
 //!    the median over points and steps (robust to the speed noise); k2 = (k2/a)·a (eq. 13).
+//!
+//! Eqs. 11 and 12 as printed mix the speed with per-volt gains and drop a sign; we use the
+//! forms that follow from eq. 9's step response
+//! y(τ) = k1·u_E(1 − cos ωτ) + (k2/a)·u_E(1 − e^{−aτ}), with τ = t_i − t_0:
+//! k2/a = y_M/u_E − k1 and a = −ln[(a/k2)(k1 + k2/a − y(t_i)/u_E − k1 cos ωτ)] / τ.
 
 use super::dataset::{SpeedSample, StepRecord, Trace};
 use super::error::{IdentifyError, Side};
