@@ -29,7 +29,7 @@ pub use device::{encode_response, DeviceSide, Frame, FrameDecoder, Handler};
 pub use error::{CodecError, Error, ErrorKind};
 pub use frame::{parse_reply, ReplyReader};
 pub use reply::{Reply, Response};
-pub use request::{BufferMode, Request, VelocityPid, MAX_DUTY};
+pub use request::{clamp_duty, BufferMode, Request, VelocityPid, MAX_DUTY};
 pub use serial::SerialTransport;
 pub use status::{EncoderStatus, Status};
 pub use transport::{Transport, TransportError, TransportErrorKind};

@@ -47,7 +47,6 @@ pub const MAX_DUTY: i16 = 32767;
 
 /// One request from host to controller, with its typed fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[allow(missing_docs)] // field names repeat the command documentation on `Command`
 pub enum Request {
     /// Cmd 0: drive M1 forward, 0..127.
     ForwardM1(u8),
@@ -78,7 +77,11 @@ pub enum Request {
     /// Cmd 13: mixed turn 7-bit.
     MixedTurnSevenBit(u8),
     /// Cmd 14: serial watchdog in units of 100 ms.
-    SetSerialTimeout { tenths: u8 },
+    SetSerialTimeout {
+        /// Watchdog, units of 100 ms.
+        /// Watchdog, units of 100 ms.
+        tenths: u8,
+    },
     /// Cmd 15.
     ReadSerialTimeout,
     /// Cmd 16.
@@ -118,60 +121,123 @@ pub enum Request {
     /// Cmd 33: duty +-32767.
     DutyM2(i16),
     /// Cmd 34: duties +-32767.
-    DutyM1M2 { m1: i16, m2: i16 },
+    DutyM1M2 {
+        /// M1 value.
+        /// M1 value.
+        m1: i16,
+        /// M2 value.
+        /// M2 value.
+        m2: i16,
+    },
     /// Cmd 35: counts/s.
     SpeedM1(i32),
     /// Cmd 36: counts/s.
     SpeedM2(i32),
     /// Cmd 37: counts/s.
-    SpeedM1M2 { m1: i32, m2: i32 },
+    SpeedM1M2 {
+        /// M1 value.
+        /// M1 value.
+        m1: i32,
+        /// M2 value.
+        /// M2 value.
+        m2: i32,
+    },
     /// Cmd 38.
-    SpeedAccelM1 { accel: u32, speed: i32 },
+    SpeedAccelM1 {
+        /// Acceleration, counts/s^2.
+        /// Acceleration, counts/s^2.
+        accel: u32,
+        /// Speed, counts/s.
+        /// Speed, counts/s.
+        speed: i32,
+    },
     /// Cmd 39.
-    SpeedAccelM2 { accel: u32, speed: i32 },
+    SpeedAccelM2 {
+        /// Acceleration, counts/s^2.
+        /// Acceleration, counts/s^2.
+        accel: u32,
+        /// Speed, counts/s.
+        /// Speed, counts/s.
+        speed: i32,
+    },
     /// Cmd 40.
-    SpeedAccelM1M2 { accel: u32, m1: i32, m2: i32 },
+    SpeedAccelM1M2 {
+        /// Acceleration, counts/s^2.
+        /// Acceleration, counts/s^2.
+        accel: u32,
+        /// M1 value.
+        /// M1 value.
+        m1: i32,
+        /// M2 value.
+        /// M2 value.
+        m2: i32,
+    },
     /// Cmd 41.
     SpeedDistanceM1 {
+        /// Speed, counts/s.
         speed: i32,
+        /// Distance, counts.
         distance: u32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 42.
     SpeedDistanceM2 {
+        /// Speed, counts/s.
         speed: i32,
+        /// Distance, counts.
         distance: u32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 43.
     SpeedDistanceM1M2 {
+        /// M1 speed, counts/s.
         m1_speed: i32,
+        /// M1 distance, counts.
         m1_distance: u32,
+        /// M2 speed, counts/s.
         m2_speed: i32,
+        /// M2 distance, counts.
         m2_distance: u32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 44.
     SpeedAccelDistanceM1 {
+        /// Acceleration, counts/s^2.
         accel: u32,
+        /// Speed, counts/s.
         speed: i32,
+        /// Distance, counts.
         distance: u32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 45.
     SpeedAccelDistanceM2 {
+        /// Acceleration, counts/s^2.
         accel: u32,
+        /// Speed, counts/s.
         speed: i32,
+        /// Distance, counts.
         distance: u32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 46.
     SpeedAccelDistanceM1M2 {
+        /// Acceleration, counts/s^2.
         accel: u32,
+        /// M1 speed, counts/s.
         m1_speed: i32,
+        /// M1 distance, counts.
         m1_distance: u32,
+        /// M2 speed, counts/s.
         m2_speed: i32,
+        /// M2 distance, counts.
         m2_distance: u32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 47.
@@ -181,14 +247,32 @@ pub enum Request {
     /// Cmd 49.
     ReadCurrents,
     /// Cmd 52: duty comes before accel on the wire.
-    DutyAccelM1 { duty: i16, accel: u32 },
+    DutyAccelM1 {
+        /// Duty, +-32767.
+        /// Duty, +-32767.
+        duty: i16,
+        /// Acceleration, counts/s^2.
+        /// Acceleration, counts/s^2.
+        accel: u32,
+    },
     /// Cmd 53.
-    DutyAccelM2 { duty: i16, accel: u32 },
+    DutyAccelM2 {
+        /// Duty, +-32767.
+        /// Duty, +-32767.
+        duty: i16,
+        /// Acceleration, counts/s^2.
+        /// Acceleration, counts/s^2.
+        accel: u32,
+    },
     /// Cmd 54.
     DutyAccelM1M2 {
+        /// M1 duty, +-32767.
         m1_duty: i16,
+        /// M1 acceleration, counts/s^2.
         m1_accel: u32,
+        /// M2 duty, +-32767.
         m2_duty: i16,
+        /// M2 acceleration, counts/s^2.
         m2_accel: u32,
     },
     /// Cmd 55.
@@ -197,30 +281,50 @@ pub enum Request {
     ReadVelocityPidM2,
     /// Cmd 57: limits in 0.1 V; `auto_offset` only on newer firmware (5-byte form).
     SetMainBatteryLimits {
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
         min: u16,
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
         max: u16,
+        /// Auto offset byte of the 5-byte layout.
         auto_offset: Option<u8>,
     },
     /// Cmd 58: limits in 0.1 V.
-    SetLogicBatteryLimits { min: u16, max: u16 },
+    SetLogicBatteryLimits {
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
+        min: u16,
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
+        max: u16,
+    },
     /// Cmd 59.
     ReadMainBatteryLimits,
     /// Cmd 60.
     ReadLogicBatteryLimits,
     /// Cmd 65.
     SpeedAccelDeccelPositionM1 {
+        /// Acceleration, counts/s^2.
         accel: u32,
+        /// Speed, counts/s.
         speed: u32,
+        /// Deceleration, counts/s^2.
         deccel: u32,
+        /// Target position, counts.
         position: i32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 66.
     SpeedAccelDeccelPositionM2 {
+        /// Acceleration, counts/s^2.
         accel: u32,
+        /// Speed, counts/s.
         speed: u32,
+        /// Deceleration, counts/s^2.
         deccel: u32,
+        /// Target position, counts.
         position: i32,
+        /// What happens to queued commands.
         buffer: BufferMode,
     },
     /// Cmd 78.
@@ -238,9 +342,23 @@ pub enum Request {
     /// Cmd 108.
     ReadAverageSpeeds,
     /// Cmd 133: currents in 10 mA.
-    SetMaxCurrentM1 { max: u32, min: u32 },
+    SetMaxCurrentM1 {
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
+        max: u32,
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
+        min: u32,
+    },
     /// Cmd 134: currents in 10 mA.
-    SetMaxCurrentM2 { max: u32, min: u32 },
+    SetMaxCurrentM2 {
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
+        /// Upper limit (0.1 V for voltages, 10 mA for currents).
+        max: u32,
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
+        /// Lower limit (0.1 V for voltages, 10 mA for currents).
+        min: u32,
+    },
     /// Cmd 135.
     ReadMaxCurrentM1,
     /// Cmd 136.
@@ -249,6 +367,12 @@ pub enum Request {
 
 /// Longest request frame of the table (46: 2 + 21 data + 2 CRC).
 pub const MAX_REQUEST_LEN: usize = 25;
+
+/// Saturates a duty to the +-32767 the controller accepts.
+pub fn clamp_duty(duty: i32) -> i16 {
+    // After the clamp the value fits i16, so the cast is exact.
+    duty.clamp(-i32::from(MAX_DUTY), i32::from(MAX_DUTY)) as i16
+}
 
 fn check_duty(value: i16) -> Result<(), CodecError> {
     if value < -MAX_DUTY {
@@ -759,5 +883,60 @@ impl Request {
             "table length and field layout of {command} disagree"
         );
         Ok(request)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn duty_saturates_to_plus_minus_32767() {
+        assert_eq!(clamp_duty(40_000), 32767);
+        assert_eq!(clamp_duty(-40_000), -32767);
+        assert_eq!(clamp_duty(i32::from(i16::MIN)), -32767);
+        assert_eq!(clamp_duty(-5), -5);
+    }
+
+    #[test]
+    fn minus_32768_duty_does_not_validate() {
+        assert!(Request::DutyM1(i16::MIN).validate().is_err());
+        assert!(Request::DutyM1M2 {
+            m1: 0,
+            m2: i16::MIN
+        }
+        .validate()
+        .is_err());
+        assert!(Request::DutyM1(-32767).validate().is_ok());
+    }
+
+    #[test]
+    fn every_request_length_is_in_the_table() {
+        let sample = [
+            Request::SetMainBatteryLimits {
+                min: 1,
+                max: 2,
+                auto_offset: None,
+            },
+            Request::SetMainBatteryLimits {
+                min: 1,
+                max: 2,
+                auto_offset: Some(3),
+            },
+            Request::SpeedAccelDistanceM1M2 {
+                accel: 1,
+                m1_speed: 2,
+                m1_distance: 3,
+                m2_speed: 4,
+                m2_distance: 5,
+                buffer: BufferMode::Queue,
+            },
+        ];
+        for r in sample {
+            let mut data = Vec::new();
+            r.encode_data(&mut data);
+            assert!(r.spec().request_data.contains(&data.len()), "{r:?}");
+            assert!(r.to_frame(0x80).len() <= MAX_REQUEST_LEN);
+        }
     }
 }
