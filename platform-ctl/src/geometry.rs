@@ -45,6 +45,8 @@ pub struct Geometry {
     dims: Dimensions,
     base_joints: [Vector3<f64>; LEGS],
     platform_joints: [Vector3<f64>; LEGS],
+    /// det of the leg-length Jacobian at home: its sign tells the platform's assembly mode.
+    home_jacobian_det: f64,
 }
 
 /// Λf_i: angle of base joint `leg` (1-based) on the base circle, rad (eqs. 3-4).
@@ -165,11 +167,32 @@ impl Geometry {
                 platform_joint_angle(k + 1, dims.platform_half_angle_rad),
             )
         });
-        Ok(Self {
+        let mut geometry = Self {
             dims,
             base_joints,
             platform_joints,
-        })
+            home_jacobian_det: f64::NAN,
+        };
+        let det = geometry
+            .leg_length_jacobian(&geometry.home_pose())
+            .determinant();
+        // A platform singular at home cannot hold its home pose, and leaves no assembly mode
+        // to check solutions against. The threshold is relative to the rotation columns' scale.
+        let scale = dims.platform_radius_mm.powi(3);
+        if det.is_nan() || det.abs() <= 1e-9 * scale {
+            return Err(GeometryError {
+                field: "home_height_mm",
+                value: dims.home_height_mm,
+                requirement: "home pose must not be a singular configuration",
+            });
+        }
+        geometry.home_jacobian_det = det;
+        Ok(geometry)
+    }
+
+    /// Determinant of the leg-length Jacobian at the home pose (mm³/rad³).
+    pub fn home_jacobian_det(&self) -> f64 {
+        self.home_jacobian_det
     }
 
     /// The dimensions this geometry was built from.
@@ -285,6 +308,22 @@ mod tests {
         let mut d = dims();
         d.base_half_angle_rad = 30.5f64.to_radians();
         assert_eq!(Geometry::new(d).unwrap_err().field, "base_half_angle_rad");
+    }
+
+    #[test]
+    fn home_pose_in_the_base_plane_is_rejected_as_singular() {
+        // Every leg horizontal: no leg length changes with z to first order.
+        let mut d = dims();
+        d.home_height_mm = 1e-12;
+        let err = Geometry::new(d).unwrap_err();
+        assert_eq!(err.field, "home_height_mm");
+        assert!(err.requirement.contains("singular"));
+    }
+
+    #[test]
+    fn shipped_like_geometry_has_a_regular_home_pose() {
+        let g = Geometry::new(dims()).unwrap();
+        assert!(g.home_jacobian_det().abs() > 1e-9 * 150f64.powi(3));
     }
 
     #[test]

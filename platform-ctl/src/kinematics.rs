@@ -365,8 +365,10 @@ impl Geometry {
     /// The pose whose legs have `strokes`, by Newton's method from `start` under `options`.
     ///
     /// Refuses (never returns a pose) when it does not converge, when the Jacobian is
-    /// singular, or when it lands on a branch the mechanism cannot take (plate at or below the
-    /// base, or tilted past 90°).
+    /// singular, or when it lands on a branch the mechanism cannot take: plate at or below the
+    /// base, tilted past 90°, or across a singularity from home (Jacobian determinant of the
+    /// other sign). Newton's method is local: warm-start from the last known pose, since from a
+    /// start far away it can still reach another assembly mode that passes these checks.
     pub fn forward_with(
         &self,
         strokes: &PerLeg,
@@ -469,6 +471,22 @@ impl Geometry {
         j
     }
 
+    /// The largest angle, rad, between a leg and the base normal and between a leg and the plate
+    /// normal, over all legs at `pose`.
+    pub fn max_joint_angles(&self, pose: &Pose) -> (f64, f64) {
+        let t = plate_rotation(pose);
+        let plate_normal = t.column(2).into_owned();
+        let base_normal = Vector3::z();
+        self.leg_vectors_with(pose, &t)
+            .iter()
+            .fold((0.0, 0.0), |(base, plate), v| {
+                (
+                    f64::max(base, v.angle(&base_normal)),
+                    f64::max(plate, v.angle(&plate_normal)),
+                )
+            })
+    }
+
     /// Wraps the angles of a converged pose, rejects non-physical branches, and re-checks the
     /// legs by IK.
     fn accept(
@@ -494,6 +512,17 @@ impl Geometry {
             return Err(FkError::WrongBranch {
                 pose,
                 reason: "plate tilted 90° or more",
+            });
+        }
+        // Assembly modes are separated by singular configurations, where det J = 0; the
+        // mechanism cannot cross one under control, so a solution whose determinant has the
+        // opposite sign to home's is another assembly mode, not where the plate is.
+        let det = self.leg_length_jacobian(&pose).determinant();
+        if det * self.home_jacobian_det() <= 0.0 {
+            return Err(FkError::WrongBranch {
+                pose,
+                reason:
+                    "another assembly mode (Jacobian determinant has the opposite sign to home's)",
             });
         }
         let lengths = self.leg_lengths(&pose);
@@ -788,6 +817,7 @@ mod tests {
         let (mut solved, mut max_err, mut max_iter, mut total_iter, mut max_res) =
             (0, 0.0f64, 0, 0u64, 0.0f64);
         let mut histogram = [0u32; 26];
+        let mut max_joint = 0.0f64;
         while solved < 10_000 {
             let pose = Pose::new(
                 rng.symmetric(80.0),
@@ -803,6 +833,8 @@ mod tests {
             let fk = g
                 .forward(&strokes, &g.home_pose())
                 .unwrap_or_else(|e| panic!("{pose:?}: {e}"));
+            let (base, plate) = g.max_joint_angles(&pose);
+            max_joint = max_joint.max(base.max(plate));
             let err = pose_error_mm(&fk.pose, &pose);
             max_err = max_err.max(err);
             max_res = max_res.max(fk.residual_mm);
@@ -813,10 +845,85 @@ mod tests {
         }
         println!(
             "FK round trip over {solved} poses from home: max pose error {max_err:.3e} mm, max residual \
-             {max_res:.3e} mm, iterations mean {:.2} max {max_iter}, histogram {histogram:?}",
-            total_iter as f64 / f64::from(solved)
+             {max_res:.3e} mm, iterations mean {:.2} max {max_iter}, histogram {histogram:?}, \
+             largest joint angle {:.1}°",
+            total_iter as f64 / f64::from(solved),
+            max_joint.to_degrees()
         );
         assert!(max_err < 1e-9, "max pose error {max_err:e} mm");
+    }
+
+    #[test]
+    fn wild_starts_never_return_a_pose_that_fails_the_checks() {
+        // Newton's method is local: from a start far from the plate it may land on another
+        // assembly mode that is above the base and on home's side of every singularity. What it
+        // must never do is return a pose that misses the legs or fails those checks.
+        let g = geometry();
+        let home_det = g.leg_length_jacobian(&g.home_pose()).determinant();
+        let mut rng = SplitMix64(0x5EED_0002);
+        let truths = [
+            Pose::new(20.0, -15.0, 360.0, 0.08, -0.05, 0.12),
+            Pose::new(-60.0, 40.0, 300.0, -0.2, 0.1, -0.3),
+            Pose::new(0.0, 0.0, 420.0, 0.0, 0.25, 0.0),
+            Pose::new(70.0, 70.0, 330.0, 0.15, 0.15, 0.4),
+        ];
+        let (mut true_pose, mut other_mode, mut refused) = (0, 0, 0);
+        for k in 0..4000 {
+            let truth = truths[k % truths.len()];
+            let strokes = g.strokes(&truth).unwrap();
+            let start = Pose::new(
+                rng.symmetric(400.0),
+                rng.symmetric(400.0),
+                rng.symmetric(800.0),
+                rng.symmetric(PI),
+                rng.symmetric(PI),
+                rng.symmetric(PI),
+            );
+            let Ok(fk) = g.forward(&strokes, &start) else {
+                refused += 1;
+                continue;
+            };
+            let lengths = g.leg_lengths(&fk.pose);
+            for (k, l) in lengths.iter().enumerate() {
+                assert_close(*l, strokes[k] + RETRACTED, 1e-11, "leg reproduced");
+            }
+            assert!(fk.pose.z > 0.0);
+            assert!(g.leg_length_jacobian(&fk.pose).determinant() * home_det > 0.0);
+            if pose_error_mm(&fk.pose, &truth) < 1e-9 {
+                true_pose += 1;
+            } else {
+                other_mode += 1;
+            }
+        }
+        println!("wild starts: {true_pose} true pose, {other_mode} another assembly mode, {refused} refused");
+        assert!(refused > 0 && true_pose > 0);
+    }
+
+    #[test]
+    fn start_that_lands_on_an_assembly_mode_across_a_singularity_is_refused() {
+        // From this start Newton converges, legs matched, onto a mode with the plate rolled
+        // −88° (found by the wild-start sweep): the Jacobian's determinant there has the
+        // opposite sign to home's.
+        let g = geometry();
+        let strokes = g
+            .strokes(&Pose::new(20.0, -15.0, 360.0, 0.08, -0.05, 0.12))
+            .unwrap();
+        let start = Pose::new(253.61, 186.04, 100.16, -0.3392, -0.1116, 0.0378);
+        let err = g.forward(&strokes, &start).unwrap_err();
+        let FkError::WrongBranch { reason, .. } = err else {
+            panic!("expected WrongBranch, got {err:?}");
+        };
+        assert!(reason.contains("assembly mode"), "{reason}");
+    }
+
+    #[test]
+    fn joint_angles_at_home_match_the_hand_computed_leg_inclination() {
+        let g = geometry();
+        let (base, plate) = g.max_joint_angles(&g.home_pose());
+        // Level plate: every leg rises 350 mm over a 396.305 mm length at both ends.
+        let expected = (HOME_Z / level_leg_length(HOME_Z)).acos();
+        assert_close(base, expected, 1e-12, "base");
+        assert_close(plate, expected, 1e-12, "plate");
     }
 
     #[test]
