@@ -288,6 +288,17 @@ fn check_pose_finite(pose: &Pose) -> Result<(), IkError> {
     Ok(())
 }
 
+/// Largest |value|, or NaN if any value is NaN (`f64::max` would skip it and hide a failure).
+fn max_abs(values: impl Iterator<Item = f64>) -> f64 {
+    values.fold(0.0, |m: f64, v| {
+        if m.is_nan() || v.is_nan() {
+            f64::NAN
+        } else {
+            m.max(v.abs())
+        }
+    })
+}
+
 /// Wraps an angle to (−π, π].
 fn wrap_angle(a: f64) -> f64 {
     // Leave angles already in range untouched: the shift below would round them.
@@ -400,7 +411,7 @@ impl Geometry {
             let vectors = self.leg_vectors_with(&pose, &trig.rotation());
             let lengths: PerLeg = std::array::from_fn(|k| vectors[k].norm());
             let residual = Vector6::from_fn(|k, _| lengths[k] - target[k]);
-            let residual_mm = residual.amax();
+            let residual_mm = max_abs(residual.iter().copied());
             if residual_mm <= options.tolerance_mm {
                 return self.accept(pose, iterations, &target, options);
             }
@@ -496,6 +507,12 @@ impl Geometry {
         target: &PerLeg,
         options: &FkOptions,
     ) -> Result<FkSolution, FkError> {
+        if check_pose_finite(&pose).is_err() {
+            return Err(FkError::NotConverged {
+                iterations,
+                residual_mm: f64::NAN,
+            });
+        }
         let pose = Pose {
             roll: wrap_angle(pose.roll),
             pitch: wrap_angle(pose.pitch),
@@ -526,11 +543,7 @@ impl Geometry {
             });
         }
         let lengths = self.leg_lengths(&pose);
-        let residual_mm = lengths
-            .iter()
-            .zip(target)
-            .map(|(l, t)| (l - t).abs())
-            .fold(0.0, f64::max);
+        let residual_mm = max_abs(lengths.iter().zip(target).map(|(l, t)| l - t));
         if residual_mm.is_nan() || residual_mm > options.tolerance_mm {
             return Err(FkError::Mismatch { pose, residual_mm });
         }
@@ -1015,6 +1028,22 @@ mod tests {
             .forward(&strokes, &Pose::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
             .unwrap_err();
         assert_eq!(err.kind(), FkErrorKind::Singular, "{err}");
+    }
+
+    #[test]
+    fn diverging_start_is_refused_as_not_converged() {
+        let g = geometry();
+        let strokes = g.strokes(&g.home_pose()).unwrap();
+        let err = g
+            .forward(&strokes, &Pose::new(1e308, 0.0, HOME_Z, 0.0, 0.0, 0.0))
+            .unwrap_err();
+        assert_eq!(err.kind(), FkErrorKind::NotConverged, "{err}");
+    }
+
+    #[test]
+    fn max_abs_propagates_nan_instead_of_skipping_it() {
+        assert_eq!(max_abs([1.0, -3.0, 2.0].into_iter()), 3.0);
+        assert!(max_abs([1.0, f64::NAN, 2.0].into_iter()).is_nan());
     }
 
     #[test]
