@@ -1,0 +1,38 @@
+//! `bench`: the paper's experiments on the emulated platform, model identification, reports.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+/// The Stewart-platform bench.
+#[derive(Debug, Parser)]
+#[command(name = "bench", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// One bench job.
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Identify the actuator model from step records (paper method and least squares).
+    Identify(bench::identify::IdentifyArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(command: Command) -> Result<()> {
+    match command {
+        Command::Identify(args) => bench::identify::run_identify(&args),
+    }
+}
