@@ -4,14 +4,31 @@
 //! - [`plant`]: six legs of eq. 9 integrated to length (eq. 15) with the dead zone of eq. 14,
 //!   end stops, RoboClaw-like encoders, optional seeded noise and ripple. Pure: no I/O, no
 //!   threads, no wall clock.
+//! - [`device_config`]: `[[controllers]]` and `[emulator]`, the controllers' part of the config.
+//! - [`controller`] / [`devices`]: emulated RoboClaws answering the driver's typed requests.
+//! - [`faults`], [`trace`], [`emulator`]: timestamped bytes in, one buffer per reply out.
+//! - [`bus`]: the in-memory bus in virtual time, a driver `Transport`.
 
+pub mod bus;
 pub mod config;
+pub mod controller;
+pub mod device_config;
+pub mod devices;
+pub mod emulator;
+pub mod faults;
 pub mod plant;
+pub mod trace;
 
+pub use bus::{wire_time, SimBus, VirtualTime};
 pub use config::{
     ActuatorConfig, Config, ConfigError, ConfigErrorKind, NoiseConfig, PlantConfig, RippleConfig,
 };
+pub use device_config::{ControllerConfig, EmulatorConfig, EmulatorSettings};
+pub use devices::{Devices, VERSION};
+pub use emulator::{Emulator, EmulatorError, EmulatorErrorKind, Wiring};
+pub use faults::{Fault, FaultConfig, Faults, OutFrame};
 pub use plant::{
     effective_voltage, voltage_from_duty, LegId, LegReading, Plant, PlantError, PlantErrorKind,
     DUTY_FULL_SCALE, LEG_COUNT,
 };
+pub use trace::{Direction, TraceRecord};

@@ -1,0 +1,212 @@
+//! The in-memory bus in virtual time (DESIGN §7): the driver's [`Transport`] over an
+//! [`Emulator`], where writing and reading advance a shared [`VirtualTime`] by each frame's
+//! wire time, so a control loop whose clock is that time runs against the same plant,
+//! deterministically for a given fault seed.
+//!
+//! Timing: a request of n bytes takes n × 10 bits / baud; the emulator sees it when its last
+//! byte has arrived. Each reply starts `latency` later and its bytes follow one per byte time
+//! (a stall adds its pause mid-reply). A read waits in virtual time: it returns the bytes that
+//! arrive back to back from the first one on (advancing the time to the last of them), or,
+//! when nothing arrives within the timeout, advances the time by the whole timeout and returns
+//! 0 bytes. The driver's client computes that timeout from the wall clock, so it jitters by
+//! microseconds; the bus rounds it up to whole milliseconds (or uses the fixed timeout of
+//! [`SimBus::with_read_timeout`]) so that a run stays deterministic.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use roboclaw_driver::{Transport, TransportError};
+
+use crate::emulator::Emulator;
+
+/// Bits on the wire per byte (8N1: start, eight data, stop).
+pub const BITS_PER_BYTE: u64 = 10;
+
+/// Wire time of `bytes` bytes at `baud`.
+pub fn wire_time(bytes: usize, baud: u32) -> Duration {
+    let bits = (bytes as u64).saturating_mul(BITS_PER_BYTE);
+    Duration::from_nanos(bits.saturating_mul(1_000_000_000) / u64::from(baud.max(1)))
+}
+
+/// A shared virtual clock, in nanoseconds since the start of the run; clones share the time.
+#[derive(Debug, Clone, Default)]
+pub struct VirtualTime(Arc<AtomicU64>);
+
+impl VirtualTime {
+    /// A clock at time zero.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The current virtual time.
+    pub fn now(&self) -> Duration {
+        Duration::from_nanos(self.0.load(Ordering::SeqCst))
+    }
+
+    /// Moves the time forward to `t`; a `t` in the past leaves it unchanged.
+    pub fn advance_to(&self, t: Duration) {
+        let nanos = u64::try_from(t.as_nanos()).unwrap_or(u64::MAX);
+        self.0.fetch_max(nanos, Ordering::SeqCst);
+    }
+
+    /// Moves the time forward by `dt`.
+    pub fn advance(&self, dt: Duration) {
+        self.advance_to(self.now().saturating_add(dt));
+    }
+}
+
+/// The emulator behind the driver's [`Transport`], on link 0, in virtual time.
+#[derive(Debug)]
+pub struct SimBus {
+    emulator: Emulator,
+    time: VirtualTime,
+    baud: u32,
+    latency: Duration,
+    read_timeout: Option<Duration>,
+    /// Reply bytes not yet read, each with the virtual time it has fully arrived.
+    pending: VecDeque<(Duration, u8)>,
+    /// Replies that came back so far, and of those the ones dropped.
+    replies: u64,
+    dropped: u64,
+}
+
+impl SimBus {
+    /// A bus at `baud` over `emulator`'s link 0, sharing `time`.
+    pub fn new(emulator: Emulator, time: VirtualTime, baud: u32) -> Self {
+        Self {
+            emulator,
+            time,
+            baud,
+            latency: Duration::ZERO,
+            read_timeout: None,
+            pending: VecDeque::new(),
+            replies: 0,
+            dropped: 0,
+        }
+    }
+
+    /// Adds a fixed delay before every reply (the controller's turnaround).
+    pub fn with_latency(mut self, latency: Duration) -> Self {
+        self.latency = latency;
+        self
+    }
+
+    /// Waits exactly `timeout` of virtual time in every read that gets nothing, whatever
+    /// timeout the caller passes (the client's own reply timeout is the usual choice).
+    pub fn with_read_timeout(mut self, timeout: Duration) -> Self {
+        self.read_timeout = Some(timeout);
+        self
+    }
+
+    /// The virtual clock.
+    pub fn time(&self) -> &VirtualTime {
+        &self.time
+    }
+
+    /// The emulator.
+    pub fn emulator(&self) -> &Emulator {
+        &self.emulator
+    }
+
+    /// The emulator, mutably (e.g. to advance the plant to the clock between transactions).
+    pub fn emulator_mut(&mut self) -> &mut Emulator {
+        &mut self.emulator
+    }
+
+    /// Brings the plant up to the clock's time.
+    pub fn sync(&mut self) {
+        self.emulator.advance_to(self.time.now());
+    }
+
+    /// Replies answered so far and how many of them were dropped.
+    pub fn reply_counts(&self) -> (u64, u64) {
+        (self.replies, self.dropped)
+    }
+
+    fn byte_time(&self) -> Duration {
+        wire_time(1, self.baud)
+    }
+}
+
+impl Transport for SimBus {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        let arrived = self.time.now() + wire_time(bytes.len(), self.baud);
+        self.time.advance_to(arrived);
+        let replies = self
+            .emulator
+            .feed(0, bytes, arrived)
+            .map_err(|e| TransportError::Io(std::io::Error::other(e)))?;
+        let byte_time = self.byte_time();
+        // The line is half duplex: a reply starts after any reply still going out.
+        let mut t = self
+            .pending
+            .back()
+            .map_or(arrived, |&(last, _)| last.max(arrived))
+            + self.latency;
+        for reply in replies {
+            self.replies += 1;
+            if reply.wire.is_empty() {
+                self.dropped += 1;
+                continue;
+            }
+            for (i, &byte) in reply.wire.iter().enumerate() {
+                if let Some((at, pause)) = reply.stall {
+                    if i == at {
+                        t += pause;
+                    }
+                }
+                t += byte_time;
+                self.pending.push_back((t, byte));
+            }
+        }
+        Ok(())
+    }
+
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        let start = self.time.now();
+        let timeout = self.read_timeout.unwrap_or_else(|| ceil_ms(timeout));
+        let deadline = start + timeout;
+        match self.pending.front() {
+            Some(&(first, _)) if first <= deadline && !buf.is_empty() => {
+                let byte_time = self.byte_time();
+                let mut n = 0;
+                let mut last = first;
+                while n < buf.len() {
+                    match self.pending.front() {
+                        // Bytes already there, or following back to back.
+                        Some(&(t, byte)) if t <= start || t <= last + byte_time => {
+                            buf[n] = byte;
+                            n += 1;
+                            last = last.max(t);
+                            self.pending.pop_front();
+                        }
+                        _ => break,
+                    }
+                }
+                self.time.advance_to(last);
+                Ok(n)
+            }
+            _ => {
+                self.time.advance_to(deadline);
+                self.emulator.advance_to(deadline);
+                Ok(0)
+            }
+        }
+    }
+
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        let now = self.time.now();
+        while matches!(self.pending.front(), Some(&(t, _)) if t <= now) {
+            self.pending.pop_front();
+        }
+        Ok(())
+    }
+}
+
+/// `d` rounded up to whole milliseconds.
+fn ceil_ms(d: Duration) -> Duration {
+    let ms = d.as_nanos().div_ceil(1_000_000);
+    Duration::from_millis(u64::try_from(ms).unwrap_or(u64::MAX))
+}

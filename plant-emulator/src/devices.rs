@@ -1,0 +1,580 @@
+//! The emulated controllers and the plant they drive, answering the driver's typed requests
+//! ([`Handler`]) and advancing in time: the plant in fixed sub-steps, the controllers'
+//! velocity loops and watchdogs on a 1 ms tick.
+//!
+//! Serial timeout (cmd 14): when no valid command addressed to a controller arrives for the
+//! timeout, both of its motors stop (duty 0, moves dropped) at that instant, and cmd 90 shows
+//! [`Status::E_STOP`] until a motion command (duty, speed or buffered move) resumes driving.
+//! 0 disables the timeout, the power-up state.
+
+use std::time::Duration;
+
+use roboclaw_driver::{
+    BufferMode, Handler, Reply, Request, Response, Status, VelocityPid, MAX_DUTY,
+};
+
+use crate::config::ConfigError;
+use crate::controller::{Controller, Segment, CONTROL_TICK};
+use crate::device_config::{EmulatorConfig, EmulatorSettings};
+use crate::plant::{LegId, Plant};
+
+/// Version text of cmd 21 (the LF and NUL are added by the reply encoder).
+pub const VERSION: &str = "USB Roboclaw 2x15a v4.1.34";
+/// Full scale of the 7-bit compatibility commands 0-13.
+const SEVEN_BIT_MAX: f64 = 127.0;
+/// Stop value of the 7-bit drive commands 6, 7, 12 and 13.
+const SEVEN_BIT_STOP: f64 = 64.0;
+/// 0.1 V per unit of the battery readings and limits.
+const TENTHS: f64 = 10.0;
+/// 10 mA per unit of the current readings.
+const CENTIAMPS: f64 = 100.0;
+
+/// Which channel of a controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ch {
+    M1 = 0,
+    M2 = 1,
+}
+
+/// The controllers on the bus and the plant under them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Devices {
+    plant: Plant,
+    controllers: Vec<Controller>,
+    settings: EmulatorSettings,
+    /// Control ticks run so far; tick n runs at n × [`CONTROL_TICK`].
+    ticks: u64,
+    /// Mixed-mode drive and turn of cmds 8-13, per controller (−1..1 each).
+    mixed: Vec<(f64, f64)>,
+}
+
+impl Devices {
+    /// Controllers at rest per the config's `[[controllers]]`, over a plant at power-up.
+    pub fn new(config: &EmulatorConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let plant = Plant::new(&config.plant)?;
+        let mut controllers = Vec::with_capacity(config.controllers.len());
+        for c in &config.controllers {
+            let leg = |n: u8| {
+                LegId::new(n).map_err(|_| ConfigError::Invalid {
+                    key: "controllers.m1_leg",
+                    requirement: "a leg number 1 to 6",
+                    value: n.to_string(),
+                })
+            };
+            controllers.push(Controller::new(c.address, leg(c.m1_leg)?, leg(c.m2_leg)?));
+        }
+        let mixed = vec![(0.0, 0.0); controllers.len()];
+        Ok(Self {
+            plant,
+            controllers,
+            settings: config.settings,
+            ticks: 0,
+            mixed,
+        })
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The controllers, in config order.
+    pub fn controllers(&self) -> &[Controller] {
+        &self.controllers
+    }
+
+    /// The controller at `address`, if there is one.
+    pub fn controller(&self, address: u8) -> Option<&Controller> {
+        self.controllers.iter().find(|c| c.address == address)
+    }
+
+    /// Addresses answered, in config order.
+    pub fn addresses(&self) -> impl Iterator<Item = u8> + '_ {
+        self.controllers.iter().map(|c| c.address)
+    }
+
+    /// Time the devices have advanced to.
+    pub fn now(&self) -> Duration {
+        self.plant.now()
+    }
+
+    /// Advances to `t` (a `t` in the past is a no-op): the plant integrates in its sub-steps,
+    /// every control tick and every serial-timeout expiry in between runs at its own time.
+    pub fn advance_to(&mut self, t: Duration) {
+        if t <= self.plant.now() {
+            return;
+        }
+        loop {
+            let next_tick = tick_time(self.ticks + 1);
+            let deadline = self
+                .controllers
+                .iter()
+                .filter_map(Controller::watchdog_deadline)
+                .min();
+            let event = deadline.map_or(next_tick, |d| d.min(next_tick));
+            if event > t {
+                break;
+            }
+            self.plant_to(event);
+            if deadline == Some(event) {
+                for i in 0..self.controllers.len() {
+                    if self.controllers[i].watchdog_deadline() == Some(event) {
+                        self.controllers[i].serial_timeout_expired();
+                        self.apply_duties(i);
+                    }
+                }
+            }
+            if event == next_tick {
+                self.ticks += 1;
+                self.control_tick();
+            }
+        }
+        self.plant_to(t);
+    }
+
+    fn plant_to(&mut self, t: Duration) {
+        if t > self.plant.now() {
+            // `t` is after the plant's time, so this cannot be refused.
+            let _ = self.plant.advance_to(t);
+        }
+    }
+
+    fn control_tick(&mut self) {
+        for i in 0..self.controllers.len() {
+            for ch in [Ch::M1, Ch::M2] {
+                let leg = self.controllers[i].channels[ch as usize].leg;
+                let count = self.plant.encoder_count(leg);
+                let speed = self.plant.velocity_counts_s(leg);
+                let channel = &mut self.controllers[i].channels[ch as usize];
+                channel.record(count);
+                let duty = channel.tick(count, speed);
+                self.plant.set_duty(leg, duty);
+            }
+        }
+    }
+
+    fn apply_duties(&mut self, i: usize) {
+        for channel in &self.controllers[i].channels {
+            self.plant.set_duty(channel.leg, channel.duty);
+        }
+    }
+
+    fn index(&self, address: u8) -> Option<usize> {
+        self.controllers.iter().position(|c| c.address == address)
+    }
+
+    /// Starts a motion command on one channel: it clears a serial-timeout stop.
+    fn motion(&mut self, i: usize, ch: Ch, f: impl FnOnce(&mut crate::controller::Channel, i32)) {
+        let leg = self.controllers[i].channels[ch as usize].leg;
+        let count = self.plant.encoder_count(leg);
+        self.controllers[i].timed_out = false;
+        f(&mut self.controllers[i].channels[ch as usize], count);
+        self.apply_duties(i);
+    }
+
+    fn duty(&mut self, i: usize, ch: Ch, duty: i16, accel: u32) {
+        self.motion(i, ch, |c, _| c.set_duty(duty, accel));
+    }
+
+    fn speed(&mut self, i: usize, ch: Ch, speed: i32, accel: u32) {
+        self.motion(i, ch, |c, _| c.set_speed(speed, accel));
+    }
+
+    fn buffered(&mut self, i: usize, ch: Ch, segment: Segment, buffer: BufferMode) -> bool {
+        let mut accepted = false;
+        self.motion(i, ch, |c, count| {
+            accepted = c.buffer(segment, buffer == BufferMode::Immediate, count);
+        });
+        accepted
+    }
+
+    fn mixed(&mut self, i: usize, drive: Option<f64>, turn: Option<f64>) {
+        let (d, t) = &mut self.mixed[i];
+        if let Some(drive) = drive {
+            *d = drive;
+        }
+        if let Some(turn) = turn {
+            *t = turn;
+        }
+        let (d, t) = (*d, *t);
+        self.duty(i, Ch::M1, unit_duty(d + t), 0);
+        self.duty(i, Ch::M2, unit_duty(d - t), 0);
+    }
+
+    fn set_encoder(&mut self, i: usize, ch: Ch, count: i32) {
+        let channel = &mut self.controllers[i].channels[ch as usize];
+        self.plant.set_encoder(channel.leg, count);
+        channel.encoder_set(count);
+    }
+
+    fn status(&self, i: usize) -> Status {
+        let c = &self.controllers[i];
+        let mut status = Status::empty();
+        if c.timed_out {
+            status |= Status::E_STOP;
+        }
+        let main = tenths(self.plant.config().actuator.supply_v);
+        if main > c.main_limits.1 {
+            status |= Status::MAIN_BATTERY_HIGH_WARNING;
+        }
+        if main < c.main_limits.0 {
+            status |= Status::MAIN_BATTERY_LOW_WARNING;
+        }
+        let logic = tenths(self.settings.logic_battery_v);
+        if logic > c.logic_limits.1 {
+            status |= Status::LOGIC_BATTERY_HIGH_ERROR;
+        }
+        if logic < c.logic_limits.0 && c.logic_limits.0 > 0 && self.settings.logic_battery_v > 0.0 {
+            // A board powered from USB has no logic battery to be low; only a measured one is.
+            status |= Status::LOGIC_BATTERY_LOW_ERROR;
+        }
+        status
+    }
+
+    fn speed_reply(&self, i: usize, ch: Ch) -> Reply {
+        let speed = self.speed_counts(i, ch);
+        Reply::Speed {
+            speed,
+            backwards: speed < 0,
+        }
+    }
+
+    fn speed_counts(&self, i: usize, ch: Ch) -> i32 {
+        let leg = self.controllers[i].channels[ch as usize].leg;
+        saturate_i32(self.plant.velocity_counts_s(leg))
+    }
+
+    fn current(&self, i: usize, ch: Ch) -> i16 {
+        let leg = self.controllers[i].channels[ch as usize].leg;
+        // The board reports the magnitude of the winding current, in 10 mA.
+        let centiamps = (self.plant.current_a(leg).abs() * CENTIAMPS).round();
+        centiamps.min(f64::from(i16::MAX)) as i16
+    }
+
+    fn answer(&mut self, i: usize, request: &Request) -> Option<Response> {
+        use Ch::{M1, M2};
+        use Request as R;
+        let data = |reply| Some(Response::Data(reply));
+        let ack = Some(Response::Ack);
+        match *request {
+            R::ForwardM1(v) => self.duty(i, M1, seven_bit(v, 0.0), 0),
+            R::BackwardM1(v) => self.duty(i, M1, seven_bit(v, 0.0).saturating_neg(), 0),
+            R::ForwardM2(v) => self.duty(i, M2, seven_bit(v, 0.0), 0),
+            R::BackwardM2(v) => self.duty(i, M2, seven_bit(v, 0.0).saturating_neg(), 0),
+            R::DriveM1SevenBit(v) => self.duty(i, M1, seven_bit(v, SEVEN_BIT_STOP), 0),
+            R::DriveM2SevenBit(v) => self.duty(i, M2, seven_bit(v, SEVEN_BIT_STOP), 0),
+            R::MixedForward(v) => self.mixed(i, Some(f64::from(v) / SEVEN_BIT_MAX), None),
+            R::MixedBackward(v) => self.mixed(i, Some(-f64::from(v) / SEVEN_BIT_MAX), None),
+            R::MixedTurnRight(v) => self.mixed(i, None, Some(f64::from(v) / SEVEN_BIT_MAX)),
+            R::MixedTurnLeft(v) => self.mixed(i, None, Some(-f64::from(v) / SEVEN_BIT_MAX)),
+            R::MixedDriveSevenBit(v) => self.mixed(i, Some(centred(v)), None),
+            R::MixedTurnSevenBit(v) => self.mixed(i, None, Some(centred(v))),
+            R::SetMinMainBatteryLegacy(v) => {
+                // Legacy scale: (V − 6) × 5.
+                self.controllers[i].main_limits.0 = tenths(f64::from(v) / 5.0 + 6.0);
+            }
+            R::SetMaxMainBatteryLegacy(v) => {
+                // Legacy scale: V × 5.12.
+                self.controllers[i].main_limits.1 = tenths(f64::from(v) / 5.12);
+            }
+            R::SetMinLogicBatteryLegacy(v) => {
+                self.controllers[i].logic_limits.0 = tenths(f64::from(v) / 5.0 + 6.0);
+            }
+            R::SetMaxLogicBatteryLegacy(v) => {
+                self.controllers[i].logic_limits.1 = tenths(f64::from(v) / 5.12);
+            }
+            R::SetSerialTimeout { tenths } => self.controllers[i].serial_timeout_tenths = tenths,
+            R::ReadSerialTimeout => {
+                return data(Reply::SerialTimeout(
+                    self.controllers[i].serial_timeout_tenths,
+                ))
+            }
+            R::ReadEncoderM1 | R::ReadEncoderM2 => {
+                let ch = if matches!(request, R::ReadEncoderM1) {
+                    M1
+                } else {
+                    M2
+                };
+                let leg = self.controllers[i].channels[ch as usize].leg;
+                let count = self.plant.encoder_count(leg);
+                let channel = &mut self.controllers[i].channels[ch as usize];
+                channel.observe(count);
+                let status = channel.take_encoder_status();
+                return data(Reply::Encoder { count, status });
+            }
+            R::ReadSpeedM1 | R::ReadRawSpeedM1 => return data(self.speed_reply(i, M1)),
+            R::ReadSpeedM2 | R::ReadRawSpeedM2 => return data(self.speed_reply(i, M2)),
+            R::ResetEncoders => {
+                self.set_encoder(i, M1, 0);
+                self.set_encoder(i, M2, 0);
+            }
+            R::ReadVersion => return data(Reply::Version(VERSION.to_owned())),
+            R::SetEncoderM1(count) => self.set_encoder(i, M1, count),
+            R::SetEncoderM2(count) => self.set_encoder(i, M2, count),
+            R::ReadMainBattery => {
+                return data(Reply::Voltage(tenths(
+                    self.plant.config().actuator.supply_v,
+                )))
+            }
+            R::ReadLogicBattery => {
+                return data(Reply::Voltage(tenths(self.settings.logic_battery_v)))
+            }
+            R::SetVelocityPidM1(pid) => self.controllers[i].channels[0].pid = pid,
+            R::SetVelocityPidM2(pid) => self.controllers[i].channels[1].pid = pid,
+            R::DutyM1(d) => self.duty(i, M1, d, 0),
+            R::DutyM2(d) => self.duty(i, M2, d, 0),
+            R::DutyM1M2 { m1, m2 } => {
+                self.duty(i, M1, m1, 0);
+                self.duty(i, M2, m2, 0);
+            }
+            R::SpeedM1(s) => self.speed(i, M1, s, 0),
+            R::SpeedM2(s) => self.speed(i, M2, s, 0),
+            R::SpeedM1M2 { m1, m2 } => {
+                self.speed(i, M1, m1, 0);
+                self.speed(i, M2, m2, 0);
+            }
+            R::SpeedAccelM1 { accel, speed } => self.speed(i, M1, speed, accel),
+            R::SpeedAccelM2 { accel, speed } => self.speed(i, M2, speed, accel),
+            R::SpeedAccelM1M2 { accel, m1, m2 } => {
+                self.speed(i, M1, m1, accel);
+                self.speed(i, M2, m2, accel);
+            }
+            R::SpeedDistanceM1 {
+                speed,
+                distance,
+                buffer,
+            } => return self.queue(i, &[(M1, distance_segment(0, speed, distance))], buffer),
+            R::SpeedDistanceM2 {
+                speed,
+                distance,
+                buffer,
+            } => return self.queue(i, &[(M2, distance_segment(0, speed, distance))], buffer),
+            R::SpeedDistanceM1M2 {
+                m1_speed,
+                m1_distance,
+                m2_speed,
+                m2_distance,
+                buffer,
+            } => {
+                let m1 = distance_segment(0, m1_speed, m1_distance);
+                let m2 = distance_segment(0, m2_speed, m2_distance);
+                return self.queue(i, &[(M1, m1), (M2, m2)], buffer);
+            }
+            R::SpeedAccelDistanceM1 {
+                accel,
+                speed,
+                distance,
+                buffer,
+            } => return self.queue(i, &[(M1, distance_segment(accel, speed, distance))], buffer),
+            R::SpeedAccelDistanceM2 {
+                accel,
+                speed,
+                distance,
+                buffer,
+            } => return self.queue(i, &[(M2, distance_segment(accel, speed, distance))], buffer),
+            R::SpeedAccelDistanceM1M2 {
+                accel,
+                m1_speed,
+                m1_distance,
+                m2_speed,
+                m2_distance,
+                buffer,
+            } => {
+                let m1 = distance_segment(accel, m1_speed, m1_distance);
+                let m2 = distance_segment(accel, m2_speed, m2_distance);
+                return self.queue(i, &[(M1, m1), (M2, m2)], buffer);
+            }
+            R::SpeedAccelDeccelPositionM1 {
+                accel,
+                speed,
+                deccel,
+                position,
+                buffer,
+            } => {
+                let segment = Segment::Position {
+                    accel,
+                    speed,
+                    deccel,
+                    position,
+                };
+                return self.queue(i, &[(M1, segment)], buffer);
+            }
+            R::SpeedAccelDeccelPositionM2 {
+                accel,
+                speed,
+                deccel,
+                position,
+                buffer,
+            } => {
+                let segment = Segment::Position {
+                    accel,
+                    speed,
+                    deccel,
+                    position,
+                };
+                return self.queue(i, &[(M2, segment)], buffer);
+            }
+            R::ReadBuffers => {
+                let [m1, m2] = &self.controllers[i].channels;
+                return data(Reply::Buffers {
+                    m1: m1.buffer_status(),
+                    m2: m2.buffer_status(),
+                });
+            }
+            R::ReadPwms => {
+                let [m1, m2] = &self.controllers[i].channels;
+                return data(Reply::Pwms {
+                    m1: m1.duty,
+                    m2: m2.duty,
+                });
+            }
+            R::ReadCurrents => {
+                return data(Reply::Currents {
+                    m1: self.current(i, M1),
+                    m2: self.current(i, M2),
+                })
+            }
+            R::DutyAccelM1 { duty, accel } => self.duty(i, M1, duty, accel),
+            R::DutyAccelM2 { duty, accel } => self.duty(i, M2, duty, accel),
+            R::DutyAccelM1M2 {
+                m1_duty,
+                m1_accel,
+                m2_duty,
+                m2_accel,
+            } => {
+                self.duty(i, M1, m1_duty, m1_accel);
+                self.duty(i, M2, m2_duty, m2_accel);
+            }
+            R::ReadVelocityPidM1 => return data(Reply::VelocityPid(self.pid(i, M1))),
+            R::ReadVelocityPidM2 => return data(Reply::VelocityPid(self.pid(i, M2))),
+            R::SetMainBatteryLimits {
+                min,
+                max,
+                auto_offset,
+            } => {
+                let limits = &mut self.controllers[i].main_limits;
+                *limits = (min, max, auto_offset.unwrap_or(limits.2));
+            }
+            R::SetLogicBatteryLimits { min, max } => self.controllers[i].logic_limits = (min, max),
+            R::ReadMainBatteryLimits => {
+                let (min, max, auto_offset) = self.controllers[i].main_limits;
+                return data(Reply::MainBatteryLimits {
+                    min,
+                    max,
+                    auto_offset,
+                });
+            }
+            R::ReadLogicBatteryLimits => {
+                let (min, max) = self.controllers[i].logic_limits;
+                return data(Reply::LogicBatteryLimits { min, max });
+            }
+            R::ReadEncoders => {
+                let [m1, m2] = &self.controllers[i].channels;
+                return data(Reply::Encoders {
+                    m1: self.plant.encoder_count(m1.leg),
+                    m2: self.plant.encoder_count(m2.leg),
+                });
+            }
+            R::ReadInstantSpeeds => {
+                return data(Reply::Speeds {
+                    m1: self.speed_counts(i, M1),
+                    m2: self.speed_counts(i, M2),
+                })
+            }
+            R::ReadAverageSpeeds => {
+                let [m1, m2] = &self.controllers[i].channels;
+                return data(Reply::Speeds {
+                    m1: m1.average_speed(),
+                    m2: m2.average_speed(),
+                });
+            }
+            R::ReadTemperature1 | R::ReadTemperature2 => {
+                let t = (self.settings.temperature_c * TENTHS).round();
+                return data(Reply::Temperature(t.clamp(0.0, f64::from(u16::MAX)) as u16));
+            }
+            R::ReadStatus => return data(Reply::Status(self.status(i))),
+            R::WriteSettings => {
+                // The driver's decoder yields cmd 94 only when it carried NVM_KEY; a real board
+                // then stores its settings, which the emulator keeps in memory for its lifetime.
+            }
+            R::SetMaxCurrentM1 { max, min } => {
+                self.controllers[i].channels[0].max_current = (max, min)
+            }
+            R::SetMaxCurrentM2 { max, min } => {
+                self.controllers[i].channels[1].max_current = (max, min)
+            }
+            R::ReadMaxCurrentM1 | R::ReadMaxCurrentM2 => {
+                let ch = if matches!(request, R::ReadMaxCurrentM1) {
+                    M1
+                } else {
+                    M2
+                };
+                let (max, min) = self.controllers[i].channels[ch as usize].max_current;
+                return data(Reply::MaxCurrent { max, min });
+            }
+        }
+        ack
+    }
+
+    fn pid(&self, i: usize, ch: Ch) -> VelocityPid {
+        self.controllers[i].channels[ch as usize].pid
+    }
+
+    fn queue(&mut self, i: usize, moves: &[(Ch, Segment)], buffer: BufferMode) -> Option<Response> {
+        let mut accepted = true;
+        for &(ch, segment) in moves {
+            accepted &= self.buffered(i, ch, segment, buffer);
+        }
+        // A full queue refuses the command: the board sends no ack.
+        accepted.then_some(Response::Ack)
+    }
+}
+
+impl Handler for Devices {
+    /// Advances to `now`, re-arms the addressed controller's serial timeout and answers.
+    fn handle(&mut self, address: u8, request: &Request, now: Duration) -> Option<Response> {
+        self.advance_to(now);
+        let i = self.index(address)?;
+        self.controllers[i].last_valid = now.max(self.controllers[i].last_valid);
+        self.answer(i, request)
+    }
+}
+
+fn tick_time(tick: u64) -> Duration {
+    CONTROL_TICK.saturating_mul(u32::try_from(tick).unwrap_or(u32::MAX))
+}
+
+fn distance_segment(accel: u32, speed: i32, distance: u32) -> Segment {
+    Segment::Distance {
+        accel,
+        speed,
+        distance,
+    }
+}
+
+/// A 7-bit command value as a duty: (v − zero) / (127 − zero) of full scale.
+fn seven_bit(v: u8, zero: f64) -> i16 {
+    unit_duty((f64::from(v.min(127)) - zero) / (SEVEN_BIT_MAX - zero))
+}
+
+/// A 7-bit mixed-mode value centred on 64, as −1..1.
+fn centred(v: u8) -> f64 {
+    (f64::from(v.min(127)) - SEVEN_BIT_STOP) / (SEVEN_BIT_MAX - SEVEN_BIT_STOP)
+}
+
+/// A fraction of full scale (clamped to ±1) as a duty.
+fn unit_duty(fraction: f64) -> i16 {
+    (fraction.clamp(-1.0, 1.0) * f64::from(MAX_DUTY)).round() as i16
+}
+
+/// Volts as 0.1 V units, saturated to u16.
+fn tenths(volts: f64) -> u16 {
+    (volts * TENTHS).round().clamp(0.0, f64::from(u16::MAX)) as u16
+}
+
+fn saturate_i32(value: f64) -> i32 {
+    value
+        .round()
+        .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+}

@@ -1,0 +1,296 @@
+//! `plant-emulator`: three emulated RoboClaws on pseudo-terminals, integrating the plant in
+//! real time.
+//!
+//! Opens a pty pair per link (raw mode), links each requested path to its slave (replacing a
+//! stale link), keeps the slave open so clients can come and go, prints `ready <PATH>` (or
+//! `ready A,B,C`) once it answers, and removes the links on SIGINT/SIGTERM.
+
+use std::collections::VecDeque;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::os::fd::{AsFd, OwnedFd};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use nix::errno::Errno;
+use nix::fcntl::{fcntl, FcntlArg, OFlag};
+use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
+
+use plant_emulator::{wire_time, Emulator, EmulatorConfig, FaultConfig, Faults, OutFrame, Wiring};
+
+/// Longest wait of the poll loop, so the plant and the watchdog advance without traffic.
+const POLL_PERIOD: Duration = Duration::from_millis(1);
+
+#[derive(Debug, Parser)]
+#[command(
+    version,
+    about = "Emulated RoboClaws on a pty, driving the identified plant"
+)]
+struct Args {
+    /// Platform config (reads [plant], [actuator], [[controllers]], optional [emulator]).
+    #[arg(long)]
+    config: PathBuf,
+    /// One pty for every controller (a shared bus), linked at this path.
+    #[arg(long, conflicts_with = "links")]
+    link: Option<PathBuf>,
+    /// One pty per controller, in config order, linked at these comma-separated paths.
+    #[arg(long, value_delimiter = ',')]
+    links: Vec<PathBuf>,
+    /// Delay each reply by its wire time at this baud (10 bits per byte); off by default.
+    #[arg(long)]
+    baud: Option<u32>,
+    /// Extra delay before each reply, µs (with or without --baud).
+    #[arg(long, default_value_t = 0)]
+    latency_us: u64,
+    /// Seed of the fault sequence.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Probability that a reply is dropped.
+    #[arg(long, default_value_t = 0.0)]
+    drop: f64,
+    /// Probability that one bit of a reply is flipped.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt: f64,
+    /// Probability of stray bytes before a reply.
+    #[arg(long, default_value_t = 0.0)]
+    garbage: f64,
+    /// Pause mid-reply, ms (0 = none).
+    #[arg(long, default_value_t = 0)]
+    stall_ms: u64,
+    /// Probability of the stall per reply (every reply by default).
+    #[arg(long, default_value_t = 1.0)]
+    stall: f64,
+    /// Write every frame in and out to this file (format: the library's `trace` module).
+    #[arg(long)]
+    trace: Option<PathBuf>,
+}
+
+/// One pty: its master, its slave kept open, and the path linked to it.
+struct Pty {
+    master: OwnedFd,
+    _slave: OwnedFd,
+    link: PathBuf,
+    /// Bytes to send and when (after any configured delay).
+    outgoing: VecDeque<(Instant, u8)>,
+}
+
+fn open_pty(link: &Path) -> Result<Pty> {
+    let pty = nix::pty::openpty(None, None).context("openpty")?;
+    for fd in [&pty.slave, &pty.master] {
+        let mut t = tcgetattr(fd.as_fd()).context("tcgetattr")?;
+        cfmakeraw(&mut t);
+        tcsetattr(fd.as_fd(), SetArg::TCSANOW, &t).context("tcsetattr")?;
+    }
+    let flags = fcntl(&pty.master, FcntlArg::F_GETFL).context("F_GETFL")?;
+    let flags = OFlag::from_bits_retain(flags) | OFlag::O_NONBLOCK;
+    fcntl(&pty.master, FcntlArg::F_SETFL(flags)).context("F_SETFL")?;
+    let slave_path = nix::unistd::ttyname(pty.slave.as_fd()).context("ttyname")?;
+    match std::fs::symlink_metadata(link) {
+        Ok(meta) if meta.file_type().is_symlink() => std::fs::remove_file(link)
+            .with_context(|| format!("remove stale {}", link.display()))?,
+        Ok(_) => bail!(
+            "{} exists and is not a symlink; not replacing it",
+            link.display()
+        ),
+        Err(_) => {}
+    }
+    std::os::unix::fs::symlink(&slave_path, link)
+        .with_context(|| format!("symlink {} -> {}", link.display(), slave_path.display()))?;
+    Ok(Pty {
+        master: pty.master,
+        _slave: pty.slave,
+        link: link.to_path_buf(),
+        outgoing: VecDeque::new(),
+    })
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let config = EmulatorConfig::load(&args.config)?;
+    let faults = FaultConfig {
+        seed: args.seed,
+        drop: args.drop,
+        corrupt: args.corrupt,
+        garbage: args.garbage,
+        stall: Duration::from_millis(args.stall_ms),
+        stall_p: args.stall,
+    };
+    if let Err(name) = faults.validate() {
+        bail!("--{name} must be a probability in [0, 1]");
+    }
+    let (wiring, paths) = match (&args.link, args.links.is_empty()) {
+        (Some(link), true) => (Wiring::SharedBus, vec![link.clone()]),
+        (None, false) => {
+            if args.links.len() != config.controllers.len() {
+                bail!(
+                    "--links names {} paths for {} controllers",
+                    args.links.len(),
+                    config.controllers.len()
+                );
+            }
+            (Wiring::LinkPerController, args.links.clone())
+        }
+        _ => bail!("give --link PATH or --links A,B,C"),
+    };
+    let mut emulator = Emulator::new(&config, wiring, Faults::new(faults))?;
+    if let Some(path) = &args.trace {
+        let file = File::create(path).with_context(|| format!("create {}", path.display()))?;
+        emulator = emulator.with_trace(Box::new(BufWriter::new(file)));
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop)).context("signal handler")?;
+    }
+    let mut ptys = Vec::with_capacity(paths.len());
+    for path in &paths {
+        match open_pty(path) {
+            Ok(pty) => ptys.push(pty),
+            Err(e) => {
+                remove_links(&ptys);
+                return Err(e);
+            }
+        }
+    }
+    let delay = args
+        .baud
+        .map(|b| (b, Duration::from_micros(args.latency_us)));
+    let latency_only = Duration::from_micros(args.latency_us);
+    let result = serve(&mut emulator, &mut ptys, delay, latency_only, &stop, &paths);
+    remove_links(&ptys);
+    let flushed = emulator.flush_trace();
+    result?;
+    flushed?;
+    Ok(())
+}
+
+fn remove_links(ptys: &[Pty]) {
+    for pty in ptys {
+        if let Err(e) = std::fs::remove_file(&pty.link) {
+            tracing::warn!("cannot remove {}: {e}", pty.link.display());
+        }
+    }
+}
+
+fn serve(
+    emulator: &mut Emulator,
+    ptys: &mut [Pty],
+    baud: Option<(u32, Duration)>,
+    latency: Duration,
+    stop: &AtomicBool,
+    paths: &[PathBuf],
+) -> Result<()> {
+    let start = Instant::now();
+    let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    {
+        let mut stdout = std::io::stdout().lock();
+        writeln!(stdout, "ready {}", names.join(","))?;
+        stdout.flush()?;
+    }
+    let mut buf = [0u8; 512];
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        let next_send = ptys
+            .iter()
+            .filter_map(|p| p.outgoing.front().map(|&(t, _)| t))
+            .min();
+        let wait = next_send.map_or(POLL_PERIOD, |t| {
+            t.saturating_duration_since(now).min(POLL_PERIOD)
+        });
+        let mut fds: Vec<PollFd<'_>> = ptys
+            .iter()
+            .map(|p| PollFd::new(p.master.as_fd(), PollFlags::POLLIN))
+            .collect();
+        let timeout = PollTimeout::try_from(wait).unwrap_or(PollTimeout::ZERO);
+        match poll(&mut fds, timeout) {
+            Ok(_) | Err(Errno::EINTR) => {}
+            Err(e) => return Err(e).context("poll"),
+        }
+        let readable: Vec<bool> = fds
+            .iter()
+            .map(|fd| fd.revents().is_some_and(|r| r.contains(PollFlags::POLLIN)))
+            .collect();
+        drop(fds);
+        for (link, pty) in ptys.iter_mut().enumerate() {
+            if readable[link] {
+                loop {
+                    match nix::unistd::read(&pty.master, &mut buf) {
+                        Ok(0) | Err(Errno::EAGAIN) | Err(Errno::EIO) => break,
+                        Ok(n) => {
+                            let arrived = Instant::now();
+                            let replies = emulator.feed(link, &buf[..n], arrived - start)?;
+                            schedule(pty, replies, arrived, baud, latency);
+                        }
+                        Err(Errno::EINTR) => continue,
+                        Err(e) => return Err(e).context("read pty"),
+                    }
+                }
+            }
+            send_due(pty)?;
+        }
+        emulator.advance_to(start.elapsed());
+        emulator.flush_trace()?;
+    }
+    Ok(())
+}
+
+/// Queues replies: all at once without --baud (after --latency-us), else each byte at its wire
+/// time after the latency; a stall adds its pause.
+fn schedule(
+    pty: &mut Pty,
+    replies: Vec<OutFrame>,
+    arrived: Instant,
+    baud: Option<(u32, Duration)>,
+    latency: Duration,
+) {
+    let mut t = pty
+        .outgoing
+        .back()
+        .map_or(arrived, |&(last, _)| last.max(arrived))
+        + baud.map_or(latency, |(_, l)| l);
+    for reply in replies {
+        for (i, &byte) in reply.wire.iter().enumerate() {
+            if let Some((at, pause)) = reply.stall {
+                if i == at {
+                    t += pause;
+                }
+            }
+            if let Some((b, _)) = baud {
+                t += wire_time(1, b);
+            }
+            pty.outgoing.push_back((t, byte));
+        }
+    }
+}
+
+/// Writes every queued byte that is due, in as few writes as possible.
+fn send_due(pty: &mut Pty) -> Result<()> {
+    let now = Instant::now();
+    let mut chunk = Vec::new();
+    while let Some(&(t, byte)) = pty.outgoing.front() {
+        if t > now {
+            break;
+        }
+        chunk.push(byte);
+        pty.outgoing.pop_front();
+    }
+    let mut rest = chunk.as_slice();
+    while !rest.is_empty() {
+        match nix::unistd::write(&pty.master, rest) {
+            Ok(n) => rest = &rest[n..],
+            Err(Errno::EAGAIN) | Err(Errno::EINTR) => {
+                std::thread::sleep(Duration::from_micros(100))
+            }
+            Err(e) => return Err(e).context("write pty"),
+        }
+    }
+    Ok(())
+}
