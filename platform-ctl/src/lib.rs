@@ -3,16 +3,22 @@
 //! The same code drives real RoboClaw controllers, `plant-emulator` on a pty, and the
 //! in-memory bus of the bench; it talks to hardware only through the driver and encoder traits.
 
+pub mod bus;
 pub mod clock;
 pub mod config;
 pub mod control;
 pub mod geometry;
+pub mod homing;
 pub mod kinematics;
 pub mod metrics;
 pub mod pose;
+pub mod runner;
+pub mod safety;
+pub mod summary;
 pub mod telemetry;
 pub mod trajectory;
 
+pub use bus::{BusError, BusErrorKind, ClientBus, LegBus, PortsBus};
 pub use clock::{Clock, WallClock};
 pub use config::{Config, ConfigError, ConfigErrorKind, LegChannel};
 pub use geometry::{Dimensions, Geometry, GeometryError};
@@ -21,5 +27,8 @@ pub use kinematics::{
 };
 pub use metrics::{step_metrics, StepMetrics, StepSpec};
 pub use pose::{PerLeg, Pose, LEGS};
+pub use runner::{run, GainSource, Outcome, RunCounters, RunError, RunOptions, RunReport};
+pub use safety::{check_reachable, StopKind, StopReason, Unreachable};
+pub use summary::Summary;
 pub use telemetry::{TelemetryReader, TelemetryRow, TelemetryWriter};
 pub use trajectory::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};

@@ -1,0 +1,514 @@
+//! The hardware the control loop drives: six encoders to read and six motors to command,
+//! spread over RoboClaw controllers on one shared link or on several ports.
+//!
+//! [`ClientBus`] talks to every controller through one sync [`Client`] (a TTL bus, a single
+//! pty, or the bench's in-memory transport); [`PortsBus`] polls several ports at once with the
+//! async client, so a cycle costs the slowest port's round trips, not the sum of them.
+
+use std::time::Duration;
+
+use roboclaw_driver::{AsyncClient, Client, Transport};
+use thiserror::Error;
+
+use crate::config::{Config, ControllerConfig};
+use crate::pose::LEGS;
+
+/// Most ports a [`PortsBus`] polls: six legs on two-channel controllers need three.
+pub const MAX_PORTS: usize = 3;
+
+/// What a cycle's bus operation was doing when it failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BusOp {
+    /// Reading both encoders (cmd 78).
+    ReadEncoders,
+    /// Writing both duties (cmd 34).
+    WriteDuties,
+    /// Stopping both motors (cmd 34 with zero duties).
+    Stop,
+    /// Setting the encoder counts (cmd 22/23).
+    SetEncoders,
+    /// Arming the serial timeout (cmd 14).
+    ArmSerialTimeout,
+    /// Opening a port.
+    Open,
+}
+
+impl std::fmt::Display for BusOp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::ReadEncoders => "reading encoders (cmd 78)",
+            Self::WriteDuties => "writing duties (cmd 34)",
+            Self::Stop => "stopping motors",
+            Self::SetEncoders => "setting encoders (cmd 22/23)",
+            Self::ArmSerialTimeout => "arming the serial timeout (cmd 14)",
+            Self::Open => "opening the port",
+        })
+    }
+}
+
+/// What callers of the bus branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum BusErrorKind {
+    /// A transaction failed after all its retries (timeout, CRC, bad ack, bad reply).
+    Link,
+    /// The port failed or went away.
+    Port,
+    /// The request cannot be carried by the protocol.
+    InvalidArgument,
+    /// The config does not describe a bus this type can drive.
+    Config,
+}
+
+/// A bus operation that failed, naming the controller and the legs it drives.
+#[derive(Debug, Error)]
+pub enum BusError {
+    /// A controller's transaction failed after its retries.
+    #[error("controller {address:#04X} on {port} (legs {} and {}) failed {op}: {source}", legs[0], legs[1])]
+    Controller {
+        /// The controller's address.
+        address: u8,
+        /// The port it is on.
+        port: String,
+        /// Legs (1-based) on its M1 and M2.
+        legs: [usize; 2],
+        /// What was being done.
+        op: BusOp,
+        /// The driver's error.
+        source: roboclaw_driver::Error,
+    },
+    /// The config cannot be driven by this bus.
+    #[error("bus config: {0}")]
+    Config(String),
+}
+
+impl BusError {
+    /// The category of this error.
+    pub fn kind(&self) -> BusErrorKind {
+        use roboclaw_driver::ErrorKind as K;
+        match self {
+            Self::Controller { source, .. } => match source.kind() {
+                K::Io | K::Disconnected => BusErrorKind::Port,
+                K::InvalidArgument => BusErrorKind::InvalidArgument,
+                _ => BusErrorKind::Link,
+            },
+            Self::Config(_) => BusErrorKind::Config,
+        }
+    }
+
+    /// The controller address this error names, if any.
+    pub fn address(&self) -> Option<u8> {
+        match self {
+            Self::Controller { address, .. } => Some(*address),
+            Self::Config(_) => None,
+        }
+    }
+
+    /// The legs (1-based) of the controller this error names, if any.
+    pub fn legs(&self) -> Option<[usize; 2]> {
+        match self {
+            Self::Controller { legs, .. } => Some(*legs),
+            Self::Config(_) => None,
+        }
+    }
+}
+
+/// Six encoders and six motors, in leg order (index 0 is leg 1).
+pub trait LegBus {
+    /// Reads every leg's encoder count.
+    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError>;
+    /// Commands every leg's duty (±32767 = ±supply).
+    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError>;
+    /// Sends duty 0 to every channel; tries every controller even when one fails and reports
+    /// the first failure.
+    fn stop_all(&mut self) -> Result<(), BusError>;
+    /// Sets every leg's encoder count.
+    fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError>;
+    /// Arms every controller's serial watchdog (cmd 14).
+    fn arm_serial_timeout(&mut self, timeout: Duration) -> Result<(), BusError>;
+    /// Retries spent by the bus since it was opened.
+    fn retries(&self) -> u64;
+}
+
+impl<B: LegBus + ?Sized> LegBus for &mut B {
+    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
+        (**self).read_counts()
+    }
+    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        (**self).write_duties(duties)
+    }
+    fn stop_all(&mut self) -> Result<(), BusError> {
+        (**self).stop_all()
+    }
+    fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
+        (**self).set_counts(counts)
+    }
+    fn arm_serial_timeout(&mut self, timeout: Duration) -> Result<(), BusError> {
+        (**self).arm_serial_timeout(timeout)
+    }
+    fn retries(&self) -> u64 {
+        (**self).retries()
+    }
+}
+
+/// One controller as the bus sees it: its address and the leg indices (0-based) of M1 and M2.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ControllerSlot {
+    /// Packet serial address.
+    pub address: u8,
+    /// Port it is on (for error messages).
+    pub port: String,
+    /// Leg index (0-based) of M1 and M2.
+    pub legs: [usize; 2],
+}
+
+impl ControllerSlot {
+    /// The slot for a controller of the config.
+    pub fn from_config(c: &ControllerConfig) -> Self {
+        Self {
+            address: c.address,
+            port: c.port.clone(),
+            legs: [c.m1_leg - 1, c.m2_leg - 1],
+        }
+    }
+
+    fn error(&self, op: BusOp, source: roboclaw_driver::Error) -> BusError {
+        BusError::Controller {
+            address: self.address,
+            port: self.port.clone(),
+            legs: [self.legs[0] + 1, self.legs[1] + 1],
+            op,
+            source,
+        }
+    }
+
+    fn pair<T: Copy>(&self, values: &[T; LEGS]) -> (T, T) {
+        (values[self.legs[0]], values[self.legs[1]])
+    }
+}
+
+/// The controllers of `config`, checked to cover every leg exactly once.
+pub fn slots_from_config(config: &Config) -> Result<Vec<ControllerSlot>, BusError> {
+    let slots: Vec<ControllerSlot> = config
+        .controllers
+        .iter()
+        .map(ControllerSlot::from_config)
+        .collect();
+    let mut seen = [false; LEGS];
+    for s in &slots {
+        for &leg in &s.legs {
+            match seen.get_mut(leg) {
+                Some(flag) if !*flag => *flag = true,
+                _ => {
+                    return Err(BusError::Config(format!(
+                        "leg {} is mapped twice or out of range",
+                        leg + 1
+                    )))
+                }
+            }
+        }
+    }
+    if let Some(k) = seen.iter().position(|s| !s) {
+        return Err(BusError::Config(format!("leg {} has no controller", k + 1)));
+    }
+    Ok(slots)
+}
+
+/// Every controller behind one sync [`Client`], polled in turn.
+#[derive(Debug)]
+pub struct ClientBus<T> {
+    client: Client<T>,
+    slots: Vec<ControllerSlot>,
+}
+
+impl<T: Transport> ClientBus<T> {
+    /// A bus over `client` for the controllers and leg mapping of `config`.
+    pub fn new(client: Client<T>, config: &Config) -> Result<Self, BusError> {
+        Ok(Self {
+            client,
+            slots: slots_from_config(config)?,
+        })
+    }
+
+    /// The client, for commands outside the cycle (status, version).
+    pub fn client_mut(&mut self) -> &mut Client<T> {
+        &mut self.client
+    }
+
+    /// The controllers in poll order.
+    pub fn slots(&self) -> &[ControllerSlot] {
+        &self.slots
+    }
+
+    /// Gives back the client.
+    pub fn into_client(self) -> Client<T> {
+        self.client
+    }
+}
+
+impl<T: Transport> LegBus for ClientBus<T> {
+    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
+        let mut counts = [0; LEGS];
+        for slot in &self.slots {
+            let (m1, m2) = self
+                .client
+                .read_encoders(slot.address)
+                .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
+            counts[slot.legs[0]] = m1;
+            counts[slot.legs[1]] = m2;
+        }
+        Ok(counts)
+    }
+
+    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        for slot in &self.slots {
+            let (m1, m2) = slot.pair(duties);
+            self.client
+                .duty_m1m2(slot.address, m1, m2)
+                .map_err(|e| slot.error(BusOp::WriteDuties, e))?;
+        }
+        Ok(())
+    }
+
+    fn stop_all(&mut self) -> Result<(), BusError> {
+        let mut first = None;
+        for slot in &self.slots {
+            if let Err(e) = self.client.duty_m1m2(slot.address, 0, 0) {
+                first.get_or_insert(slot.error(BusOp::Stop, e));
+            }
+        }
+        first.map_or(Ok(()), Err)
+    }
+
+    fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
+        for slot in &self.slots {
+            let (m1, m2) = slot.pair(counts);
+            self.client
+                .set_encoder_m1(slot.address, m1)
+                .and_then(|()| self.client.set_encoder_m2(slot.address, m2))
+                .map_err(|e| slot.error(BusOp::SetEncoders, e))?;
+        }
+        Ok(())
+    }
+
+    fn arm_serial_timeout(&mut self, timeout: Duration) -> Result<(), BusError> {
+        for slot in &self.slots {
+            self.client
+                .set_serial_timeout(slot.address, timeout)
+                .map_err(|e| slot.error(BusOp::ArmSerialTimeout, e))?;
+        }
+        Ok(())
+    }
+
+    fn retries(&self) -> u64 {
+        self.client.stats().retries
+    }
+}
+
+/// The controllers on one port of a [`PortsBus`].
+#[derive(Debug)]
+struct PortGroup {
+    client: AsyncClient,
+    slots: Vec<ControllerSlot>,
+}
+
+impl PortGroup {
+    async fn read(&mut self, counts: &mut [Option<i32>; LEGS]) -> Result<(), BusError> {
+        for slot in &self.slots {
+            let (m1, m2) = self
+                .client
+                .read_encoders(slot.address)
+                .await
+                .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
+            counts[slot.legs[0]] = Some(m1);
+            counts[slot.legs[1]] = Some(m2);
+        }
+        Ok(())
+    }
+
+    async fn write(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        for slot in &self.slots {
+            let (m1, m2) = slot.pair(duties);
+            self.client
+                .duty_m1m2(slot.address, m1, m2)
+                .await
+                .map_err(|e| slot.error(BusOp::WriteDuties, e))?;
+        }
+        Ok(())
+    }
+
+    async fn stop(&mut self) -> Result<(), BusError> {
+        let mut first = None;
+        for slot in &self.slots {
+            if let Err(e) = self.client.duty_m1m2(slot.address, 0, 0).await {
+                first.get_or_insert(slot.error(BusOp::Stop, e));
+            }
+        }
+        first.map_or(Ok(()), Err)
+    }
+
+    async fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
+        for slot in &self.slots {
+            let (m1, m2) = slot.pair(counts);
+            let result = match self.client.set_encoder_m1(slot.address, m1).await {
+                Ok(()) => self.client.set_encoder_m2(slot.address, m2).await,
+                Err(e) => Err(e),
+            };
+            result.map_err(|e| slot.error(BusOp::SetEncoders, e))?;
+        }
+        Ok(())
+    }
+
+    async fn arm(&mut self, timeout: Duration) -> Result<(), BusError> {
+        for slot in &self.slots {
+            self.client
+                .set_serial_timeout(slot.address, timeout)
+                .await
+                .map_err(|e| slot.error(BusOp::ArmSerialTimeout, e))?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs `$op` on up to [`MAX_PORTS`] groups concurrently and returns the first error in port
+/// order (every port's operation runs to its end either way).
+macro_rules! on_all_ports {
+    ($bus:expr, |$g:ident| $op:expr) => {{
+        let mut groups = $bus.groups.iter_mut();
+        let (a, b, c) = (groups.next(), groups.next(), groups.next());
+        let (ra, rb, rc) = $bus.runtime.block_on(async {
+            tokio::join!(
+                async {
+                    match a {
+                        Some($g) => $op.await,
+                        None => Ok(()),
+                    }
+                },
+                async {
+                    match b {
+                        Some($g) => $op.await,
+                        None => Ok(()),
+                    }
+                },
+                async {
+                    match c {
+                        Some($g) => $op.await,
+                        None => Ok(()),
+                    }
+                },
+            )
+        });
+        ra.and(rb).and(rc)
+    }};
+}
+
+/// Controllers on several ports, each port polled by its own [`AsyncClient`] concurrently on a
+/// current-thread runtime the bus owns.
+#[derive(Debug)]
+pub struct PortsBus {
+    runtime: tokio::runtime::Runtime,
+    groups: Vec<PortGroup>,
+}
+
+impl PortsBus {
+    /// Opens every distinct port of `config` at the link's baud, timeout and retries.
+    pub fn open(config: &Config) -> Result<Self, BusError> {
+        let slots = slots_from_config(config)?;
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| BusError::Config(format!("cannot start the async runtime: {e}")))?;
+        let mut ports: Vec<(String, Vec<ControllerSlot>)> = Vec::new();
+        for slot in slots {
+            match ports.iter_mut().find(|(p, _)| *p == slot.port) {
+                Some((_, group)) => group.push(slot),
+                None => ports.push((slot.port.clone(), vec![slot])),
+            }
+        }
+        if ports.len() > MAX_PORTS {
+            return Err(BusError::Config(format!(
+                "{} ports given, at most {MAX_PORTS} are polled",
+                ports.len()
+            )));
+        }
+        let mut groups = Vec::with_capacity(ports.len());
+        for (port, slots) in ports {
+            // tokio-serial registers the port with the runtime's reactor: open inside it.
+            let client = runtime.block_on(async {
+                AsyncClient::builder()
+                    .timeout(Duration::from_millis(config.link.timeout_ms))
+                    .retries(config.link.retries)
+                    .open(&port, config.link.baud)
+            });
+            let client = client.map_err(|e| slots[0].error(BusOp::Open, e))?;
+            groups.push(PortGroup { client, slots });
+        }
+        Ok(Self { runtime, groups })
+    }
+
+    /// Number of ports polled concurrently.
+    pub fn port_count(&self) -> usize {
+        self.groups.len()
+    }
+}
+
+impl LegBus for PortsBus {
+    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
+        let mut parts: [[Option<i32>; LEGS]; MAX_PORTS] = [[None; LEGS]; MAX_PORTS];
+        let [pa, pb, pc] = &mut parts;
+        let mut groups = self.groups.iter_mut();
+        let (a, b, c) = (groups.next(), groups.next(), groups.next());
+        let (ra, rb, rc) = self.runtime.block_on(async {
+            tokio::join!(
+                async {
+                    match a {
+                        Some(g) => g.read(pa).await,
+                        None => Ok(()),
+                    }
+                },
+                async {
+                    match b {
+                        Some(g) => g.read(pb).await,
+                        None => Ok(()),
+                    }
+                },
+                async {
+                    match c {
+                        Some(g) => g.read(pc).await,
+                        None => Ok(()),
+                    }
+                },
+            )
+        });
+        ra.and(rb).and(rc)?;
+        // Every leg belongs to exactly one port (checked at open), so one part has it.
+        let mut counts = [0; LEGS];
+        for (leg, count) in counts.iter_mut().enumerate() {
+            *count = parts
+                .iter()
+                .find_map(|p| p[leg])
+                .ok_or_else(|| BusError::Config(format!("leg {} was read by no port", leg + 1)))?;
+        }
+        Ok(counts)
+    }
+
+    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        on_all_ports!(self, |g| g.write(duties))
+    }
+
+    fn stop_all(&mut self) -> Result<(), BusError> {
+        on_all_ports!(self, |g| g.stop())
+    }
+
+    fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
+        on_all_ports!(self, |g| g.set_counts(counts))
+    }
+
+    fn arm_serial_timeout(&mut self, timeout: Duration) -> Result<(), BusError> {
+        on_all_ports!(self, |g| g.arm(timeout))
+    }
+
+    fn retries(&self) -> u64 {
+        self.groups.iter().map(|g| g.client.stats().retries).sum()
+    }
+}

@@ -1,0 +1,241 @@
+//! Command-line arguments of `platform-ctl` and their parsing at the edge (degrees to radians,
+//! `axis=value` steps, port lists).
+
+use std::path::PathBuf;
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use platform_ctl::{Config, GainSource, Pose, LEGS};
+
+/// Port used when neither the command line nor the config names one.
+pub const DEFAULT_PORT: &str = "/dev/ttyACM0";
+
+/// Leg speed limit of `--move`, mm/s (assumed: two thirds of the 12 V speed, eq. 16).
+pub const MOVE_MAX_SPEED_MM_S: f64 = 40.0;
+
+/// Leg acceleration limit of `--move`, mm/s² (assumed).
+pub const MOVE_MAX_ACCELERATION_MM_S2: f64 = 400.0;
+
+/// Kinematics, control loop and homing for the six-leg Stewart platform.
+#[derive(Debug, Parser)]
+#[command(name = "platform-ctl", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Leg lengths and strokes of a pose.
+    Ik(IkArgs),
+    /// The pose of six leg lengths.
+    Fk(FkArgs),
+    /// Run the control loop on a trajectory.
+    Run(RunArgs),
+    /// Find the retracted end stops, set the encoders, move to the home pose.
+    Home(HomeArgs),
+    /// Each controller's version, battery, error flags and encoders.
+    Status(StatusArgs),
+}
+
+/// `ik` arguments.
+#[derive(Debug, Args)]
+pub struct IkArgs {
+    /// Platform config (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// x,y,z,roll,pitch,yaw in mm and degrees; z is the plate centre above the base centre.
+    #[arg(long, allow_hyphen_values = true)]
+    pub pose: String,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `fk` arguments.
+#[derive(Debug, Args)]
+pub struct FkArgs {
+    /// Platform config (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Six joint-to-joint leg lengths, mm, comma separated.
+    #[arg(long)]
+    pub legs: String,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Where the controllers are.
+#[derive(Debug, Args)]
+pub struct PortArgs {
+    /// Platform config (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// One port for every controller, or one per controller in config order.
+    #[arg(long)]
+    pub port: Option<String>,
+}
+
+/// Which gains a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Gains {
+    /// Pole placement on the paper's model.
+    Designed,
+    /// `[control]` kp, ki, kd.
+    Config,
+}
+
+impl From<Gains> for GainSource {
+    fn from(g: Gains) -> Self {
+        match g {
+            Gains::Designed => GainSource::Designed,
+            Gains::Config => GainSource::Config,
+        }
+    }
+}
+
+/// `run` arguments.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Config and ports.
+    #[command(flatten)]
+    pub ports: PortArgs,
+    /// A step from the home pose at t = 0: `dz=50`, `dy=-20`, `droll=2` (mm, degrees).
+    #[arg(long, allow_hyphen_values = true, group = "trajectory_source")]
+    pub step: Option<String>,
+    /// A CSV of timed poses (`t,x,y,z,roll,pitch,yaw`; s, mm, degrees).
+    #[arg(long, group = "trajectory_source")]
+    pub trajectory: Option<PathBuf>,
+    /// A leg-speed-limited straight move from home to x,y,z,roll,pitch,yaw (mm, degrees).
+    #[arg(long = "move", allow_hyphen_values = true, group = "trajectory_source")]
+    pub move_to: Option<String>,
+    /// Run length, s.
+    #[arg(long)]
+    pub duration: f64,
+    /// Telemetry CSV to write, one row per cycle.
+    #[arg(long)]
+    pub telemetry: PathBuf,
+    /// The encoders already count absolutely: do not set them to the home count.
+    #[arg(long)]
+    pub homed: bool,
+    /// Gains to use.
+    #[arg(long, value_enum, default_value_t = Gains::Config)]
+    pub gains: Gains,
+}
+
+/// `home` arguments.
+#[derive(Debug, Args)]
+pub struct HomeArgs {
+    /// Config and ports.
+    #[command(flatten)]
+    pub ports: PortArgs,
+    /// Telemetry CSV of the move home.
+    #[arg(long)]
+    pub telemetry: Option<PathBuf>,
+}
+
+/// `status` arguments.
+#[derive(Debug, Args)]
+pub struct StatusArgs {
+    /// Config and ports.
+    #[command(flatten)]
+    pub ports: PortArgs,
+}
+
+/// Six comma-separated numbers, naming `what` in errors.
+pub fn parse_six(text: &str, what: &str) -> Result<[f64; 6]> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 6 {
+        bail!(
+            "{what} needs 6 comma-separated numbers, got {}",
+            parts.len()
+        );
+    }
+    let mut out = [0.0; 6];
+    for (slot, part) in out.iter_mut().zip(&parts) {
+        let v: f64 = part
+            .parse()
+            .with_context(|| format!("{what}: `{part}` is not a number"))?;
+        if !v.is_finite() {
+            bail!("{what}: `{part}` is not finite");
+        }
+        *slot = v;
+    }
+    Ok(out)
+}
+
+/// A pose given in mm and degrees.
+pub fn parse_pose(text: &str) -> Result<Pose> {
+    let [x, y, z, roll, pitch, yaw] = parse_six(text, "pose")?;
+    Ok(Pose::new(
+        x,
+        y,
+        z,
+        roll.to_radians(),
+        pitch.to_radians(),
+        yaw.to_radians(),
+    ))
+}
+
+/// Six leg lengths in mm.
+pub fn parse_legs(text: &str) -> Result<[f64; LEGS]> {
+    parse_six(text, "legs")
+}
+
+/// `axis=value` (mm or degrees) as an offset to add to a pose, in pose order and radians.
+pub fn parse_step(text: &str) -> Result<[f64; 6]> {
+    let (axis, value) = text
+        .split_once('=')
+        .ok_or_else(|| anyhow!("step `{text}` must look like dz=50"))?;
+    let value: f64 = value
+        .trim()
+        .parse()
+        .with_context(|| format!("step `{text}`: `{value}` is not a number"))?;
+    if !value.is_finite() {
+        bail!("step `{text}`: value is not finite");
+    }
+    let axes = ["dx", "dy", "dz", "droll", "dpitch", "dyaw"];
+    let k = axes
+        .iter()
+        .position(|a| *a == axis.trim())
+        .ok_or_else(|| anyhow!("step axis `{axis}` is not one of {}", axes.join(", ")))?;
+    let mut delta = [0.0; 6];
+    delta[k] = if k < 3 { value } else { value.to_radians() };
+    Ok(delta)
+}
+
+/// Applies `--port` to the config's controllers: one port for all, or one per controller.
+pub fn apply_ports(config: &mut Config, port: Option<&str>) -> Result<()> {
+    let Some(port) = port else {
+        for c in &mut config.controllers {
+            if c.port.is_empty() {
+                c.port = DEFAULT_PORT.to_owned();
+            }
+        }
+        return Ok(());
+    };
+    let ports: Vec<&str> = port.split(',').map(str::trim).collect();
+    if ports.iter().any(|p| p.is_empty()) {
+        bail!("--port `{port}` has an empty entry");
+    }
+    match ports.len() {
+        1 => {
+            for c in &mut config.controllers {
+                c.port = ports[0].to_owned();
+            }
+        }
+        n if n == config.controllers.len() => {
+            for (c, p) in config.controllers.iter_mut().zip(&ports) {
+                c.port = (*p).to_owned();
+            }
+        }
+        n => bail!(
+            "--port lists {n} ports but the config has {} controllers",
+            config.controllers.len()
+        ),
+    }
+    Ok(())
+}

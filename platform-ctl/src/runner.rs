@@ -1,0 +1,591 @@
+//! The control loop of DESIGN §3 with the safety rules of §8 and the start-up of §9.
+//!
+//! Generic over the [`LegBus`] and the [`Clock`], so the same loop drives real controllers on
+//! wall time and the bench's in-memory bus on virtual time. The cycle allocates nothing: the
+//! history used for the summary is reserved before the first cycle.
+
+use std::io;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use nalgebra::Vector6;
+use thiserror::Error;
+
+use crate::bus::{BusError, LegBus};
+use crate::clock::Clock;
+use crate::config::Config;
+use crate::control::{
+    ActuatorModel, ClosedLoopPoles, ControlError, DeadZone, FeedForward, Gains, LegCommand,
+    LegController, LegControllerConfig, LegSetpoint,
+};
+use crate::geometry::Geometry;
+use crate::kinematics::FkOptions;
+use crate::pose::{PerLeg, Pose, LEGS};
+use crate::safety::{check_reachable, StopReason, Unreachable};
+use crate::summary::Summary;
+use crate::telemetry::{TelemetryRow, TelemetryWriter};
+use crate::trajectory::Trajectory;
+
+/// Triple closed-loop pole of the designed gains, rad/s: fast enough to settle a 50 mm step
+/// in about a second, slow enough that the step saturates only briefly (assumed choice).
+pub const DESIGNED_POLE_RAD_S: f64 = 8.0;
+
+/// Newton steps allowed for the per-cycle pose estimate: warm-started from the previous
+/// estimate it converges in two or three, so a start that needs more is refused quickly.
+pub const ESTIMATE_MAX_ITERATIONS: u32 = 12;
+
+/// Convergence of the per-cycle pose estimate, mm; well below encoder resolution (eq. 8).
+pub const ESTIMATE_TOLERANCE_MM: f64 = 1e-9;
+
+/// Which PID gains a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainSource {
+    /// `[control] kp, ki, kd` from the config.
+    Config,
+    /// Pole placement on the paper's model (eq. 16) at [`DESIGNED_POLE_RAD_S`].
+    Designed,
+}
+
+/// How a run is carried out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions {
+    /// Length of the run, s (cycles run while `t < duration_s`).
+    pub duration_s: f64,
+    /// The encoders already count absolutely: do not set them to the home count at start.
+    pub homed: bool,
+    /// Eq. 17 gains.
+    pub gains: Gains,
+    /// Feed-forward from the trajectory's leg velocities, or `None` for pure feedback.
+    pub feed_forward: Option<FeedForward>,
+}
+
+impl RunOptions {
+    /// Options for a run of `duration_s` with gains from `source`, the paper model's
+    /// feed-forward, and the encoders set at start.
+    pub fn new(config: &Config, duration_s: f64, source: GainSource) -> Result<Self, RunError> {
+        let model = ActuatorModel::paper();
+        let gains = match source {
+            GainSource::Config => Gains {
+                kp: config.control.kp,
+                ki: config.control.ki,
+                kd: config.control.kd,
+            },
+            GainSource::Designed => place_designed(&model)?,
+        };
+        Ok(Self {
+            duration_s,
+            homed: false,
+            gains,
+            feed_forward: Some(model.feed_forward()?),
+        })
+    }
+}
+
+fn place_designed(model: &ActuatorModel) -> Result<Gains, ControlError> {
+    crate::control::place_poles(
+        model,
+        &ClosedLoopPoles::Triple {
+            p: DESIGNED_POLE_RAD_S,
+        },
+    )
+}
+
+/// Why a run could not start; nothing moved.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// The trajectory leaves the workspace.
+    #[error(transparent)]
+    Unreachable(#[from] Unreachable),
+    /// The controller settings are invalid.
+    #[error("control settings: {0}")]
+    Control(#[from] ControlError),
+    /// The config cannot be used (geometry, calibration).
+    #[error("config: {0}")]
+    Config(String),
+    /// The run's own options are invalid.
+    #[error("run option `{name}` = {value} is out of range")]
+    InvalidOption {
+        /// Option name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+    },
+    /// Start-up on the bus failed (serial timeout or encoder set); the motors were stopped.
+    #[error("start-up: {0}")]
+    Bus(#[from] BusError),
+    /// The telemetry header could not be written.
+    #[error("telemetry: {0}")]
+    Telemetry(#[from] crate::telemetry::TelemetryError),
+}
+
+/// What callers of [`RunError`] branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum RunErrorKind {
+    /// The trajectory is outside the workspace.
+    Unreachable,
+    /// A setting is invalid.
+    Invalid,
+    /// The bus failed before motion.
+    Bus,
+    /// Telemetry failed before motion.
+    Telemetry,
+}
+
+impl RunError {
+    /// The category of this error.
+    pub fn kind(&self) -> RunErrorKind {
+        match self {
+            Self::Unreachable(_) => RunErrorKind::Unreachable,
+            Self::Control(_) | Self::Config(_) | Self::InvalidOption { .. } => {
+                RunErrorKind::Invalid
+            }
+            Self::Bus(_) => RunErrorKind::Bus,
+            Self::Telemetry(_) => RunErrorKind::Telemetry,
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// The whole duration ran.
+    Completed,
+    /// A safety rule stopped the run.
+    Stopped(StopReason),
+}
+
+impl Outcome {
+    /// Whether the run completed.
+    pub fn is_completed(&self) -> bool {
+        matches!(self, Self::Completed)
+    }
+}
+
+/// Counters of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunCounters {
+    /// Cycles started (each wrote one telemetry row).
+    pub cycles: u64,
+    /// Cycles in which a transaction still failed after its retries.
+    pub failed_cycles: u64,
+    /// Retries the bus spent.
+    pub retries: u64,
+    /// Cycles that overran their period.
+    pub missed_deadlines: u64,
+    /// Time from the first cycle to the end of the last, s.
+    pub elapsed_s: f64,
+}
+
+impl RunCounters {
+    /// Cycles per second actually achieved.
+    pub fn achieved_rate_hz(&self) -> f64 {
+        if self.elapsed_s > 0.0 {
+            self.cycles as f64 / self.elapsed_s
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The result of a run that started.
+#[derive(Debug)]
+pub struct RunReport {
+    /// Completed or stopped, and why.
+    pub outcome: Outcome,
+    /// Cycle counters.
+    pub counters: RunCounters,
+    /// Step-response summary per leg and for the moved pose axis.
+    pub summary: Summary,
+    /// Set when the final duty-0 command itself failed (the serial timeout still stops them).
+    pub stop_failure: Option<BusError>,
+    /// Set when the final telemetry flush failed.
+    pub flush_failure: Option<crate::telemetry::TelemetryError>,
+}
+
+/// The pieces of a run derived from the config once.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    /// Joint positions and stroke.
+    pub geometry: Geometry,
+    /// Eq. 8.
+    pub calibration: encoder_io::Calibration,
+    /// Control period, s.
+    pub period_s: f64,
+}
+
+impl Plant {
+    /// Geometry, calibration and period from `config`.
+    pub fn from_config(config: &Config) -> Result<Self, RunError> {
+        Ok(Self {
+            geometry: config
+                .geometry()
+                .map_err(|e| RunError::Config(e.to_string()))?,
+            calibration: config.calibration(),
+            period_s: config.control_period_s(),
+        })
+    }
+
+    /// Every leg's encoder count at the home pose (DESIGN §9).
+    pub fn home_counts(&self) -> Result<[i32; LEGS], RunError> {
+        let strokes = self
+            .geometry
+            .strokes(&self.geometry.home_pose())
+            .map_err(|e| RunError::Config(format!("home pose: {e}")))?;
+        let mut counts = [0; LEGS];
+        for (count, stroke) in counts.iter_mut().zip(strokes) {
+            *count = self
+                .calibration
+                .count_for(stroke)
+                .map_err(|e| RunError::Config(format!("home count: {e}")))?;
+        }
+        Ok(counts)
+    }
+
+    /// Measured leg lengths (joint to joint) from encoder counts: eq. 8 plus the retracted
+    /// length, mm.
+    pub fn lengths_from_counts(&self, counts: &[i32; LEGS]) -> PerLeg {
+        let retracted = self.geometry.retracted_length_mm();
+        counts.map(|c| self.calibration.stroke_mm(i64::from(c)) + retracted)
+    }
+}
+
+/// Builds the leg controller of `config` with `options`' gains and feed-forward.
+pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegController, RunError> {
+    let dead_zone = if config.control.dead_zone_compensation {
+        Some(DeadZone::new(
+            config.actuator.dead_zone_low_v,
+            config.actuator.dead_zone_high_v,
+            crate::control::deadzone::DEFAULT_BLEND_V,
+        )?)
+    } else {
+        None
+    };
+    Ok(LegController::new(LegControllerConfig {
+        gains: options.gains,
+        derivative_filter_s: config.control.derivative_filter_s,
+        integral_limit_v: config.control.integral_limit_v,
+        supply_v: config.actuator.supply_v,
+        dead_zone,
+        feed_forward: options.feed_forward,
+    })?)
+}
+
+/// Runs `trajectory` on `bus` under `clock`, writing one telemetry row per cycle.
+///
+/// Before any motion: checks the whole trajectory is reachable, arms the serial timeout, and
+/// (unless `options.homed`) sets the encoders to the home pose's counts. Then cycles until
+/// `options.duration_s` or a safety stop; every exit after start-up sends duty 0 to every
+/// channel and flushes the telemetry. `stop` is polled once per cycle (Ctrl-C).
+pub fn run<B, C, W>(
+    config: &Config,
+    bus: &mut B,
+    clock: &mut C,
+    trajectory: &dyn Trajectory,
+    options: &RunOptions,
+    telemetry: &mut TelemetryWriter<W>,
+    stop: &AtomicBool,
+) -> Result<RunReport, RunError>
+where
+    B: LegBus + ?Sized,
+    C: Clock + ?Sized,
+    W: io::Write,
+{
+    if !(options.duration_s.is_finite() && options.duration_s > 0.0) {
+        return Err(RunError::InvalidOption {
+            name: "duration_s",
+            value: options.duration_s,
+        });
+    }
+    let plant = Plant::from_config(config)?;
+    check_reachable(
+        &plant.geometry,
+        trajectory,
+        options.duration_s,
+        plant.period_s,
+    )?;
+    let mut controller = leg_controller(config, options)?;
+    let home_counts = plant.home_counts()?;
+
+    if let Err(e) = start_up(config, bus, options, &home_counts) {
+        if let Err(stop_err) = bus.stop_all() {
+            tracing::error!(error = %stop_err, "stopping after a failed start-up failed too");
+        }
+        return Err(e.into());
+    }
+    tracing::info!(
+        duration_s = options.duration_s,
+        rate_hz = config.control.rate_hz,
+        "control loop starting"
+    );
+
+    let mut cycle = Cycle::new(config, &plant, options, trajectory);
+    let outcome = cycle.run(bus, clock, &mut controller, telemetry, stop);
+    let stop_failure = bus.stop_all().err();
+    if let Some(e) = &stop_failure {
+        tracing::error!(error = %e, "sending duty 0 at the end of the run failed");
+    }
+    let flush_failure = telemetry.flush().err();
+    if let Some(e) = &flush_failure {
+        tracing::error!(error = %e, "flushing telemetry failed");
+    }
+    cycle.counters.retries = bus.retries().saturating_sub(cycle.retries_at_start);
+    let summary = Summary::compute(
+        &cycle.history,
+        trajectory,
+        &plant.geometry,
+        options.duration_s,
+    );
+    match &outcome {
+        Outcome::Completed => tracing::info!(cycles = cycle.counters.cycles, "run completed"),
+        Outcome::Stopped(reason) => tracing::error!(%reason, "run stopped"),
+    }
+    Ok(RunReport {
+        outcome,
+        counters: cycle.counters,
+        summary,
+        stop_failure,
+        flush_failure,
+    })
+}
+
+fn start_up<B: LegBus + ?Sized>(
+    config: &Config,
+    bus: &mut B,
+    options: &RunOptions,
+    home_counts: &[i32; LEGS],
+) -> Result<(), BusError> {
+    bus.arm_serial_timeout(Duration::from_millis(config.safety.serial_timeout_ms))?;
+    if !options.homed {
+        bus.set_counts(home_counts)?;
+    }
+    Ok(())
+}
+
+/// State carried from cycle to cycle.
+struct Cycle<'a> {
+    plant: &'a Plant,
+    trajectory: &'a dyn Trajectory,
+    duration_s: f64,
+    max_failed: u32,
+    max_missed: u32,
+    fk_options: FkOptions,
+    history: Vec<TelemetryRow>,
+    counters: RunCounters,
+    retries_at_start: u64,
+    estimate: Option<Pose>,
+}
+
+impl<'a> Cycle<'a> {
+    fn new(
+        config: &Config,
+        plant: &'a Plant,
+        options: &RunOptions,
+        trajectory: &'a dyn Trajectory,
+    ) -> Self {
+        // One row per cycle: duration × rate, plus the cycle that starts at the boundary.
+        let capacity = (options.duration_s / plant.period_s).ceil() as usize + 2;
+        Self {
+            plant,
+            trajectory,
+            duration_s: options.duration_s,
+            max_failed: config.safety.max_failed_cycles,
+            max_missed: config.safety.max_missed_deadlines,
+            fk_options: FkOptions {
+                max_iterations: ESTIMATE_MAX_ITERATIONS,
+                tolerance_mm: ESTIMATE_TOLERANCE_MM,
+            },
+            history: Vec::with_capacity(capacity),
+            counters: RunCounters::default(),
+            retries_at_start: 0,
+            estimate: Some(plant.geometry.home_pose()),
+        }
+    }
+
+    fn run<B, C, W>(
+        &mut self,
+        bus: &mut B,
+        clock: &mut C,
+        controller: &mut LegController,
+        telemetry: &mut TelemetryWriter<W>,
+        stop: &AtomicBool,
+    ) -> Outcome
+    where
+        B: LegBus + ?Sized,
+        C: Clock + ?Sized,
+        W: io::Write,
+    {
+        let period = Duration::from_secs_f64(self.plant.period_s);
+        let start = clock.now();
+        self.retries_at_start = bus.retries();
+        let retracted = self.plant.geometry.retracted_length_mm();
+        let mut failed_streak = 0_u32;
+        let mut missed_streak = 0_u32;
+        let mut measured: Option<PerLeg> = None;
+        let mut last = LegCommand::default();
+        let mut k: u32 = 0;
+        loop {
+            let now = clock.now();
+            let t = now.saturating_sub(start).as_secs_f64();
+            if t >= self.duration_s {
+                self.counters.elapsed_s = t;
+                return Outcome::Completed;
+            }
+            let _span = tracing::debug_span!("cycle", k).entered();
+            if stop.load(Ordering::Relaxed) {
+                self.counters.elapsed_s = t;
+                return Outcome::Stopped(StopReason::Interrupted);
+            }
+
+            let read = bus.read_counts();
+            let setpoint_pose = self.trajectory.pose_at(t);
+            let setpoint_strokes = match self.plant.geometry.strokes(&setpoint_pose) {
+                Ok(s) => s,
+                Err(source) => {
+                    return self.stop(t, StopReason::SetpointOutOfStroke { time_s: t, source })
+                }
+            };
+            let setpoint_mm = setpoint_strokes.map(|s| s + retracted);
+            let mut row = TelemetryRow {
+                time_s: t,
+                cycle: u64::from(k),
+                setpoint_mm,
+                ..TelemetryRow::default()
+            };
+
+            let mut failure: Option<BusError> = None;
+            match read {
+                Ok(counts) => {
+                    let lengths = self.plant.lengths_from_counts(&counts);
+                    measured = Some(lengths);
+                    let strokes = lengths.map(|l| l - retracted);
+                    if let Err(source) = self.plant.geometry.check_strokes(&strokes) {
+                        row.measured_mm = lengths;
+                        row.duty = last.duty;
+                        if let Some(e) = self.log(telemetry, &mut row, bus) {
+                            tracing::error!(error = %e, "logging the last cycle failed");
+                        }
+                        return self
+                            .stop(t, StopReason::MeasurementOutOfStroke { time_s: t, source });
+                    }
+                    let setpoint = self.leg_setpoint(t, &setpoint_pose, setpoint_mm);
+                    match controller.update(&setpoint, &lengths, self.plant.period_s) {
+                        Ok(command) => match bus.write_duties(&command.duty) {
+                            Ok(()) => last = command,
+                            Err(e) => failure = Some(e),
+                        },
+                        Err(e) => return self.stop(t, StopReason::Control(e)),
+                    }
+                    self.estimate = self.estimate_pose(&strokes);
+                    row.pose = self.estimate;
+                }
+                Err(e) => failure = Some(e),
+            }
+            // Before any successful read there is no measurement to show: NaN, never a guess.
+            row.measured_mm = measured.unwrap_or([f64::NAN; LEGS]);
+            // A failed cycle holds the last command: the controllers keep the last duty.
+            row.effective_v = last.effective_v;
+            row.applied_v = last.applied_v;
+            row.duty = last.duty;
+            row.failed = failure.is_some();
+            if let Some(reason) = self.log(telemetry, &mut row, bus) {
+                return self.stop(t, reason);
+            }
+            match failure {
+                Some(e) => {
+                    self.counters.failed_cycles += 1;
+                    failed_streak += 1;
+                    tracing::warn!(error = %e, streak = failed_streak, "cycle failed");
+                    if failed_streak >= self.max_failed {
+                        return self.stop(
+                            t,
+                            StopReason::FailedCycles {
+                                count: failed_streak,
+                                last: e,
+                            },
+                        );
+                    }
+                }
+                None => failed_streak = 0,
+            }
+
+            k += 1;
+            let next = start + period * k;
+            if clock.now() > next {
+                self.counters.missed_deadlines += 1;
+                missed_streak += 1;
+                tracing::warn!(streak = missed_streak, "cycle overran its period");
+                if missed_streak >= self.max_missed {
+                    return self.stop(
+                        t,
+                        StopReason::MissedDeadlines {
+                            count: missed_streak,
+                        },
+                    );
+                }
+            } else {
+                missed_streak = 0;
+            }
+            clock.sleep_until(next);
+        }
+    }
+
+    fn stop(&mut self, t: f64, reason: StopReason) -> Outcome {
+        self.counters.elapsed_s = t.max(self.counters.elapsed_s);
+        Outcome::Stopped(reason)
+    }
+
+    /// Writes the row and keeps it for the summary; a write failure becomes a stop reason.
+    fn log<B: LegBus + ?Sized, W: io::Write>(
+        &mut self,
+        telemetry: &mut TelemetryWriter<W>,
+        row: &mut TelemetryRow,
+        bus: &B,
+    ) -> Option<StopReason> {
+        row.retries = bus.retries().saturating_sub(self.retries_at_start);
+        self.counters.cycles += 1;
+        if self.history.len() < self.history.capacity() {
+            self.history.push(*row);
+        }
+        telemetry.write_row(row).err().map(StopReason::Telemetry)
+    }
+
+    /// Setpoint lengths with the trajectory's leg velocity and acceleration for the
+    /// feed-forward; from the pose velocity through the Jacobian when only that is known.
+    fn leg_setpoint(&self, t: f64, pose: &Pose, length: PerLeg) -> LegSetpoint {
+        if let Some(motion) = self.trajectory.leg_motion_at(t) {
+            return LegSetpoint {
+                length,
+                velocity: Some(motion.velocity),
+                acceleration: Some(motion.acceleration),
+            };
+        }
+        let velocity = self.trajectory.pose_velocity_at(t).map(|qdot| {
+            let v = self.plant.geometry.leg_length_jacobian(pose) * Vector6::from(qdot);
+            std::array::from_fn(|i| v[i])
+        });
+        LegSetpoint {
+            length,
+            velocity,
+            acceleration: None,
+        }
+    }
+
+    /// FK warm-started from the previous estimate (or home after a refusal).
+    fn estimate_pose(&self, strokes: &PerLeg) -> Option<Pose> {
+        let start = self
+            .estimate
+            .unwrap_or_else(|| self.plant.geometry.home_pose());
+        match self
+            .plant
+            .geometry
+            .forward_with(strokes, &start, &self.fk_options)
+        {
+            Ok(solution) => Some(solution.pose),
+            Err(e) => {
+                tracing::debug!(error = %e, "pose estimate refused");
+                None
+            }
+        }
+    }
+}

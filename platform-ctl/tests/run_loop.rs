@@ -1,0 +1,451 @@
+//! The control loop against a fake six-leg bus on virtual time: safety stops, start-up,
+//! telemetry, and a closed-loop step.
+
+use std::cell::Cell;
+use std::io::Cursor;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use platform_ctl::bus::BusOp;
+use platform_ctl::telemetry::read_all;
+use platform_ctl::trajectory::Step;
+use platform_ctl::{
+    run, BusError, Clock, Config, GainSource, Outcome, Pose, RunError, RunOptions, StopKind,
+    StopReason, TelemetryWriter, LEGS,
+};
+
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+
+fn config() -> Config {
+    Config::load(SHIPPED).expect("shipped config loads")
+}
+
+/// Virtual time: `sleep_until` jumps, and every bus transaction costs `per_read`.
+struct VirtualClock {
+    now: Cell<Duration>,
+}
+
+impl VirtualClock {
+    fn new() -> Self {
+        Self {
+            now: Cell::new(Duration::ZERO),
+        }
+    }
+    fn advance(&self, d: Duration) {
+        self.now.set(self.now.get() + d);
+    }
+}
+
+impl Clock for VirtualClock {
+    fn now(&self) -> Duration {
+        self.now.get()
+    }
+    fn sleep_until(&mut self, deadline: Duration) {
+        if deadline > self.now.get() {
+            self.now.set(deadline);
+        }
+    }
+}
+
+/// A six-leg bus with a simple plant: each leg's speed follows eq. 9's first-order part
+/// (a = 12.79, k2 = 74.75) driven by the applied voltage less the eq. 14 dead zone.
+struct FakeBus<'c> {
+    clock: &'c VirtualClock,
+    stroke_mm: [f64; LEGS],
+    speed: [f64; LEGS],
+    duty: [i16; LEGS],
+    mm_per_count: f64,
+    offset_mm: f64,
+    last_step: Duration,
+    reads: u32,
+    /// Reads with these indices fail.
+    fail_reads: Vec<std::ops::Range<u32>>,
+    /// Raise this flag at this read.
+    interrupt_at: Option<(u32, &'c AtomicBool)>,
+    /// Each read costs this much time.
+    read_cost: Duration,
+    /// Encoder offset added to the counts (what the encoder was set to minus the true count).
+    count_offset: [i64; LEGS],
+    writes: Vec<[i16; LEGS]>,
+    set_counts_calls: Vec<([i32; LEGS], u32)>,
+    armed: Vec<Duration>,
+}
+
+impl<'c> FakeBus<'c> {
+    fn new(clock: &'c VirtualClock, config: &Config, stroke_mm: f64) -> Self {
+        Self {
+            clock,
+            stroke_mm: [stroke_mm; LEGS],
+            speed: [0.0; LEGS],
+            duty: [0; LEGS],
+            mm_per_count: config.actuator.mm_per_count,
+            offset_mm: config.actuator.offset_mm,
+            last_step: Duration::ZERO,
+            reads: 0,
+            fail_reads: Vec::new(),
+            interrupt_at: None,
+            read_cost: Duration::from_micros(500),
+            // Power-up: counters read 0 wherever the legs are.
+            count_offset: [0; LEGS],
+            writes: Vec::new(),
+            set_counts_calls: Vec::new(),
+            armed: Vec::new(),
+        }
+    }
+
+    fn true_count(&self, i: usize) -> i64 {
+        ((self.stroke_mm[i] - self.offset_mm) / self.mm_per_count).round() as i64
+    }
+
+    fn integrate(&mut self) {
+        let now = self.clock.now();
+        let dt = (now - self.last_step).as_secs_f64();
+        self.last_step = now;
+        let steps = (dt / 1e-4).ceil().max(1.0) as usize;
+        let h = dt / steps as f64;
+        for _ in 0..steps {
+            for i in 0..LEGS {
+                let v = f64::from(self.duty[i]) / 32767.0 * 12.0;
+                let u = if v > 1.9353 {
+                    v - 1.9353
+                } else if v < -1.365 {
+                    v + 1.365
+                } else {
+                    0.0
+                };
+                self.speed[i] += h * (-12.79 * self.speed[i] + 74.75 * u);
+                self.stroke_mm[i] = (self.stroke_mm[i] + h * self.speed[i]).clamp(0.0, 200.0);
+            }
+        }
+    }
+}
+
+fn link_error(address: u8, op: BusOp) -> BusError {
+    BusError::Controller {
+        address,
+        port: "fake".into(),
+        legs: [1, 2],
+        op,
+        source: roboclaw_driver::Error::Disconnected,
+    }
+}
+
+impl platform_ctl::LegBus for FakeBus<'_> {
+    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
+        self.clock.advance(self.read_cost);
+        self.integrate();
+        let index = self.reads;
+        self.reads += 1;
+        if let Some((at, flag)) = self.interrupt_at {
+            if index == at {
+                flag.store(true, Ordering::Relaxed);
+            }
+        }
+        if self.fail_reads.iter().any(|r| r.contains(&index)) {
+            return Err(link_error(0x80, BusOp::ReadEncoders));
+        }
+        Ok(std::array::from_fn(|i| {
+            (self.true_count(i) + self.count_offset[i]) as i32
+        }))
+    }
+    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        self.integrate();
+        self.duty = *duties;
+        self.writes.push(*duties);
+        Ok(())
+    }
+    fn stop_all(&mut self) -> Result<(), BusError> {
+        self.write_duties(&[0; LEGS])
+    }
+    fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
+        self.count_offset = std::array::from_fn(|i| i64::from(counts[i]) - self.true_count(i));
+        self.set_counts_calls.push((*counts, self.reads));
+        Ok(())
+    }
+    fn arm_serial_timeout(&mut self, timeout: Duration) -> Result<(), BusError> {
+        self.armed.push(timeout);
+        Ok(())
+    }
+    fn retries(&self) -> u64 {
+        0
+    }
+}
+
+fn home_stroke(config: &Config) -> f64 {
+    let g = config.geometry().unwrap();
+    g.strokes(&g.home_pose()).unwrap()[0]
+}
+
+fn step_dz(config: &Config, dz: f64) -> Step {
+    let home = config.geometry().unwrap().home_pose();
+    let to = Pose {
+        z: home.z + dz,
+        ..home
+    };
+    Step::new(home, to, 0.0).unwrap()
+}
+
+fn options(config: &Config, duration_s: f64) -> RunOptions {
+    RunOptions::new(config, duration_s, GainSource::Config).unwrap()
+}
+
+struct Ran {
+    result: Result<platform_ctl::RunReport, RunError>,
+    rows: Vec<platform_ctl::TelemetryRow>,
+}
+
+fn run_on(
+    bus: &mut FakeBus<'_>,
+    config: &Config,
+    traj: &Step,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+) -> Ran {
+    let clock_ref = bus.clock;
+    // The loop's clock and the bus's clock must be one: drive both through the bus's.
+    struct Shared<'a>(&'a VirtualClock);
+    impl Clock for Shared<'_> {
+        fn now(&self) -> Duration {
+            self.0.now()
+        }
+        fn sleep_until(&mut self, deadline: Duration) {
+            if deadline > self.0.now() {
+                self.0.now.set(deadline);
+            }
+        }
+    }
+    let mut shared = Shared(clock_ref);
+    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
+    let result = run(config, bus, &mut shared, traj, opts, &mut telemetry, stop);
+    let bytes = telemetry.into_inner().unwrap();
+    let rows = read_all(Cursor::new(bytes)).unwrap();
+    Ran { result, rows }
+}
+
+#[test]
+fn step_of_50_mm_in_z_settles_within_2_percent_with_a_row_per_cycle() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    let traj = step_dz(&config, 50.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 4.0),
+        &AtomicBool::new(false),
+    );
+    let report = ran.result.expect("run starts");
+    assert!(report.outcome.is_completed(), "{:?}", report.outcome);
+    assert_eq!(report.counters.cycles, 400);
+    assert_eq!(ran.rows.len(), 400);
+    for (k, row) in ran.rows.iter().enumerate() {
+        assert_eq!(row.cycle, k as u64);
+    }
+    let axis = report.summary.pose.as_ref().expect("pose estimated");
+    assert_eq!(axis.axis, 2, "z moved");
+    let m = axis.metrics.as_ref().expect("z step figures");
+    assert!(m.settling_time.is_some(), "z settles: {m:?}");
+    assert!(
+        m.steady_state_error.abs() < 1.0,
+        "within 2 % of 50 mm: {m:?}"
+    );
+    let last = ran.rows.last().unwrap();
+    for i in 0..LEGS {
+        assert!((last.measured_mm[i] - last.setpoint_mm[i]).abs() < 0.02 * 50.0);
+    }
+    assert_eq!(
+        bus.writes.last(),
+        Some(&[0; LEGS]),
+        "motors stopped at the end"
+    );
+}
+
+#[test]
+fn a_streak_of_failed_cycles_stops_the_run_and_writes_zeros() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    bus.fail_reads.push(10..u32::MAX);
+    let traj = step_dz(&config, 50.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 2.0),
+        &AtomicBool::new(false),
+    );
+    let report = ran.result.unwrap();
+    match &report.outcome {
+        Outcome::Stopped(StopReason::FailedCycles { count, last }) => {
+            assert_eq!(*count, config.safety.max_failed_cycles);
+            assert_eq!(last.address(), Some(0x80));
+        }
+        other => panic!("expected a failed-cycle stop, got {other:?}"),
+    }
+    assert_eq!(report.counters.failed_cycles, 3);
+    assert_eq!(
+        ran.rows.len(),
+        13,
+        "10 good cycles and 3 failed ones are logged"
+    );
+    assert!(ran.rows[10..].iter().all(|r| r.failed));
+    // The failed cycles held the last command: no writes between the last good cycle and stop.
+    assert_eq!(bus.writes.len(), 11);
+    assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
+}
+
+#[test]
+fn an_isolated_failed_cycle_is_weather_not_a_stop() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    bus.fail_reads = vec![5..6, 20..22];
+    let traj = step_dz(&config, 10.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 0.5),
+        &AtomicBool::new(false),
+    );
+    let report = ran.result.unwrap();
+    assert!(report.outcome.is_completed(), "{:?}", report.outcome);
+    assert_eq!(report.counters.failed_cycles, 3);
+    assert_eq!(ran.rows.iter().filter(|r| r.failed).count(), 3);
+    assert_eq!(ran.rows.len(), 50);
+}
+
+#[test]
+fn unreachable_trajectory_is_refused_before_any_bus_traffic() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    let traj = step_dz(&config, 250.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 1.0),
+        &AtomicBool::new(false),
+    );
+    let err = ran.result.expect_err("refused");
+    let text = err.to_string();
+    assert!(
+        text.contains("leg 1") && text.contains("200.00 mm limit"),
+        "{text}"
+    );
+    assert!(bus.writes.is_empty() && bus.armed.is_empty() && bus.set_counts_calls.is_empty());
+    assert_eq!(bus.reads, 0);
+    assert!(ran.rows.is_empty());
+}
+
+#[test]
+fn ctrl_c_flag_stops_the_run_with_zero_duties() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let stop = AtomicBool::new(false);
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    bus.interrupt_at = Some((20, &stop));
+    let traj = step_dz(&config, 50.0);
+    let ran = run_on(&mut bus, &config, &traj, &options(&config, 2.0), &stop);
+    let report = ran.result.unwrap();
+    match &report.outcome {
+        Outcome::Stopped(reason) => assert_eq!(reason.kind(), StopKind::Interrupted),
+        other => panic!("expected an interrupt, got {other:?}"),
+    }
+    assert_eq!(ran.rows.len(), 21);
+    assert_ne!(bus.writes[10], [0; LEGS], "the step was being driven");
+    assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
+}
+
+#[test]
+fn start_up_arms_the_serial_timeout_and_sets_home_counts_before_the_first_read() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    let traj = step_dz(&config, 0.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 0.1),
+        &AtomicBool::new(false),
+    );
+    assert!(ran.result.unwrap().outcome.is_completed());
+    assert_eq!(
+        bus.armed,
+        vec![Duration::from_millis(config.safety.serial_timeout_ms)]
+    );
+    let (counts, reads_before) = bus.set_counts_calls[0];
+    assert_eq!(reads_before, 0);
+    let cal = config.calibration();
+    for c in counts {
+        assert!((cal.stroke_mm(i64::from(c)) - home_stroke(&config)).abs() < 1e-3);
+    }
+    // The legs were measured at home from the first row on.
+    let home_length = home_stroke(&config) + config.actuator.retracted_length_mm;
+    assert!((ran.rows[0].measured_mm[0] - home_length).abs() < 1e-2);
+}
+
+#[test]
+fn homed_run_leaves_the_encoders_alone() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    // Homed: the counters already read absolute counts.
+    bus.count_offset = [0; LEGS];
+    let traj = step_dz(&config, 0.0);
+    let mut opts = options(&config, 0.1);
+    opts.homed = true;
+    let ran = run_on(&mut bus, &config, &traj, &opts, &AtomicBool::new(false));
+    assert!(ran.result.unwrap().outcome.is_completed());
+    assert!(bus.set_counts_calls.is_empty());
+}
+
+#[test]
+fn a_leg_measured_outside_its_stroke_stops_the_run() {
+    let config = config();
+    let clock = VirtualClock::new();
+    // Homed at a true stroke of 0 but the encoders claim 5 mm below it.
+    let mut bus = FakeBus::new(&clock, &config, 0.0);
+    bus.count_offset = [(-5.0 / config.actuator.mm_per_count) as i64; LEGS];
+    let traj = step_dz(&config, 0.0);
+    let mut opts = options(&config, 1.0);
+    opts.homed = true;
+    let ran = run_on(&mut bus, &config, &traj, &opts, &AtomicBool::new(false));
+    let report = ran.result.unwrap();
+    match &report.outcome {
+        Outcome::Stopped(StopReason::MeasurementOutOfStroke { source, .. }) => {
+            assert!(source.to_string().contains("leg 1"), "{source}");
+        }
+        other => panic!("expected a stroke stop, got {other:?}"),
+    }
+    assert_eq!(ran.rows.len(), 1);
+    assert_eq!(bus.writes, vec![[0; LEGS]], "only the stop was written");
+}
+
+#[test]
+fn a_streak_of_missed_deadlines_stops_the_run() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    bus.read_cost = Duration::from_millis(15);
+    let traj = step_dz(&config, 10.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 2.0),
+        &AtomicBool::new(false),
+    );
+    let report = ran.result.unwrap();
+    match &report.outcome {
+        Outcome::Stopped(StopReason::MissedDeadlines { count }) => {
+            assert_eq!(*count, config.safety.max_missed_deadlines);
+        }
+        other => panic!("expected a deadline stop, got {other:?}"),
+    }
+    assert_eq!(report.counters.missed_deadlines, 10);
+    assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
+}
