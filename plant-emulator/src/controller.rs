@@ -31,8 +31,9 @@ pub const DEFAULT_PID: VelocityPid = VelocityPid {
 pub const DEFAULT_MAX_CURRENT: (u32, u32) = (1500, 0);
 /// Default main battery limits in 0.1 V: 6.0 V to 34.0 V, auto offset 0.
 pub const DEFAULT_MAIN_LIMITS: (u16, u16, u8) = (60, 340, 0);
-/// Default logic battery limits in 0.1 V: 6.0 V to 34.0 V.
-pub const DEFAULT_LOGIC_LIMITS: (u16, u16) = (60, 340);
+/// Default logic battery limits in 0.1 V: 4.5 V (below the 5 V logic of a USB-powered board,
+/// so the power-up status is clear) to 34.0 V.
+pub const DEFAULT_LOGIC_LIMITS: (u16, u16) = (45, 340);
 /// Cmd 47's value for an empty queue whose last command has finished.
 pub const BUFFER_IDLE: u8 = 0x80;
 /// Most commands a channel queues (cmd 47 reports 1 to 64 queued).

@@ -225,8 +225,7 @@ impl Devices {
         if logic > c.logic_limits.1 {
             status |= Status::LOGIC_BATTERY_HIGH_ERROR;
         }
-        if logic < c.logic_limits.0 && c.logic_limits.0 > 0 && self.settings.logic_battery_v > 0.0 {
-            // A board powered from USB has no logic battery to be low; only a measured one is.
+        if logic < c.logic_limits.0 {
             status |= Status::LOGIC_BATTERY_LOW_ERROR;
         }
         status
