@@ -449,3 +449,70 @@ fn a_streak_of_missed_deadlines_stops_the_run() {
     assert_eq!(report.counters.missed_deadlines, 10);
     assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
 }
+
+#[test]
+fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
+    use platform_ctl::homing::{home, HomingOptions};
+    let config = config();
+    let clock = VirtualClock::new();
+    // Legs somewhere mid-stroke; the counters read 0 there.
+    let mut bus = FakeBus::new(&clock, &config, 40.0);
+    struct Shared<'a>(&'a VirtualClock);
+    impl Clock for Shared<'_> {
+        fn now(&self) -> Duration {
+            self.0.now()
+        }
+        fn sleep_until(&mut self, deadline: Duration) {
+            if deadline > self.0.now() {
+                self.0.now.set(deadline);
+            }
+        }
+    }
+    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
+    let options = HomingOptions::for_config(&config);
+    let report = home(
+        &config,
+        &mut bus,
+        &mut Shared(&clock),
+        &options,
+        &mut telemetry,
+        &AtomicBool::new(false),
+    )
+    .expect("homing succeeds");
+    assert!(bus
+        .stroke_mm
+        .iter()
+        .all(|s| (s - home_stroke(&config)).abs() < 1.0));
+    assert!(report.move_home.outcome.is_completed());
+    let (counts, _) = bus.set_counts_calls[0];
+    let cal = config.calibration();
+    for c in counts {
+        let s = cal.stroke_mm(i64::from(c));
+        assert!((0.0..0.001).contains(&s), "stroke 0 count: {s}");
+    }
+    assert!(report.retracted_pose.z < config.geometry.home_height_mm);
+    let rows = read_all(Cursor::new(telemetry.into_inner().unwrap())).unwrap();
+    assert_eq!(rows.len() as u64, report.move_home.counters.cycles);
+}
+
+#[test]
+fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
+    use platform_ctl::homing::{home, HomingErrorKind, HomingOptions};
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, 40.0);
+    let mut options = HomingOptions::for_config(&config);
+    options.seek_v = -1.0;
+    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
+    let err = home(
+        &config,
+        &mut bus,
+        &mut VirtualClock::new(),
+        &options,
+        &mut telemetry,
+        &AtomicBool::new(false),
+    )
+    .unwrap_err();
+    assert_eq!(err.kind(), HomingErrorKind::Invalid);
+    assert!(bus.writes.is_empty());
+}

@@ -1,0 +1,198 @@
+//! The `platform-ctl` binary: kinematics subcommands, config errors and port errors.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+
+fn platform_ctl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_platform-ctl"))
+        .args(args)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("binary runs")
+}
+
+fn stdout_json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("platform-ctl-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn ik_of_the_home_pose_gives_six_equal_legs_at_the_emulators_power_up_stroke() {
+    let out = platform_ctl(&[
+        "ik",
+        "--config",
+        SHIPPED,
+        "--pose",
+        "0,0,350,0,0,0",
+        "--json",
+    ]);
+    let v = stdout_json(&out);
+    let legs = numbers(&v["legs_mm"]);
+    let strokes = numbers(&v["stroke_mm"]);
+    assert_eq!((legs.len(), strokes.len()), (6, 6));
+    for (l, s) in legs.iter().zip(&strokes) {
+        assert!((l - legs[0]).abs() < 1e-9);
+        assert!(
+            (l - s - 300.0).abs() < 1e-9,
+            "leg = stroke + retracted length"
+        );
+        assert!(
+            (s - 96.305076).abs() < 1e-5,
+            "the config's power_up_stroke_mm"
+        );
+    }
+}
+
+#[test]
+fn ik_of_an_unreachable_pose_exits_non_zero_naming_the_leg_and_limit() {
+    let out = platform_ctl(&[
+        "ik",
+        "--config",
+        SHIPPED,
+        "--pose",
+        "0,0,600,0,0,0",
+        "--json",
+    ]);
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("leg 1") && err.contains("200.00 mm limit"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "one clear line: {err}");
+}
+
+#[test]
+fn fk_of_the_legs_ik_gives_recovers_the_pose() {
+    let pose = ["12", "-8", "360", "3", "-2", "5"];
+    let ik = stdout_json(&platform_ctl(&[
+        "ik",
+        "--config",
+        SHIPPED,
+        "--pose",
+        &pose.join(","),
+        "--json",
+    ]));
+    let legs: Vec<String> = numbers(&ik["legs_mm"])
+        .iter()
+        .map(|l| format!("{l:.12}"))
+        .collect();
+    let fk = stdout_json(&platform_ctl(&[
+        "fk",
+        "--config",
+        SHIPPED,
+        "--legs",
+        &legs.join(","),
+        "--json",
+    ]));
+    let p = &fk["pose"];
+    let got = [
+        p["x"].as_f64().unwrap(),
+        p["y"].as_f64().unwrap(),
+        p["z"].as_f64().unwrap(),
+        p["roll_deg"].as_f64().unwrap(),
+        p["pitch_deg"].as_f64().unwrap(),
+        p["yaw_deg"].as_f64().unwrap(),
+    ];
+    for (g, want) in got.iter().zip(pose) {
+        let want: f64 = want.parse().unwrap();
+        assert!((g - want).abs() < 1e-6, "{got:?}");
+    }
+    assert!(fk["iterations"].as_u64().unwrap() >= 1);
+    assert!(fk["residual_mm"].as_f64().unwrap() < 1e-9);
+}
+
+#[test]
+fn a_malformed_config_is_reported_by_its_key() {
+    let text = std::fs::read_to_string(SHIPPED)
+        .unwrap()
+        .replace("base_radius_mm = 300.0", "base_radius_mm = -300.0");
+    let path = scratch("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = platform_ctl(&[
+        "ik",
+        "--config",
+        path.to_str().unwrap(),
+        "--pose",
+        "0,0,350,0,0,0",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("geometry.base_radius_mm"), "{err}");
+}
+
+#[test]
+fn a_port_that_does_not_exist_fails_with_one_line_naming_it() {
+    let telemetry = scratch("no-port.csv");
+    let out = platform_ctl(&[
+        "run",
+        "--config",
+        SHIPPED,
+        "--port",
+        "/dev/does-not-exist",
+        "--step",
+        "dz=50",
+        "--duration",
+        "1",
+        "--telemetry",
+        telemetry.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/dev/does-not-exist"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
+fn an_unreachable_step_is_refused_before_the_port_is_opened() {
+    let telemetry = scratch("unreachable.csv");
+    let out = platform_ctl(&[
+        "run",
+        "--config",
+        SHIPPED,
+        "--port",
+        "/dev/does-not-exist",
+        "--step",
+        "dz=250",
+        "--duration",
+        "1",
+        "--telemetry",
+        telemetry.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("leg") && err.contains("limit"), "{err}");
+    assert!(!err.contains("does-not-exist"), "{err}");
+}
+
+#[test]
+fn a_port_list_must_match_the_controllers() {
+    let out = platform_ctl(&["status", "--config", SHIPPED, "--port", "/dev/a,/dev/b"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("2 ports") && err.contains("3 controllers"),
+        "{err}"
+    );
+}

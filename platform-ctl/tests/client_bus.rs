@@ -1,0 +1,120 @@
+//! The shared-client bus against the driver's scripted transport: leg mapping, which
+//! controller failed, and the bytes of a cycle.
+
+use platform_ctl::{BusErrorKind, ClientBus, Config, LegBus, LEGS};
+use roboclaw_driver::mock::MockTransport;
+use roboclaw_driver::{encode_response, Client, Command, Reply, Response, ACK};
+
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+
+/// The shipped config with controller 0x81's channels swapped (M1 drives leg 4).
+fn config() -> Config {
+    let mut config = Config::load(SHIPPED).unwrap();
+    config.controllers[1].m1_leg = 4;
+    config.controllers[1].m2_leg = 3;
+    config
+}
+
+fn encoders(address: u8, m1: i32, m2: i32) -> Vec<u8> {
+    let mut out = Vec::new();
+    encode_response(
+        address,
+        Command::ReadEncoders,
+        &Response::Data(Reply::Encoders { m1, m2 }),
+        &mut out,
+    )
+    .unwrap();
+    out
+}
+
+fn bus(mock: MockTransport) -> ClientBus<MockTransport> {
+    let client = Client::builder().retries(2).build(mock);
+    ClientBus::new(client, &config()).unwrap()
+}
+
+#[test]
+fn read_counts_places_each_channel_on_its_configured_leg() {
+    let mut mock = MockTransport::new();
+    mock.reply(encoders(0x80, 10, 20))
+        .reply(encoders(0x81, 30, 40))
+        .reply(encoders(0x82, -50, 60));
+    let mut bus = bus(mock);
+    assert_eq!(bus.read_counts().unwrap(), [10, 20, 40, 30, -50, 60]);
+    let writes = bus.client_mut().transport().writes().to_vec();
+    let sent: Vec<(u8, u8)> = writes.iter().map(|w| (w[0], w[1])).collect();
+    assert_eq!(sent, vec![(0x80, 78), (0x81, 78), (0x82, 78)]);
+}
+
+#[test]
+fn a_silent_controller_is_named_with_its_legs_after_its_retries() {
+    let mut mock = MockTransport::new();
+    mock.reply(encoders(0x80, 1, 2))
+        .silence()
+        .silence()
+        .silence();
+    let mut bus = bus(mock);
+    let err = bus.read_counts().unwrap_err();
+    assert_eq!(err.address(), Some(0x81));
+    assert_eq!(err.legs(), Some([4, 3]));
+    assert_eq!(err.kind(), BusErrorKind::Link);
+    assert!(err.to_string().contains("0x81"), "{err}");
+    assert_eq!(bus.retries(), 2);
+}
+
+#[test]
+fn write_duties_sends_one_cmd_34_per_controller_with_its_legs_duties() {
+    let mut mock = MockTransport::new();
+    for _ in 0..3 {
+        mock.reply(vec![ACK]);
+    }
+    let mut bus = bus(mock);
+    let duties: [i16; LEGS] = [100, -200, 300, -400, 500, -600];
+    bus.write_duties(&duties).unwrap();
+    let writes = bus.client_mut().transport().writes().to_vec();
+    assert_eq!(writes.len(), 3);
+    let decoded: Vec<(u8, u8, i16, i16)> = writes
+        .iter()
+        .map(|w| {
+            (
+                w[0],
+                w[1],
+                i16::from_be_bytes([w[2], w[3]]),
+                i16::from_be_bytes([w[4], w[5]]),
+            )
+        })
+        .collect();
+    assert_eq!(
+        decoded,
+        vec![
+            (0x80, 34, 100, -200),
+            (0x81, 34, -400, 300),
+            (0x82, 34, 500, -600)
+        ]
+    );
+}
+
+#[test]
+fn stop_all_still_stops_the_others_when_one_controller_fails() {
+    let mut mock = MockTransport::new();
+    mock.silence()
+        .silence()
+        .silence()
+        .reply(vec![ACK])
+        .reply(vec![ACK]);
+    let mut bus = bus(mock);
+    let err = bus.stop_all().unwrap_err();
+    assert_eq!(err.address(), Some(0x80));
+    let writes = bus.client_mut().transport().writes().to_vec();
+    let last_two: Vec<u8> = writes[writes.len() - 2..].iter().map(|w| w[0]).collect();
+    assert_eq!(last_two, vec![0x81, 0x82]);
+    assert!(writes.iter().all(|w| w[1] == 34 && w[2..6] == [0, 0, 0, 0]));
+}
+
+#[test]
+fn a_config_with_a_leg_mapped_twice_is_refused() {
+    let mut config = config();
+    config.controllers[2].m2_leg = 1;
+    let client = Client::builder().build(MockTransport::new());
+    let err = ClientBus::new(client, &config).unwrap_err();
+    assert_eq!(err.kind(), BusErrorKind::Config);
+}
