@@ -1,0 +1,377 @@
+//! The emulated controllers on the in-memory bus, in virtual time: serial timeout, speed loop,
+//! leg mapping, faults at P = 1, determinism and the trace.
+
+use std::io::Write;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use plant_emulator::{
+    Config, Direction, Emulator, EmulatorConfig, Fault, FaultConfig, Faults, LegId, SimBus,
+    TraceRecord, VirtualTime, Wiring,
+};
+use roboclaw_driver::{Client, ClientBuilder, ErrorKind, Request, Status};
+
+const TIMEOUT: Duration = Duration::from_millis(20);
+
+fn config() -> EmulatorConfig {
+    EmulatorConfig::from_toml_str(include_str!("../../config/platform.toml")).expect("repo config")
+}
+
+fn client_with(faults: FaultConfig) -> (Client<SimBus>, VirtualTime) {
+    let emulator = Emulator::new(&config(), Wiring::SharedBus, Faults::new(faults)).expect("ok");
+    let time = VirtualTime::new();
+    let bus = SimBus::new(emulator, time.clone(), 115_200).with_read_timeout(TIMEOUT);
+    let client = ClientBuilder::new().timeout(TIMEOUT).retries(0).build(bus);
+    (client, time)
+}
+
+fn client() -> (Client<SimBus>, VirtualTime) {
+    client_with(FaultConfig::default())
+}
+
+/// A `Write` that appends to a shared buffer, so a test can read the trace back.
+#[derive(Clone, Default)]
+struct Shared(Arc<Mutex<Vec<u8>>>);
+
+impl Write for Shared {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().expect("not poisoned").extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn config_maps_each_channel_to_its_leg() {
+    let (mut c, time) = client();
+    c.duty_m1m2(0x81, 0, 32767).expect("acked");
+    time.advance_to(Duration::from_millis(500));
+    c.transport_mut().sync();
+    let plant = c.transport().emulator().devices().plant();
+    for leg in LegId::ALL {
+        let moved = plant.stroke_mm(leg) - Config::default().plant.power_up_stroke_mm;
+        if leg.number() == 4 {
+            assert!(moved > 10.0, "leg 4 (0x81 M2) moved {moved} mm");
+        } else {
+            assert_eq!(moved, 0.0, "leg {} moved", leg.number());
+        }
+    }
+}
+
+#[test]
+fn serial_timeout_stops_both_motors_within_timeout_plus_10_ms() {
+    let (mut c, time) = client();
+    c.set_serial_timeout(0x80, Duration::from_millis(300))
+        .expect("acked");
+    c.duty_m1m2(0x80, 20000, -20000).expect("acked");
+    let last_command = time.now();
+    // Watch the controller without sending anything (a read would re-arm the timeout).
+    let mut stopped_at = None;
+    let mut t = last_command;
+    while t < last_command + Duration::from_millis(400) {
+        t += Duration::from_micros(100);
+        c.transport_mut().emulator_mut().advance_to(t);
+        let ctl = c
+            .transport()
+            .emulator()
+            .devices()
+            .controller(0x80)
+            .expect("0x80");
+        if ctl.channels.iter().all(|ch| ch.duty == 0) {
+            stopped_at = Some(t);
+            break;
+        }
+    }
+    let stopped_at = stopped_at.expect("the motors stopped");
+    let after = stopped_at - last_command;
+    assert!(
+        after >= Duration::from_millis(300),
+        "stopped early, after {after:?}"
+    );
+    assert!(
+        after <= Duration::from_millis(310),
+        "stopped late, after {after:?}"
+    );
+    let plant = c.transport().emulator().devices().plant();
+    assert_eq!(plant.applied_voltage(LegId::new(1).expect("leg")), 0.0);
+    assert_eq!(plant.applied_voltage(LegId::new(2).expect("leg")), 0.0);
+    // Other controllers keep their own (unarmed) state.
+    time.advance_to(t);
+    assert!(c
+        .read_status(0x80)
+        .expect("status")
+        .contains(Status::E_STOP));
+    assert!(!c
+        .read_status(0x81)
+        .expect("status")
+        .contains(Status::E_STOP));
+    // A new motion command resumes and clears the indication.
+    c.duty_m1(0x80, 10000).expect("acked");
+    assert_eq!(c.read_pwms(0x80).expect("pwms"), (10000, 0));
+    assert!(!c
+        .read_status(0x80)
+        .expect("status")
+        .contains(Status::E_STOP));
+}
+
+#[test]
+fn traffic_keeps_the_serial_timeout_from_firing() {
+    let (mut c, time) = client();
+    c.set_serial_timeout(0x80, Duration::from_millis(100))
+        .expect("acked");
+    c.duty_m1(0x80, 12000).expect("acked");
+    for step in 1..=50u32 {
+        time.advance_to(Duration::from_millis(20) * step);
+        c.read_encoders(0x80).expect("answered");
+    }
+    assert_eq!(c.read_pwms(0x80).expect("pwms").0, 12000);
+}
+
+#[test]
+fn speed_command_runs_the_velocity_loop_to_the_target() {
+    let (mut c, time) = client();
+    c.speed_m1(0x80, 20_000).expect("acked");
+    time.advance_to(Duration::from_secs(1));
+    c.transport_mut().sync();
+    let avg = c.read_average_speeds(0x80).expect("speeds").0;
+    assert!((avg - 20_000).abs() < 1_000, "average speed {avg}");
+    let duty = c.read_pwms(0x80).expect("pwms").0;
+    assert!(duty > 0 && duty < 32767, "duty {duty}");
+    let speed = c.read_speed_m1(0x80).expect("speed");
+    assert!((speed - 20_000).abs() < 2_000, "speed {speed}");
+}
+
+#[test]
+fn buffered_distance_move_ends_and_the_buffer_reads_idle() {
+    let (mut c, time) = client();
+    let r = Request::SpeedAccelDistanceM1 {
+        accel: 100_000,
+        speed: 20_000,
+        distance: 5_000,
+        buffer: roboclaw_driver::BufferMode::Immediate,
+    };
+    c.write(0x80, &r).expect("acked");
+    time.advance_to(Duration::from_millis(50));
+    assert_eq!(
+        c.read_buffers(0x80).expect("buffers").0,
+        0,
+        "running the last move"
+    );
+    time.advance_to(Duration::from_secs(2));
+    c.transport_mut().sync();
+    assert_eq!(c.read_buffers(0x80).expect("buffers"), (0x80, 0x80));
+    let (m1, _) = c.read_encoders(0x80).expect("counts");
+    assert!((5_000..7_000).contains(&m1), "travelled {m1} counts");
+}
+
+#[test]
+fn dropped_replies_time_out_after_the_read_timeout() {
+    let (mut c, time) = client_with(FaultConfig {
+        drop: 1.0,
+        ..FaultConfig::default()
+    });
+    let before = time.now();
+    let err = c.read_encoders(0x80).expect_err("dropped");
+    assert_eq!(err.kind(), ErrorKind::Timeout);
+    // Request wire time (2 bytes) + the whole timeout.
+    assert!(time.now() - before >= TIMEOUT);
+    assert_eq!(c.transport().reply_counts(), (1, 1));
+}
+
+#[test]
+fn corrupted_replies_are_rejected_by_the_client() {
+    let (mut c, _) = client_with(FaultConfig {
+        corrupt: 1.0,
+        seed: 7,
+        ..FaultConfig::default()
+    });
+    assert!(
+        c.read_encoders(0x80).is_err(),
+        "a flipped bit must not pass"
+    );
+    assert!(c.duty_m1(0x80, 100).is_err(), "a flipped ack is not an ack");
+}
+
+fn feed_one(faults: FaultConfig, request: Request) -> plant_emulator::OutFrame {
+    let mut emu = Emulator::new(&config(), Wiring::SharedBus, Faults::new(faults)).expect("ok");
+    let mut bytes = Vec::new();
+    request.encode(0x80, &mut bytes);
+    let mut out = emu.feed(0, &bytes, Duration::from_millis(1)).expect("fed");
+    assert_eq!(out.len(), 1);
+    out.remove(0)
+}
+
+#[test]
+fn each_fault_at_probability_one_does_what_it_is_named() {
+    let req = Request::ReadEncoders;
+    let clean = feed_one(FaultConfig::default(), req);
+    assert_eq!(clean.fault, Fault::None);
+    assert_eq!(clean.wire, clean.sent);
+
+    let dropped = feed_one(
+        FaultConfig {
+            drop: 1.0,
+            ..Default::default()
+        },
+        req,
+    );
+    assert_eq!(dropped.fault, Fault::Dropped);
+    assert!(dropped.wire.is_empty());
+
+    let corrupt = feed_one(
+        FaultConfig {
+            corrupt: 1.0,
+            ..Default::default()
+        },
+        req,
+    );
+    let Fault::Corrupted { index, mask } = corrupt.fault else {
+        panic!("not corrupted: {:?}", corrupt.fault);
+    };
+    assert_eq!(mask.count_ones(), 1);
+    let diff: Vec<usize> = (0..corrupt.sent.len())
+        .filter(|&i| corrupt.wire[i] != corrupt.sent[i])
+        .collect();
+    assert_eq!(diff, [index]);
+    assert_eq!(corrupt.wire[index] ^ corrupt.sent[index], mask);
+
+    let garbage = feed_one(
+        FaultConfig {
+            garbage: 1.0,
+            ..Default::default()
+        },
+        req,
+    );
+    assert!((1..=4).contains(&garbage.garbage));
+    assert_eq!(&garbage.wire[garbage.garbage..], garbage.sent.as_slice());
+    assert!(garbage.wire[..garbage.garbage].iter().all(|&b| b != 0xFF));
+
+    let stall = FaultConfig {
+        stall: Duration::from_millis(5),
+        stall_p: 1.0,
+        ..Default::default()
+    };
+    let stalled = feed_one(stall, req);
+    assert_eq!(
+        stalled.stall,
+        Some((stalled.sent.len() / 2, Duration::from_millis(5)))
+    );
+    assert_eq!(stalled.wire, stalled.sent);
+}
+
+#[test]
+fn a_stall_longer_than_the_timeout_fails_the_read_on_the_bus() {
+    let (mut c, _) = client_with(FaultConfig {
+        stall: Duration::from_millis(50),
+        stall_p: 1.0,
+        ..FaultConfig::default()
+    });
+    let err = c.read_encoders(0x80).expect_err("stalled past the timeout");
+    assert_eq!(err.kind(), ErrorKind::Timeout);
+}
+
+/// Runs 200 cycles of reads and duties with every fault on; returns the trace.
+fn faulty_run(seed: u64) -> Vec<u8> {
+    let faults = FaultConfig {
+        seed,
+        drop: 0.1,
+        corrupt: 0.1,
+        garbage: 0.1,
+        stall: Duration::from_millis(2),
+        stall_p: 0.1,
+    };
+    let sink = Shared::default();
+    let emulator = Emulator::new(&config(), Wiring::SharedBus, Faults::new(faults))
+        .expect("ok")
+        .with_trace(Box::new(sink.clone()));
+    let time = VirtualTime::new();
+    let bus = SimBus::new(emulator, time.clone(), 115_200).with_read_timeout(TIMEOUT);
+    let mut c = ClientBuilder::new().timeout(TIMEOUT).retries(2).build(bus);
+    for cycle in 0..200u32 {
+        for a in [0x80, 0x81, 0x82] {
+            let _ = c.read_encoders(a);
+            let _ = c.duty_m1m2(a, 15000, -15000);
+        }
+        time.advance_to(Duration::from_millis(10) * (cycle + 1));
+    }
+    let bytes = sink.0.lock().expect("not poisoned").clone();
+    bytes
+}
+
+#[test]
+fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
+    let a = faulty_run(42);
+    let b = faulty_run(42);
+    let c = faulty_run(43);
+    assert!(!a.is_empty());
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn trace_lines_parse_and_mark_every_fault() {
+    let trace = String::from_utf8(faulty_run(5)).expect("utf-8");
+    let records: Vec<TraceRecord> = trace
+        .lines()
+        .map(|l| TraceRecord::parse(l).expect("parses"))
+        .collect();
+    let outs: Vec<&TraceRecord> = records.iter().filter(|r| r.dir == Direction::Out).collect();
+    let ins = records.iter().filter(|r| r.dir == Direction::In).count();
+    assert_eq!(
+        ins,
+        outs.len(),
+        "every request to a known address is answered or dropped"
+    );
+    for fault in ["none", "dropped", "corrupted", "delivered"] {
+        assert!(
+            outs.iter().any(|r| r.fault.as_deref() == Some(fault)),
+            "no {fault}"
+        );
+    }
+    for r in &outs {
+        match r.fault.as_deref() {
+            Some("none") => assert_eq!(r.wire, r.sent),
+            Some("dropped") => assert!(r.wire.is_empty()),
+            Some("corrupted") => assert_ne!(r.wire, r.sent),
+            Some("delivered") => assert!(r.wire.ends_with(&r.sent)),
+            other => panic!("unknown fault {other:?}"),
+        }
+    }
+    // The value of a clean encoder reply is the decoded counts.
+    let enc = outs
+        .iter()
+        .find(|r| r.cmd == 78 && r.fault.as_deref() == Some("none"))
+        .expect("a clean cmd 78");
+    assert!(enc.value.starts_with("Encoders{m1:"), "{}", enc.value);
+}
+
+#[test]
+fn plant_keeps_up_with_wall_time_at_1_khz_polling() {
+    let mut emu = Emulator::new(&config(), Wiring::SharedBus, Faults::none()).expect("ok");
+    let mut bytes = Vec::new();
+    Request::DutyM1M2 {
+        m1: 20000,
+        m2: -20000,
+    }
+    .encode(0x80, &mut bytes);
+    emu.feed(0, &bytes, Duration::ZERO).expect("fed");
+    let start = Instant::now();
+    let mut worst_lag = Duration::ZERO;
+    for poll in 1..=300u32 {
+        let due = Duration::from_millis(1) * poll;
+        while start.elapsed() < due {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        emu.advance_to(start.elapsed());
+        let wall = start.elapsed();
+        let plant_t = emu.devices().plant().state_time();
+        worst_lag = worst_lag.max(wall.saturating_sub(plant_t));
+    }
+    println!("worst lag of the plant behind wall time over 300 polls: {worst_lag:?}");
+    assert!(
+        worst_lag < Duration::from_millis(5),
+        "plant lags wall time by {worst_lag:?}"
+    );
+}
