@@ -1,0 +1,127 @@
+//! The binary's life cycle and real-time behaviour over its ptys: the `ready` line, stale and
+//! removed links, one pty per controller, the serial timeout in wall time, and the trace file.
+
+mod common;
+
+use std::thread::sleep;
+use std::time::{Duration, Instant};
+
+use common::{open, request, scratch_dir, write_config, Emu};
+use plant_emulator::{Direction, TraceRecord};
+use roboclaw_driver::{ClientBuilder, Request, SerialTransport, Status};
+
+#[test]
+fn ready_line_then_link_removed_on_sigterm_and_stale_link_replaced() {
+    let dir = scratch_dir("lifecycle");
+    let config = write_config(&dir, &[]);
+    let link = dir.join("ttyRC");
+    // A stale link from a run that died.
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink("/nonexistent/pty", &link).expect("stale link");
+    let link_s = link.to_str().expect("utf-8");
+    let emu = Emu::spawn(&[
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--link",
+        link_s,
+    ]);
+    assert_eq!(emu.ready_line, format!("ready {link_s}\n"));
+    let target = std::fs::read_link(&link).expect("a link");
+    assert!(target.starts_with("/dev/pts"), "link points at {target:?}");
+    // Clients may open and close the pty; the emulator keeps answering.
+    for _ in 0..2 {
+        let mut port = open(&link);
+        assert_eq!(request(&mut port, 0x80, Request::DutyM1(0)), [0xFF]);
+    }
+    assert!(emu.terminate(), "clean exit on SIGTERM");
+    assert!(std::fs::symlink_metadata(&link).is_err(), "link removed");
+}
+
+#[test]
+fn links_give_each_controller_its_own_pty() {
+    let dir = scratch_dir("links");
+    let config = write_config(&dir, &[]);
+    let paths: Vec<String> = ["a", "b", "c"]
+        .iter()
+        .map(|n| dir.join(n).to_str().expect("utf-8").to_owned())
+        .collect();
+    let joined = paths.join(",");
+    let emu = Emu::spawn(&[
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--links",
+        &joined,
+    ]);
+    assert_eq!(emu.ready_line.trim(), format!("ready {joined}"));
+    for (i, path) in paths.iter().enumerate() {
+        let mut port = open(std::path::Path::new(path));
+        let mine = 0x80 + i as u8;
+        assert_eq!(
+            request(&mut port, mine, Request::ReadEncoders).len(),
+            10,
+            "{path}"
+        );
+        let other = 0x80 + ((i as u8 + 1) % 3);
+        assert!(
+            request(&mut port, other, Request::ReadEncoders).is_empty(),
+            "{path} answers {other:#x}"
+        );
+    }
+    assert!(emu.terminate());
+    for path in &paths {
+        assert!(std::fs::symlink_metadata(path).is_err(), "{path} removed");
+    }
+}
+
+#[test]
+fn serial_timeout_stops_the_motors_over_the_pty() {
+    let dir = scratch_dir("timeout");
+    let config = write_config(&dir, &[]);
+    let link = dir.join("tty");
+    let trace = dir.join("trace.txt");
+    let emu = Emu::spawn(&[
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--link",
+        link.to_str().expect("utf-8"),
+        "--baud",
+        "115200",
+        "--trace",
+        trace.to_str().expect("utf-8"),
+    ]);
+    let port = SerialTransport::open(link.to_str().expect("utf-8"), 115_200).expect("open");
+    let mut c = ClientBuilder::new()
+        .timeout(Duration::from_millis(50))
+        .retries(1)
+        .build(port);
+    c.set_serial_timeout(0x80, Duration::from_millis(200))
+        .expect("acked");
+    c.duty_m1m2(0x80, 16000, -16000).expect("acked");
+    let sent = Instant::now();
+    // Wait out one timeout + 10 ms (less the time the ack took), then look.
+    sleep(Duration::from_millis(210).saturating_sub(sent.elapsed()));
+    assert_eq!(c.read_pwms(0x80).expect("pwms"), (0, 0));
+    assert!(c
+        .read_status(0x80)
+        .expect("status")
+        .contains(Status::E_STOP));
+    c.duty_m1(0x80, 5000).expect("resumes");
+    assert_eq!(c.read_pwms(0x80).expect("pwms"), (5000, 0));
+    drop(c);
+    assert!(emu.terminate());
+    // The trace has every frame, in and out, in order of time.
+    let text = std::fs::read_to_string(&trace).expect("trace written");
+    let records: Vec<TraceRecord> = text
+        .lines()
+        .map(|l| TraceRecord::parse(l).expect("parses"))
+        .collect();
+    let ins = records.iter().filter(|r| r.dir == Direction::In).count();
+    let outs = records.iter().filter(|r| r.dir == Direction::Out).count();
+    assert_eq!((ins, outs), (6, 6), "cmds 14, 34, 48, 90, 32, 48");
+    assert!(records.windows(2).all(|w| w[0].t_us <= w[1].t_us));
+    let pwms: Vec<&TraceRecord> = records
+        .iter()
+        .filter(|r| r.cmd == 48 && r.dir == Direction::Out)
+        .collect();
+    assert_eq!(pwms[0].value, "Pwms{m1:0,m2:0}");
+}
