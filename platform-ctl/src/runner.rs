@@ -175,9 +175,22 @@ pub struct RunCounters {
     pub missed_deadlines: u64,
     /// Time from the first cycle to the end of the last, s.
     pub elapsed_s: f64,
+    /// Longest cycle from its start to its telemetry row (bus round trips included), s.
+    pub max_cycle_s: f64,
+    /// Sum of the cycle times, s (divide by `cycles` for the mean).
+    pub total_cycle_s: f64,
 }
 
 impl RunCounters {
+    /// Mean cycle time from its start to its telemetry row, s.
+    pub fn mean_cycle_s(&self) -> f64 {
+        if self.cycles > 0 {
+            self.total_cycle_s / self.cycles as f64
+        } else {
+            0.0
+        }
+    }
+
     /// Cycles per second actually achieved.
     pub fn achieved_rate_hz(&self) -> f64 {
         if self.elapsed_s > 0.0 {
@@ -509,9 +522,13 @@ impl<'a> Cycle<'a> {
                 None => failed_streak = 0,
             }
 
+            let worked = clock.now();
+            let cycle_s = worked.saturating_sub(now).as_secs_f64();
+            self.counters.max_cycle_s = self.counters.max_cycle_s.max(cycle_s);
+            self.counters.total_cycle_s += cycle_s;
             k += 1;
             let next = start + period * k;
-            if clock.now() > next {
+            if worked > next {
                 self.counters.missed_deadlines += 1;
                 missed_streak += 1;
                 tracing::warn!(streak = missed_streak, "cycle overran its period");

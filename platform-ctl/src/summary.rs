@@ -173,6 +173,12 @@ impl fmt::Display for RunReport {
             c.missed_deadlines,
             c.achieved_rate_hz()
         )?;
+        writeln!(
+            f,
+            "cycle time mean {:.2} ms, max {:.2} ms",
+            c.mean_cycle_s() * 1e3,
+            c.max_cycle_s * 1e3
+        )?;
         if let Some(e) = &self.stop_failure {
             writeln!(f, "final stop failed: {e}")?;
         }

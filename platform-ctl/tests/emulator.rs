@@ -1,0 +1,198 @@
+//! `platform-ctl run` end to end against the `plant-emulator` binary on a pty: a 50 mm heave
+//! step reaches its target, and a link that dies mid-run stops the run with its reason.
+//!
+//! The emulator binary is found next to this test's own target directory (a workspace build
+//! or `cargo build -p plant-emulator` puts it there).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use platform_ctl::telemetry::read_all;
+use platform_ctl::TelemetryRow;
+
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+
+/// Wire time of the emulated link (as the real controllers at the config's baud).
+const BAUD: &str = "115200";
+
+fn emulator_binary() -> PathBuf {
+    // target/<profile>/deps/<this test> -> target/<profile>/plant-emulator
+    let exe = std::env::current_exe().expect("test path");
+    let dir = exe.parent().and_then(Path::parent).expect("target dir");
+    let bin = dir.join("plant-emulator");
+    assert!(
+        bin.exists(),
+        "{} is missing: build it with `cargo build -p plant-emulator`",
+        bin.display()
+    );
+    bin
+}
+
+/// A scratch directory, the shipped config with a relaxed deadline rule (these tests pin
+/// control and safety behaviour on a shared machine, not timing), and the pty path.
+struct Bench {
+    dir: PathBuf,
+    config: PathBuf,
+    link: PathBuf,
+}
+
+impl Bench {
+    fn new(name: &str) -> Self {
+        let dir =
+            std::env::temp_dir().join(format!("platform-ctl-emu-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = std::fs::read_to_string(SHIPPED)
+            .unwrap()
+            .replace("max_missed_deadlines = 10", "max_missed_deadlines = 100000");
+        assert!(text.contains("max_missed_deadlines = 100000"));
+        let config = dir.join("platform.toml");
+        std::fs::write(&config, text).unwrap();
+        let link = dir.join("bus");
+        Self { dir, config, link }
+    }
+
+    fn start_emulator(&self) -> Child {
+        self.spawn_emulator(&["--link", self.link.to_str().unwrap()])
+    }
+
+    fn spawn_emulator(&self, wiring: &[&str]) -> Child {
+        let mut child = Command::new(emulator_binary())
+            .args(["--config", self.config.to_str().unwrap()])
+            .args(wiring)
+            .args(["--baud", BAUD])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("emulator starts");
+        let stdout = child.stdout.take().unwrap();
+        let mut line = String::new();
+        BufReader::new(stdout).read_line(&mut line).unwrap();
+        assert!(line.starts_with("ready"), "emulator said {line:?}");
+        child
+    }
+
+    fn run(&self, duration_s: &str) -> Child {
+        self.run_on(self.link.to_str().unwrap(), duration_s)
+    }
+
+    fn links(&self) -> String {
+        ["a", "b", "c"]
+            .map(|n| self.dir.join(n).to_str().unwrap().to_owned())
+            .join(",")
+    }
+
+    fn start_emulator_per_controller(&self) -> Child {
+        self.spawn_emulator(&["--links", &self.links()])
+    }
+
+    fn run_on(&self, port: &str, duration_s: &str) -> Child {
+        Command::new(env!("CARGO_BIN_EXE_platform-ctl"))
+            .args(["run", "--config", self.config.to_str().unwrap()])
+            .args(["--port", port])
+            .args(["--step", "dz=50", "--duration", duration_s])
+            .args(["--telemetry", self.telemetry().to_str().unwrap()])
+            .env_remove("RUST_LOG")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("platform-ctl starts")
+    }
+
+    fn telemetry(&self) -> PathBuf {
+        self.dir.join("telemetry.csv")
+    }
+
+    fn rows(&self) -> Vec<TelemetryRow> {
+        read_all(std::fs::File::open(self.telemetry()).unwrap()).unwrap()
+    }
+}
+
+fn stop(mut child: Child) {
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+#[test]
+fn heave_step_of_50_mm_reaches_its_target_within_2_percent_with_a_row_per_cycle() {
+    let bench = Bench::new("step");
+    let emulator = bench.start_emulator();
+    let out = bench.run("4").wait_with_output().unwrap();
+    stop(emulator);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = bench.rows();
+    let cycles: usize = stdout
+        .split("cycles ")
+        .nth(1)
+        .and_then(|s| s.split(',').next())
+        .and_then(|s| s.trim().parse().ok())
+        .expect("summary names the cycles");
+    assert_eq!(rows.len(), cycles, "one row per cycle");
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(row.cycle, k as u64, "no cycle missing from the file");
+    }
+    assert!(rows.len() > 300, "about 100 Hz for 4 s: {}", rows.len());
+    let last = rows.last().unwrap();
+    let start = &rows[0];
+    for i in 0..6 {
+        let step = last.setpoint_mm[i] - start.measured_mm[i];
+        assert!(step.abs() > 20.0, "the legs were asked to move");
+        let error = last.setpoint_mm[i] - last.measured_mm[i];
+        assert!(error.abs() < 0.02 * step.abs(), "leg {}: {error} mm", i + 1);
+    }
+    let z = last.pose.expect("pose estimated").z;
+    assert!((z - 400.0).abs() < 0.02 * 50.0, "z = {z}");
+    assert!(stdout.contains("pose z: settling"), "{stdout}");
+}
+
+#[test]
+fn a_link_that_dies_mid_run_stops_it_flushes_telemetry_and_exits_non_zero() {
+    let bench = Bench::new("dead");
+    let emulator = bench.start_emulator();
+    let run = bench.run("10");
+    let started = Instant::now();
+    std::thread::sleep(Duration::from_millis(1500));
+    stop(emulator);
+    let out = run.wait_with_output().unwrap();
+    assert!(started.elapsed() < Duration::from_secs(8), "stopped early");
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("failed cycles in a row"), "{stderr}");
+    let rows = bench.rows();
+    assert!(
+        rows.len() > 50,
+        "the cycles before the failure were flushed"
+    );
+    assert!(rows.last().unwrap().failed, "the failed cycles were logged");
+    assert!(!rows[10].failed);
+}
+
+#[test]
+fn one_port_per_controller_is_polled_concurrently_and_reaches_the_target() {
+    let bench = Bench::new("ports");
+    let emulator = bench.start_emulator_per_controller();
+    let out = bench
+        .run_on(&bench.links(), "3")
+        .wait_with_output()
+        .unwrap();
+    stop(emulator);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = bench.rows();
+    let last = rows.last().unwrap();
+    for i in 0..6 {
+        let step = last.setpoint_mm[i] - rows[0].measured_mm[i];
+        let error = last.setpoint_mm[i] - last.measured_mm[i];
+        assert!(error.abs() < 0.02 * step.abs(), "leg {}: {error} mm", i + 1);
+    }
+}
