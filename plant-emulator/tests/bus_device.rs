@@ -375,3 +375,38 @@ fn plant_keeps_up_with_wall_time_at_1_khz_polling() {
         "plant lags wall time by {worst_lag:?}"
     );
 }
+
+#[test]
+fn encoder_wraps_past_the_top_of_u32_and_latches_overflow() {
+    let (mut c, time) = client();
+    c.set_encoder_m1(0x80, -100).expect("acked");
+    // 0xFFFFFF9C counting up wraps through 0xFFFFFFFF to 0.
+    c.duty_m1(0x80, 32767).expect("acked");
+    time.advance_to(Duration::from_millis(100));
+    let (count, status) = c.read_encoder_m1(0x80).expect("answered");
+    assert!(count > 0, "count {count} did not wrap");
+    assert!(status.contains(roboclaw_driver::EncoderStatus::OVERFLOW));
+    let (_, again) = c.read_encoder_m1(0x80).expect("answered");
+    assert!(
+        !again.contains(roboclaw_driver::EncoderStatus::OVERFLOW),
+        "latch clears on read"
+    );
+}
+
+#[test]
+fn version_and_velocity_pid_read_back_through_the_client() {
+    let (mut c, _) = client();
+    assert_eq!(
+        c.read_version(0x82).expect("version"),
+        plant_emulator::VERSION
+    );
+    let pid = roboclaw_driver::VelocityPid {
+        p: 3,
+        i: 2,
+        d: 1,
+        qpps: 60_000,
+    };
+    c.set_velocity_pid_m2(0x82, pid).expect("acked");
+    assert_eq!(c.read_velocity_pid_m2(0x82).expect("pid"), pid);
+    assert_ne!(c.read_velocity_pid_m1(0x82).expect("pid"), pid);
+}

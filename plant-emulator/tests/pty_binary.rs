@@ -125,3 +125,31 @@ fn serial_timeout_stops_the_motors_over_the_pty() {
         .collect();
     assert_eq!(pwms[0].value, "Pwms{m1:0,m2:0}");
 }
+
+#[test]
+fn baud_delays_each_reply_by_its_wire_time() {
+    let dir = scratch_dir("baud");
+    let config = write_config(&dir, &[]);
+    let link = dir.join("tty");
+    let emu = Emu::spawn(&[
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--link",
+        link.to_str().expect("utf-8"),
+        "--baud",
+        "2400",
+        "--latency-us",
+        "2000",
+    ]);
+    let mut port = open(&link);
+    let start = Instant::now();
+    // 30 bytes of version reply at 2400 baud: 125 ms of wire time, plus 2 ms of latency.
+    let reply = common::exchange(&mut port, &[0x80, 0x15]);
+    let took = start.elapsed();
+    assert_eq!(reply.len(), 30);
+    assert!(
+        took >= Duration::from_millis(127),
+        "reply came after {took:?}"
+    );
+    assert!(emu.terminate());
+}
