@@ -7,6 +7,7 @@
 
 use std::time::Duration;
 
+use encoder_io::{Channel, DualEncoderCounter, RoboClawEncoders};
 use roboclaw_driver::{AsyncClient, Client, Transport};
 use thiserror::Error;
 
@@ -250,9 +251,9 @@ impl<T: Transport> LegBus for ClientBus<T> {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
         let mut counts = [0; LEGS];
         for slot in &self.slots {
-            let (m1, m2) = self
-                .client
-                .read_encoders(slot.address)
+            // Both channels in one cmd 78 transaction, so they belong to one instant.
+            let [m1, m2] = RoboClawEncoders::new(&mut self.client, slot.address)
+                .read_counts()
                 .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
             counts[slot.legs[0]] = m1;
             counts[slot.legs[1]] = m2;
@@ -283,9 +284,10 @@ impl<T: Transport> LegBus for ClientBus<T> {
     fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
         for slot in &self.slots {
             let (m1, m2) = slot.pair(counts);
-            self.client
-                .set_encoder_m1(slot.address, m1)
-                .and_then(|()| self.client.set_encoder_m2(slot.address, m2))
+            let mut encoders = RoboClawEncoders::new(&mut self.client, slot.address);
+            encoders
+                .set_count(Channel::M1, m1)
+                .and_then(|()| encoders.set_count(Channel::M2, m2))
                 .map_err(|e| slot.error(BusOp::SetEncoders, e))?;
         }
         Ok(())

@@ -428,7 +428,8 @@ impl<'a> Cycle<'a> {
         C: Clock + ?Sized,
         W: io::Write,
     {
-        let period = Duration::from_secs_f64(self.plant.period_s);
+        // At least 1 ns: the config requires a positive finite rate.
+        let period_ns = (self.plant.period_s * 1e9).round().max(1.0) as u64;
         let start = clock.now();
         self.retries_at_start = bus.retries();
         let retracted = self.plant.geometry.retracted_length_mm();
@@ -436,7 +437,8 @@ impl<'a> Cycle<'a> {
         let mut missed_streak = 0_u32;
         let mut measured: Option<PerLeg> = None;
         let mut last = LegCommand::default();
-        let mut k: u32 = 0;
+        // Index of the period slot the current cycle belongs to.
+        let mut slot: u64 = 0;
         loop {
             let now = clock.now();
             let t = now.saturating_sub(start).as_secs_f64();
@@ -444,7 +446,8 @@ impl<'a> Cycle<'a> {
                 self.counters.elapsed_s = t;
                 return Outcome::Completed;
             }
-            let _span = tracing::debug_span!("cycle", k).entered();
+            let cycle = self.counters.cycles;
+            let _span = tracing::debug_span!("cycle", cycle).entered();
             if stop.load(Ordering::Relaxed) {
                 self.counters.elapsed_s = t;
                 return Outcome::Stopped(StopReason::Interrupted);
@@ -461,7 +464,7 @@ impl<'a> Cycle<'a> {
             let setpoint_mm = setpoint_strokes.map(|s| s + retracted);
             let mut row = TelemetryRow {
                 time_s: t,
-                cycle: u64::from(k),
+                cycle,
                 setpoint_mm,
                 ..TelemetryRow::default()
             };
@@ -526,9 +529,15 @@ impl<'a> Cycle<'a> {
             let cycle_s = worked.saturating_sub(now).as_secs_f64();
             self.counters.max_cycle_s = self.counters.max_cycle_s.max(cycle_s);
             self.counters.total_cycle_s += cycle_s;
-            k += 1;
-            let next = start + period * k;
+            slot += 1;
+            let mut next = start + Duration::from_nanos(period_ns.saturating_mul(slot));
             if worked > next {
+                // Re-phase to the next period boundary after now: one slow cycle costs one
+                // missed deadline, not a burst of late catch-up cycles. (u64 nanoseconds
+                // cover 584 years of run.)
+                let behind = worked.saturating_sub(start).as_nanos() / u128::from(period_ns);
+                slot = (behind as u64).saturating_add(1);
+                next = start + Duration::from_nanos(period_ns.saturating_mul(slot));
                 self.counters.missed_deadlines += 1;
                 missed_streak += 1;
                 tracing::warn!(streak = missed_streak, "cycle overran its period");

@@ -64,6 +64,8 @@ struct FakeBus<'c> {
     interrupt_at: Option<(u32, &'c AtomicBool)>,
     /// Each read costs this much time.
     read_cost: Duration,
+    /// This read (by index) costs this much more.
+    slow_read: Option<(u32, Duration)>,
     /// Encoder offset added to the counts (what the encoder was set to minus the true count).
     count_offset: [i64; LEGS],
     writes: Vec<[i16; LEGS]>,
@@ -85,6 +87,7 @@ impl<'c> FakeBus<'c> {
             fail_reads: Vec::new(),
             interrupt_at: None,
             read_cost: Duration::from_micros(500),
+            slow_read: None,
             // Power-up: counters read 0 wherever the legs are.
             count_offset: [0; LEGS],
             writes: Vec::new(),
@@ -132,9 +135,14 @@ fn link_error(address: u8, op: BusOp) -> BusError {
 
 impl platform_ctl::LegBus for FakeBus<'_> {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
-        self.clock.advance(self.read_cost);
-        self.integrate();
         let index = self.reads;
+        self.clock.advance(self.read_cost);
+        if let Some((at, extra)) = self.slow_read {
+            if at == index {
+                self.clock.advance(extra);
+            }
+        }
+        self.integrate();
         self.reads += 1;
         if let Some((at, flag)) = self.interrupt_at {
             if index == at {
@@ -515,4 +523,31 @@ fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
     .unwrap_err();
     assert_eq!(err.kind(), HomingErrorKind::Invalid);
     assert!(bus.writes.is_empty());
+}
+
+#[test]
+fn one_slow_cycle_costs_one_missed_deadline_not_a_stop() {
+    let config = config();
+    let clock = VirtualClock::new();
+    let mut bus = FakeBus::new(&clock, &config, home_stroke(&config));
+    // Three timed-out attempts of 20 ms plus the rest of the cycle.
+    bus.slow_read = Some((30, Duration::from_millis(65)));
+    let traj = step_dz(&config, 10.0);
+    let ran = run_on(
+        &mut bus,
+        &config,
+        &traj,
+        &options(&config, 1.0),
+        &AtomicBool::new(false),
+    );
+    let report = ran.result.unwrap();
+    assert!(report.outcome.is_completed(), "{:?}", report.outcome);
+    assert_eq!(report.counters.missed_deadlines, 1);
+    // The slots the slow cycle overran are skipped, not run late.
+    assert_eq!(report.counters.cycles, 100 - 6);
+    let gap = ran.rows[31].time_s - ran.rows[30].time_s;
+    assert!(
+        (gap - 0.07).abs() < 1e-9,
+        "next cycle on the next boundary: {gap}"
+    );
 }
