@@ -134,10 +134,9 @@ impl Devices {
     }
 
     fn plant_to(&mut self, t: Duration) {
-        if t > self.plant.now() {
-            // `t` is after the plant's time, so this cannot be refused.
-            let _ = self.plant.advance_to(t);
-        }
+        // `advance` takes a length of time, so it cannot be refused for going backwards.
+        let dt = t.saturating_sub(self.plant.now());
+        self.plant.advance(dt);
     }
 
     fn control_tick(&mut self) {
@@ -541,7 +540,11 @@ impl Handler for Devices {
 }
 
 fn tick_time(tick: u64) -> Duration {
-    CONTROL_TICK.saturating_mul(u32::try_from(tick).unwrap_or(u32::MAX))
+    Duration::from_nanos(
+        u64::try_from(CONTROL_TICK.as_nanos())
+            .unwrap_or(u64::MAX)
+            .saturating_mul(tick),
+    )
 }
 
 fn distance_segment(accel: u32, speed: i32, distance: u32) -> Segment {

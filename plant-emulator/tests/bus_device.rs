@@ -410,3 +410,50 @@ fn version_and_velocity_pid_read_back_through_the_client() {
     assert_eq!(c.read_velocity_pid_m2(0x82).expect("pid"), pid);
     assert_ne!(c.read_velocity_pid_m1(0x82).expect("pid"), pid);
 }
+
+#[test]
+fn queued_moves_count_in_the_buffer_and_immediate_replaces_them() {
+    let (mut c, time) = client();
+    let mv = |buffer| Request::SpeedDistanceM1 {
+        speed: 10_000,
+        distance: 50_000,
+        buffer,
+    };
+    c.write(0x80, &mv(roboclaw_driver::BufferMode::Queue))
+        .expect("acked");
+    c.write(0x80, &mv(roboclaw_driver::BufferMode::Queue))
+        .expect("acked");
+    c.write(0x80, &mv(roboclaw_driver::BufferMode::Queue))
+        .expect("acked");
+    time.advance_to(Duration::from_millis(10));
+    assert_eq!(
+        c.read_buffers(0x80).expect("buffers").0,
+        2,
+        "two behind the running one"
+    );
+    c.write(0x80, &mv(roboclaw_driver::BufferMode::Immediate))
+        .expect("acked");
+    assert_eq!(
+        c.read_buffers(0x80).expect("buffers").0,
+        0,
+        "only the new one"
+    );
+}
+
+#[test]
+fn duty_with_acceleration_ramps_at_the_given_rate() {
+    let (mut c, time) = client();
+    // 32767 duty units per second: half scale after 0.5 s.
+    c.write(
+        0x80,
+        &Request::DutyAccelM1 {
+            duty: 32767,
+            accel: 32767,
+        },
+    )
+    .expect("acked");
+    let start = time.now();
+    time.advance_to(start + Duration::from_millis(500));
+    let (m1, _) = c.read_pwms(0x80).expect("pwms");
+    assert!((16_000..16_900).contains(&m1), "duty {m1} after 0.5 s");
+}
