@@ -19,8 +19,9 @@ pub const AVERAGE_WINDOW_TICKS: usize = 1000;
 /// Default velocity PID: P = 1.0, I = 0.5, D = 0.25 (16 fraction bits) and QPPS = 44000.
 ///
 /// These are the values the vendor's examples read back (vectors.md); with the plant's top
-/// speed of about 73 000 counts/s at 12 V the feed-forward of QPPS overshoots by 1.66× and the
-/// P and per-tick I terms pull the speed onto the target within about 0.1 s.
+/// speed of about 73 000 counts/s at 12 V the feed-forward of QPPS overshoots by 1.66×; the
+/// P and per-tick I terms pull the speed onto the target within about 0.3 s (20 000 counts/s:
+/// ±2 % after 0.3 s, the rest a ripple from the plant's undamped mode of eq. 9).
 pub const DEFAULT_PID: VelocityPid = VelocityPid {
     p: 0x1_0000,
     i: 0x8000,
