@@ -12,9 +12,11 @@ use std::time::Duration;
 use anyhow::{bail, Context as _, Result};
 use clap::Parser as _;
 use platform_ctl::homing::{home, HomingOptions};
-use platform_ctl::trajectory::{CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory};
+use platform_ctl::scenario::MOVE_LIMITS;
+use platform_ctl::trajectory::Trajectory;
 use platform_ctl::{
-    run, ClientBus, Config, LegBus, PortsBus, Pose, RunOptions, TelemetryWriter, WallClock,
+    run, ClientBus, Config, LegBus, PortsBus, Pose, RunOptions, TelemetryWriter, TrajectorySpec,
+    WallClock,
 };
 use roboclaw_driver::Client;
 use serde_json::json;
@@ -147,36 +149,25 @@ fn interrupt_flag() -> Result<Arc<AtomicBool>> {
 }
 
 fn trajectory_of(args: &cli::RunArgs, config: &Config) -> Result<Box<dyn Trajectory>> {
-    let geometry = config.geometry()?;
-    let home = geometry.home_pose();
-    if let Some(step) = &args.step {
-        let delta = cli::parse_step(step)?;
-        let mut to = home.to_array();
-        for (t, d) in to.iter_mut().zip(delta) {
-            *t += d;
+    let spec = if let Some(step) = &args.step {
+        TrajectorySpec::Step {
+            delta: cli::parse_step(step)?,
         }
-        return Ok(Box::new(Step::new(home, Pose::from_array(to), 0.0)?));
-    }
-    if let Some(path) = &args.trajectory {
-        return Ok(Box::new(
-            CsvTrajectory::from_path(path)
-                .with_context(|| format!("trajectory {}", path.display()))?,
-        ));
-    }
-    if let Some(target) = &args.move_to {
-        let to = cli::parse_pose(target)?;
-        let ik = |p: &Pose| {
-            geometry
-                .strokes(p)
-                .map(|s| s.map(|v| v + geometry.retracted_length_mm()))
-        };
-        let limits = LegLimits {
-            max_speed: cli::MOVE_MAX_SPEED_MM_S,
-            max_acceleration: cli::MOVE_MAX_ACCELERATION_MM_S2,
-        };
-        return Ok(Box::new(PlannedMove::plan(home, to, 0.0, limits, &ik)?));
-    }
-    bail!("run needs one of --step, --trajectory or --move")
+    } else if let Some(path) = &args.trajectory {
+        TrajectorySpec::Csv(path.clone())
+    } else if let Some(target) = &args.move_to {
+        TrajectorySpec::Move {
+            to: cli::parse_pose(target)?,
+            limits: MOVE_LIMITS,
+        }
+    } else {
+        bail!("run needs one of --step, --trajectory or --move")
+    };
+    spec.build(&config.geometry()?)
+        .with_context(|| match &args.trajectory {
+            Some(path) => format!("trajectory {}", path.display()),
+            None => "trajectory".to_owned(),
+        })
 }
 
 fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {

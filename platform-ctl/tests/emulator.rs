@@ -196,3 +196,29 @@ fn one_port_per_controller_is_polled_concurrently_and_reaches_the_target() {
         assert!(error.abs() < 0.02 * step.abs(), "leg {}: {error} mm", i + 1);
     }
 }
+
+#[test]
+fn status_reports_every_controllers_version_battery_flags_and_encoders() {
+    let bench = Bench::new("status");
+    let emulator = bench.start_emulator();
+    let out = Command::new(env!("CARGO_BIN_EXE_platform-ctl"))
+        .args(["status", "--config", bench.config.to_str().unwrap()])
+        .args(["--port", bench.link.to_str().unwrap()])
+        .output()
+        .unwrap();
+    stop(emulator);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    for address in ["0x80", "0x81", "0x82"] {
+        assert!(
+            stdout.contains(&format!("controller {address}")),
+            "{stdout}"
+        );
+    }
+    assert_eq!(
+        stdout.matches("main battery 12.0 V, flags: none").count(),
+        3,
+        "{stdout}"
+    );
+    assert_eq!(stdout.matches("encoders M1 0, M2 0").count(), 3, "{stdout}");
+}

@@ -10,12 +10,6 @@ use platform_ctl::{Config, GainSource, Pose, LEGS};
 /// Port used when neither the command line nor the config names one.
 pub const DEFAULT_PORT: &str = "/dev/ttyACM0";
 
-/// Leg speed limit of `--move`, mm/s (assumed: two thirds of the 12 V speed, eq. 16).
-pub const MOVE_MAX_SPEED_MM_S: f64 = 40.0;
-
-/// Leg acceleration limit of `--move`, mm/s² (assumed).
-pub const MOVE_MAX_ACCELERATION_MM_S2: f64 = 400.0;
-
 /// Kinematics, control loop and homing for the six-leg Stewart platform.
 #[derive(Debug, Parser)]
 #[command(name = "platform-ctl", version, about)]
