@@ -1,0 +1,81 @@
+//! The loop in process on the emulator's in-memory bus and virtual time, as the bench runs it:
+//! the heave step reaches its target, and a run is reproducible bit for bit.
+
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
+use platform_ctl::telemetry::read_all;
+use platform_ctl::{
+    run, ClientBus, Clock, Config, GainSource, RunOptions, TelemetryWriter, TrajectorySpec,
+};
+use roboclaw_driver::Client;
+
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+
+/// The emulator's virtual time as the loop's clock: sleeping advances it.
+struct Virtual(VirtualTime);
+
+impl Clock for Virtual {
+    fn now(&self) -> Duration {
+        self.0.now()
+    }
+    fn sleep_until(&mut self, deadline: Duration) {
+        if deadline > self.0.now() {
+            self.0.advance_to(deadline);
+        }
+    }
+}
+
+/// One virtual-time run of a 50 mm heave step; returns the telemetry bytes and the report.
+fn heave_run() -> (Vec<u8>, platform_ctl::RunReport) {
+    let config = Config::load(SHIPPED).unwrap();
+    let emulator_config = EmulatorConfig::load(SHIPPED).unwrap();
+    let emulator = Emulator::new(&emulator_config, Wiring::SharedBus, Faults::none()).unwrap();
+    let time = VirtualTime::new();
+    let timeout = Duration::from_millis(config.link.timeout_ms);
+    let sim = SimBus::new(emulator, time.clone(), config.link.baud).with_read_timeout(timeout);
+    let client = Client::builder()
+        .timeout(timeout)
+        .retries(config.link.retries)
+        .build(sim);
+    let mut bus = ClientBus::new(client, &config).unwrap();
+    let trajectory = TrajectorySpec::heave(50.0)
+        .build(&config.geometry().unwrap())
+        .unwrap();
+    let options = RunOptions::new(&config, 3.0, GainSource::Config).unwrap();
+    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
+    let report = run(
+        &config,
+        &mut bus,
+        &mut Virtual(time),
+        trajectory.as_ref(),
+        &options,
+        &mut telemetry,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    (telemetry.into_inner().unwrap(), report)
+}
+
+#[test]
+fn heave_step_in_virtual_time_reaches_the_target_and_repeats_bit_for_bit() {
+    let (bytes, report) = heave_run();
+    assert!(report.outcome.is_completed(), "{report}");
+    let rows = read_all(bytes.as_slice()).unwrap();
+    assert_eq!(rows.len() as u64, report.counters.cycles);
+    assert_eq!(
+        report.counters.cycles, 300,
+        "100 Hz for 3 s of virtual time"
+    );
+    assert_eq!(report.counters.missed_deadlines, 0);
+    let last = rows.last().unwrap();
+    for i in 0..6 {
+        let step = last.setpoint_mm[i] - rows[0].measured_mm[i];
+        assert!(step.abs() > 20.0);
+        let error = last.setpoint_mm[i] - last.measured_mm[i];
+        assert!(error.abs() < 0.02 * step.abs(), "leg {}: {error}", i + 1);
+    }
+    let (again, _) = heave_run();
+    assert!(bytes == again, "same inputs, same telemetry");
+}
