@@ -13,7 +13,7 @@ use crate::config::Config;
 use crate::control::volts_to_duty;
 use crate::kinematics::FkError;
 use crate::pose::{Pose, LEGS};
-use crate::runner::{run, Plant, RunError, RunOptions, RunReport};
+use crate::runner::{run, PlatformModel, RunError, RunOptions, RunReport};
 use crate::telemetry::TelemetryWriter;
 use crate::trajectory::{LegLimits, PlannedMove, TrajectoryError};
 
@@ -155,7 +155,7 @@ where
             edge_v,
         });
     }
-    let plant = Plant::from_config(config)?;
+    let plant = PlatformModel::from_config(config)?;
     let stop_counts = stop_counts(&plant)?;
     bus.arm_serial_timeout(Duration::from_millis(config.safety.serial_timeout_ms))?;
     let seek_cycles = match seek(config, bus, clock, options, &plant, stop) {
@@ -209,7 +209,7 @@ where
 
 /// The count for stroke 0 on every leg; a count whose stroke rounds below 0 would read as out
 /// of stroke, so it is moved one count into the stroke.
-fn stop_counts(plant: &Plant) -> Result<[i32; LEGS], HomingError> {
+fn stop_counts(plant: &PlatformModel) -> Result<[i32; LEGS], HomingError> {
     let cal = plant.calibration;
     let mut count = cal
         .count_for(0.0)
@@ -230,7 +230,7 @@ fn seek<B, C>(
     bus: &mut B,
     clock: &mut C,
     options: &HomingOptions,
-    plant: &Plant,
+    plant: &PlatformModel,
     stop: &AtomicBool,
 ) -> Result<u64, HomingError>
 where

@@ -218,7 +218,7 @@ pub struct RunReport {
 
 /// The pieces of a run derived from the config once.
 #[derive(Debug, Clone)]
-pub struct Plant {
+pub struct PlatformModel {
     /// Joint positions and stroke.
     pub geometry: Geometry,
     /// Eq. 8.
@@ -227,7 +227,7 @@ pub struct Plant {
     pub period_s: f64,
 }
 
-impl Plant {
+impl PlatformModel {
     /// Geometry, calibration and period from `config`.
     pub fn from_config(config: &Config) -> Result<Self, RunError> {
         Ok(Self {
@@ -310,7 +310,7 @@ where
             value: options.duration_s,
         });
     }
-    let plant = Plant::from_config(config)?;
+    let plant = PlatformModel::from_config(config)?;
     check_reachable(
         &plant.geometry,
         trajectory,
@@ -377,7 +377,7 @@ fn start_up<B: LegBus + ?Sized>(
 
 /// State carried from cycle to cycle.
 struct Cycle<'a> {
-    plant: &'a Plant,
+    plant: &'a PlatformModel,
     trajectory: &'a dyn Trajectory,
     duration_s: f64,
     max_failed: u32,
@@ -392,7 +392,7 @@ struct Cycle<'a> {
 impl<'a> Cycle<'a> {
     fn new(
         config: &Config,
-        plant: &'a Plant,
+        plant: &'a PlatformModel,
         options: &RunOptions,
         trajectory: &'a dyn Trajectory,
     ) -> Self {
