@@ -18,6 +18,8 @@ struct Cli {
 enum Command {
     /// Identify the actuator model from step records (paper method and least squares).
     Identify(bench::identify::IdentifyArgs),
+    /// Refit the paper-fit gains to the paper's simulated dz response (virtual time).
+    FitPaper(bench::fit::FitPaperArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,5 +36,6 @@ fn main() -> ExitCode {
 fn dispatch(command: Command) -> Result<()> {
     match command {
         Command::Identify(args) => bench::identify::run_identify(&args),
+        Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
     }
 }

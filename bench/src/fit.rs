@@ -1,0 +1,182 @@
+//! `bench fit-paper`: the `paper-fit` gains, found by a small deterministic search in virtual
+//! time so the simulated dz step settles in about 6 s with about 5 mm of overshoot, like the
+//! paper's simulated response (Fig. 7). The paper gives no gains; these are fitted.
+
+use std::path::PathBuf;
+
+use platform_ctl::control::Gains;
+
+use crate::scenario::{run_virtual, Controller, Scenario, ScenarioError, Setup, DURATION_S};
+
+/// Settling time (2 %) of the paper's simulated dz response, s (Fig. 7).
+pub const PAPER_SIM_SETTLING_S: f64 = 6.0;
+/// Overshoot of the paper's simulated dz response, mm (Fig. 7).
+pub const PAPER_SIM_OVERSHOOT_MM: f64 = 5.0;
+
+/// Coarse grid of the search: kp from, step, count (V/mm).
+const KP_GRID: (f64, f64, usize) = (0.15, 0.05, 7);
+/// Coarse grid of the search: ki from, step, count (V/(mm·s)).
+const KI_GRID: (f64, f64, usize) = (0.04, 0.02, 7);
+/// First pattern-search steps in kp, ki, kd after the grid (half the grid steps; kd from 0).
+const FIRST_STEPS: [f64; 3] = [0.025, 0.01, 0.005];
+/// The pattern search stops when every step is below this share of its first value.
+const STEP_SHRINK_LIMIT: f64 = 0.1;
+/// Settling time given to a run that never settles, s: worse than any that does.
+const UNSETTLED_S: f64 = 2.0 * DURATION_S;
+
+/// Arguments of `bench fit-paper`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FitPaperArgs {
+    /// Platform config (TOML).
+    #[arg(long, default_value = "config/platform.toml")]
+    pub config: PathBuf,
+}
+
+/// The fitted gains and how close they come.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOutcome {
+    /// The best gains found.
+    pub gains: Gains,
+    /// Their dz pose settling time (2 %), s, if the response settled.
+    pub settling_s: Option<f64>,
+    /// Their dz pose overshoot, mm.
+    pub overshoot_mm: f64,
+    /// Runs the search made.
+    pub evaluations: usize,
+}
+
+/// One evaluated candidate.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    gains: Gains,
+    cost: f64,
+    settling_s: Option<f64>,
+    overshoot_mm: f64,
+}
+
+/// Distance of a response from the paper's (6 s, 5 mm), in units of 0.5 s and 0.5 mm.
+fn cost(settling_s: Option<f64>, overshoot_mm: f64) -> f64 {
+    let ts = settling_s.unwrap_or(UNSETTLED_S);
+    let dt = (ts - PAPER_SIM_SETTLING_S) / 0.5;
+    let dm = (overshoot_mm - PAPER_SIM_OVERSHOOT_MM) / 0.5;
+    dt * dt + dm * dm
+}
+
+fn evaluate(setup: &Setup, gains: Gains) -> Result<Candidate, ScenarioError> {
+    let run = run_virtual(
+        setup,
+        Scenario::Dz,
+        &Controller::PaperFit { gains },
+        DURATION_S,
+    )?;
+    let (settling_s, overshoot_mm) = match run.report.summary.pose.as_ref().map(|p| &p.metrics) {
+        Some(Ok(m)) => (m.settling_time, m.overshoot),
+        // No pose figures: as bad as a response can be.
+        _ => (None, f64::INFINITY),
+    };
+    Ok(Candidate {
+        gains,
+        cost: cost(settling_s, overshoot_mm),
+        settling_s,
+        overshoot_mm,
+    })
+}
+
+/// Searches kp × ki on a coarse grid (kd = 0), then refines kp, ki, kd by a pattern search
+/// (try ± a step in each gain, keep any improvement, halve the steps when none helps).
+/// `on_run` is called after every run, for a progress display.
+pub fn fit_paper_gains(
+    setup: &Setup,
+    on_run: &mut dyn FnMut(usize),
+) -> Result<FitOutcome, ScenarioError> {
+    let mut evaluations = 0;
+    let mut eval = |gains: Gains| -> Result<Candidate, ScenarioError> {
+        let c = evaluate(setup, gains)?;
+        evaluations += 1;
+        on_run(evaluations);
+        Ok(c)
+    };
+    let grid = |i: usize, j: usize| Gains {
+        kp: KP_GRID.0 + KP_GRID.1 * i as f64,
+        ki: KI_GRID.0 + KI_GRID.1 * j as f64,
+        kd: 0.0,
+    };
+    let mut best = eval(grid(0, 0))?;
+    for i in 0..KP_GRID.2 {
+        for j in 0..KI_GRID.2 {
+            if (i, j) == (0, 0) {
+                continue;
+            }
+            let c = eval(grid(i, j))?;
+            if c.cost < best.cost {
+                best = c;
+            }
+        }
+    }
+    let mut steps = FIRST_STEPS;
+    while steps
+        .iter()
+        .zip(FIRST_STEPS)
+        .any(|(s, first)| *s >= STEP_SHRINK_LIMIT * first)
+    {
+        let mut improved = false;
+        for k in 0..3 {
+            for sign in [1.0, -1.0] {
+                let mut g = [best.gains.kp, best.gains.ki, best.gains.kd];
+                g[k] += sign * steps[k];
+                if g[k] < 0.0 {
+                    continue;
+                }
+                let c = eval(Gains {
+                    kp: g[0],
+                    ki: g[1],
+                    kd: g[2],
+                })?;
+                if c.cost < best.cost {
+                    best = c;
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            for s in &mut steps {
+                *s /= 2.0;
+            }
+        }
+    }
+    Ok(FitOutcome {
+        gains: best.gains,
+        settling_s: best.settling_s,
+        overshoot_mm: best.overshoot_mm,
+        evaluations,
+    })
+}
+
+/// Runs the search and prints the gains to paste into [`crate::scenario::PAPER_FIT_GAINS`].
+pub fn run_fit_paper(args: &FitPaperArgs) -> anyhow::Result<()> {
+    let setup = Setup::load(&args.config)?;
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_message("fitting paper-fit gains (dz step, virtual time)");
+    let outcome = fit_paper_gains(&setup, &mut |n| bar.set_message(format!("{n} runs")))?;
+    bar.finish_and_clear();
+    let g = outcome.gains;
+    println!(
+        "paper-fit gains after {} runs: kp {:.6}, ki {:.6}, kd {:.6}",
+        outcome.evaluations, g.kp, g.ki, g.kd
+    );
+    match outcome.settling_s {
+        Some(ts) => println!(
+            "dz pose: settling {ts:.3} s, overshoot {:.3} mm (paper's simulation: about {PAPER_SIM_SETTLING_S} s, {PAPER_SIM_OVERSHOOT_MM} mm)",
+            outcome.overshoot_mm
+        ),
+        None => println!(
+            "dz pose: not settled, overshoot {:.3} mm",
+            outcome.overshoot_mm
+        ),
+    }
+    println!(
+        "bench/src/scenario.rs: PAPER_FIT_GAINS = Gains {{ kp: {:.6}, ki: {:.6}, kd: {:.6} }}",
+        g.kp, g.ki, g.kd
+    );
+    Ok(())
+}

@@ -1,0 +1,101 @@
+//! The paper's experiments in virtual time: deterministic, the designed controller on target,
+//! the fitted controller in the paper's range, the physical bound below both.
+//!
+//! Each 10 s scenario takes well under a second of wall time in the dev profile, so the runs
+//! keep their full length: the settling figures need the whole tail.
+
+use std::path::PathBuf;
+
+use bench::bound::physical_bound;
+use bench::scenario::{run_virtual, Scenario, ScenarioRun, Setup, DURATION_S, STEP_MM};
+use platform_ctl::StepMetrics;
+
+fn setup() -> Setup {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/platform.toml");
+    Setup::load(&path).expect("the repository's config loads")
+}
+
+fn pose_metrics(run: &ScenarioRun) -> StepMetrics {
+    let pose = run.report.summary.pose.as_ref().expect("pose estimates");
+    assert_eq!(
+        pose.axis,
+        run.scenario.axis(),
+        "the moved axis is the stepped one"
+    );
+    pose.metrics.clone().expect("pose step figures")
+}
+
+#[test]
+fn two_virtual_runs_of_each_scenario_give_identical_telemetry() {
+    let setup = setup();
+    let controller = setup.designed().expect("design");
+    for scenario in Scenario::ALL {
+        let a = run_virtual(&setup, scenario, &controller, DURATION_S).expect("first run");
+        let b = run_virtual(&setup, scenario, &controller, DURATION_S).expect("second run");
+        assert_eq!(a.rows.len(), 1000, "{scenario}: 10 s at 100 Hz");
+        assert!(
+            a.telemetry_csv == b.telemetry_csv,
+            "{scenario}: telemetry differs between two runs"
+        );
+    }
+}
+
+#[test]
+fn designed_controller_settles_within_a_second_with_under_half_a_millimetre_overshoot() {
+    let setup = setup();
+    let controller = setup.designed().expect("design");
+    for scenario in Scenario::ALL {
+        let run = run_virtual(&setup, scenario, &controller, DURATION_S).expect("run");
+        let m = pose_metrics(&run);
+        let ts = m.settling_time.expect("settles");
+        assert!(ts <= 1.0, "{scenario}: settling {ts:.3} s > 1.0 s");
+        assert!(
+            m.overshoot <= 0.5,
+            "{scenario}: overshoot {:.3} mm > 0.5 mm",
+            m.overshoot
+        );
+        assert!(
+            m.steady_state_error.abs() < 0.02 * STEP_MM,
+            "{scenario}: steady-state error {:.3} mm",
+            m.steady_state_error
+        );
+    }
+}
+
+#[test]
+fn paper_fit_controller_lands_in_the_papers_simulated_range_on_dz() {
+    let setup = setup();
+    let run = run_virtual(&setup, Scenario::Dz, &setup.paper_fit(), DURATION_S).expect("run");
+    let m = pose_metrics(&run);
+    let ts = m.settling_time.expect("settles");
+    assert!((5.0..=7.0).contains(&ts), "settling {ts:.3} s");
+    assert!(
+        (3.0..=8.0).contains(&m.overshoot),
+        "overshoot {:.3} mm",
+        m.overshoot
+    );
+}
+
+#[test]
+fn physical_bound_is_faster_than_both_controllers_and_uses_the_farthest_leg() {
+    let setup = setup();
+    let home = setup.config.geometry().expect("geometry").home_pose();
+    for scenario in Scenario::ALL {
+        let bound = physical_bound(&setup, scenario).expect("bound");
+        let from = setup.leg_lengths(&home).expect("home");
+        let to = setup.leg_lengths(&scenario.target(&home)).expect("target");
+        let farthest = (0..6).map(|i| (to[i] - from[i]).abs()).fold(0.0, f64::max);
+        assert!((bound.change_mm.abs() - farthest).abs() < 1e-9);
+        // At least the distance over the full-voltage speed: the leg starts from rest.
+        let floor = farthest / setup.full_voltage_limits().max_speed;
+        assert!(
+            bound.time_s > floor && bound.time_s < floor + 0.3,
+            "{scenario}: bound {:.3} s against a floor of {floor:.3} s",
+            bound.time_s
+        );
+        let designed =
+            run_virtual(&setup, scenario, &setup.designed().expect("design"), 3.0).expect("run");
+        let ts = pose_metrics(&designed).settling_time.expect("settles");
+        assert!(bound.time_s < ts, "{scenario}: bound {:.3} s", bound.time_s);
+    }
+}
