@@ -1,0 +1,595 @@
+//! `bench record-step`: one voltage step of one leg, recorded through the driver's client as
+//! the `t_s,voltage_v,count` CSV that `bench identify` reads.
+//!
+//! The leg rests at 0 V, then steps to the asked voltage (as a duty, DESIGN §5), while its
+//! encoder is polled back to back, as fast as the link allows; the motor is stopped (duty 0)
+//! at the end and on every error path, and the controller's serial timeout (cmd 14) is armed
+//! first, so it stops by itself if the host dies mid-step.
+//!
+//! Time stamps. The controller latches a count, and applies a duty, when the last byte of the
+//! request has arrived; its reply comes a reply's wire time later. Every row is therefore
+//! stamped at the moment the request finished going out (the transport's write returned,
+//! see [`Stamped`]), not when the reply was read: stamping at the reply would date each count
+//! by the reply's wire time (7 bytes, 0.6 ms at 115200 baud) and the step by the 1-byte ack,
+//! and that mismatch biases the fitted pole. The step row carries the count of the last read
+//! at rest: the leg is still there when the step starts, so it is the count at the step.
+//!
+//! The core is generic over the [`Transport`] and the [`Clock`], so the same code records from
+//! hardware on wall time and from the emulator's in-memory bus in virtual time.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use encoder_io::Channel;
+use platform_ctl::{Clock, Config, WallClock};
+use roboclaw_driver::{Client, SerialTransport};
+use roboclaw_driver::{ClientBuilder, Stats, Transport, TransportError, MAX_DUTY};
+use thiserror::Error;
+
+use crate::identify::{Sample, StepRecord};
+
+/// Default rest at 0 V before the step, s.
+pub const DEFAULT_REST_S: f64 = 0.05;
+
+/// Default travel after which a record ends early, mm: under half the assumed 200 mm stroke,
+/// so a step started mid-stroke never reaches an end stop.
+pub const DEFAULT_MAX_TRAVEL_MM: f64 = 90.0;
+
+/// Default platform config path, relative to the repository root.
+pub const DEFAULT_CONFIG: &str = "config/platform.toml";
+
+/// A transport that remembers when its last write finished, on a [`Clock`].
+///
+/// That is when the controller has the whole request: it latches the count it will send back
+/// (or applies the duty) then, so it is the time a reading or a command belongs to. A serial
+/// port's write returns once the bytes are drained; the in-memory bus advances its virtual time
+/// by the request's wire time in the write.
+#[derive(Debug)]
+pub struct Stamped<T, C> {
+    inner: T,
+    clock: C,
+    written_at: Duration,
+}
+
+impl<T: Transport, C: Clock> Stamped<T, C> {
+    /// Wraps `inner`, stamping its writes on `clock`.
+    pub fn new(inner: T, clock: C) -> Self {
+        let written_at = clock.now();
+        Self {
+            inner,
+            clock,
+            written_at,
+        }
+    }
+
+    /// When the last write finished (before the first write: when this was made).
+    pub fn written_at(&self) -> Duration {
+        self.written_at
+    }
+
+    /// The wrapped transport.
+    pub fn inner(&self) -> &T {
+        &self.inner
+    }
+
+    /// The wrapped transport, mutably.
+    pub fn inner_mut(&mut self) -> &mut T {
+        &mut self.inner
+    }
+
+    /// Gives back the wrapped transport.
+    pub fn into_inner(self) -> T {
+        self.inner
+    }
+}
+
+impl<T: Transport, C: Clock> Transport for Stamped<T, C> {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.inner.write_all(bytes)?;
+        self.written_at = self.clock.now();
+        Ok(())
+    }
+
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        self.inner.read(buf, timeout)
+    }
+
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        self.inner.discard_input()
+    }
+}
+
+/// One step to record: where the leg is, the step, and how long.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepPlan {
+    /// Leg number (1-6), for the record's name.
+    pub leg: usize,
+    /// Packet-serial address of the leg's controller.
+    pub address: u8,
+    /// The leg's channel on that controller.
+    pub channel: Channel,
+    /// Asked step voltage, V (the applied one is the nearest duty's, see [`StepPlan::duty`]).
+    pub voltage_v: f64,
+    /// Supply voltage: duty ±32767 is ± this, V.
+    pub supply_v: f64,
+    /// Rest at 0 V before the step, s (at least one reading is taken at rest).
+    pub rest_s: f64,
+    /// Length of the step, s.
+    pub duration_s: f64,
+    /// Stroke per count (eq. 8 slope), mm, for the travel limit.
+    pub mm_per_count: f64,
+    /// End the record early once the leg has moved this far from where the step began, mm.
+    pub max_travel_mm: Option<f64>,
+    /// Serial timeout armed (cmd 14) before the first command, or `None` to leave it.
+    pub serial_timeout: Option<Duration>,
+}
+
+impl StepPlan {
+    /// The plan for `leg` (1-6) of `config`: its controller and channel, the supply, eq. 8's
+    /// slope, the config's serial timeout and the default travel limit.
+    pub fn from_config(
+        config: &Config,
+        leg: usize,
+        voltage_v: f64,
+        rest_s: f64,
+        duration_s: f64,
+    ) -> Result<Self, RecordError> {
+        let at = config
+            .leg_channel(leg)
+            .ok_or(RecordError::NoSuchLeg { leg })?;
+        let plan = Self {
+            leg,
+            address: at.address,
+            channel: at.channel,
+            voltage_v,
+            supply_v: config.actuator.supply_v,
+            rest_s,
+            duration_s,
+            mm_per_count: config.actuator.mm_per_count,
+            max_travel_mm: Some(DEFAULT_MAX_TRAVEL_MM),
+            serial_timeout: Some(Duration::from_millis(config.safety.serial_timeout_ms)),
+        };
+        plan.validate()?;
+        Ok(plan)
+    }
+
+    /// Checks every value; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), RecordError> {
+        let invalid = |name: &'static str, value: f64, requirement: &'static str| {
+            Err(RecordError::InvalidPlan {
+                name,
+                value,
+                requirement,
+            })
+        };
+        if !(self.supply_v.is_finite() && self.supply_v > 0.0) {
+            return invalid("supply_v", self.supply_v, "> 0");
+        }
+        if !(self.voltage_v.is_finite() && self.voltage_v.abs() <= self.supply_v) {
+            return invalid("voltage_v", self.voltage_v, "within ± the supply");
+        }
+        if self.duty() == 0 {
+            return invalid("voltage_v", self.voltage_v, "a non-zero duty");
+        }
+        if !(self.rest_s.is_finite() && self.rest_s >= 0.0) {
+            return invalid("rest_s", self.rest_s, ">= 0");
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return invalid("duration_s", self.duration_s, "> 0");
+        }
+        if !(self.mm_per_count.is_finite() && self.mm_per_count > 0.0) {
+            return invalid("mm_per_count", self.mm_per_count, "> 0");
+        }
+        if let Some(travel) = self.max_travel_mm {
+            if !(travel.is_finite() && travel > 0.0) {
+                return invalid("max_travel_mm", travel, "> 0");
+            }
+        }
+        Ok(())
+    }
+
+    /// The step's duty: the voltage as a share of the supply, rounded (DESIGN §5).
+    pub fn duty(&self) -> i16 {
+        let duty = (self.voltage_v / self.supply_v * f64::from(MAX_DUTY)).round();
+        // `validate` keeps |voltage| ≤ supply, so |duty| ≤ MAX_DUTY; the clamp guards the cast.
+        duty.clamp(-f64::from(MAX_DUTY), f64::from(MAX_DUTY)) as i16
+    }
+
+    /// The voltage the step's duty applies, V: what the record's rows carry.
+    pub fn applied_voltage_v(&self) -> f64 {
+        f64::from(self.duty()) / f64::from(MAX_DUTY) * self.supply_v
+    }
+
+    fn name(&self) -> String {
+        format!("leg {} step {:+.3} V", self.leg, self.applied_voltage_v())
+    }
+}
+
+/// A finished recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// The record: rows at rest (0 V), the step row, rows during the step.
+    pub record: StepRecord,
+    /// The record ended before its duration because the leg reached the travel limit.
+    pub travel_limited: bool,
+    /// The client's transaction counters over the recording.
+    pub stats: Stats,
+}
+
+/// What a recording was doing when the link failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Arming the serial timeout (cmd 14).
+    Arm,
+    /// Commanding duty 0 before the rest.
+    Rest,
+    /// Reading the encoder.
+    Read,
+    /// Commanding the step's duty.
+    Step,
+    /// Commanding duty 0 at the end.
+    Stop,
+}
+
+impl std::fmt::Display for Phase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Arm => "arming the serial timeout",
+            Self::Rest => "commanding duty 0 for the rest",
+            Self::Read => "reading the encoder",
+            Self::Step => "commanding the step",
+            Self::Stop => "stopping the motor",
+        })
+    }
+}
+
+/// Why a recording failed.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// The config drives no such leg.
+    #[error("no controller channel drives leg {leg}")]
+    NoSuchLeg {
+        /// Leg asked for.
+        leg: usize,
+    },
+    /// A plan value is out of range.
+    #[error("record-step: {name} = {value} must be {requirement}")]
+    InvalidPlan {
+        /// Name of the value.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
+    /// A transaction failed after its retries.
+    #[error("{phase}: {source}")]
+    Link {
+        /// What was being done.
+        phase: Phase,
+        /// The driver's error.
+        source: roboclaw_driver::Error,
+    },
+    /// The clock did not move forward between two readings, so they cannot be told apart.
+    #[error("time did not increase between readings ({previous_s} s, then {now_s} s)")]
+    Clock {
+        /// Earlier stamp, s.
+        previous_s: f64,
+        /// Later stamp, s.
+        now_s: f64,
+    },
+    /// The recording failed, and stopping the motor afterwards failed too.
+    #[error("{cause}; then stopping the motor failed too: {stop}")]
+    NotStopped {
+        /// The first failure.
+        cause: Box<RecordError>,
+        /// The failure of the duty-0 command.
+        stop: roboclaw_driver::Error,
+    },
+}
+
+/// What callers of [`RecordError`] branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum RecordErrorKind {
+    /// The plan or config is unusable; nothing moved.
+    Invalid,
+    /// The link failed; the motor was stopped.
+    Link,
+    /// The clock misbehaved; the motor was stopped.
+    Clock,
+    /// The motor may still be driven (only the serial timeout stops it).
+    NotStopped,
+}
+
+impl RecordError {
+    /// The category of this error.
+    pub fn kind(&self) -> RecordErrorKind {
+        match self {
+            Self::NoSuchLeg { .. } | Self::InvalidPlan { .. } => RecordErrorKind::Invalid,
+            Self::Link { .. } => RecordErrorKind::Link,
+            Self::Clock { .. } => RecordErrorKind::Clock,
+            Self::NotStopped { .. } => RecordErrorKind::NotStopped,
+        }
+    }
+}
+
+/// Records steps through a driver client whose writes are stamped on a clock.
+#[derive(Debug)]
+pub struct Recorder<T, C> {
+    client: Client<Stamped<T, C>>,
+}
+
+impl<T: Transport, C: Clock> Recorder<T, C> {
+    /// A recorder over `transport` with `builder`'s timeout and retries, stamping on `clock`.
+    pub fn new(builder: ClientBuilder, transport: T, clock: C) -> Self {
+        Self {
+            client: builder.build(Stamped::new(transport, clock)),
+        }
+    }
+
+    /// The transport under the client.
+    pub fn transport(&self) -> &T {
+        self.client.transport().inner()
+    }
+
+    /// The transport under the client, mutably.
+    pub fn transport_mut(&mut self) -> &mut T {
+        self.client.transport_mut().inner_mut()
+    }
+
+    /// Gives back the transport.
+    pub fn into_transport(self) -> T {
+        self.client.into_transport().into_inner()
+    }
+
+    /// Records `plan`'s step; the motor is at duty 0 afterwards, whatever happened.
+    pub fn record(&mut self, plan: &StepPlan) -> Result<Recording, RecordError> {
+        plan.validate()?;
+        let before = self.client.stats();
+        let outcome = self.run(plan);
+        let stop = self.duty(plan, 0).map_err(|source| (Phase::Stop, source));
+        let (record, travel_limited) = match (outcome, stop) {
+            (Ok(done), Ok(_)) => done,
+            (Ok(_), Err((phase, source))) => return Err(RecordError::Link { phase, source }),
+            (Err(cause), Ok(_)) => return Err(cause),
+            (Err(cause), Err((_, stop))) => {
+                return Err(RecordError::NotStopped {
+                    cause: Box::new(cause),
+                    stop,
+                })
+            }
+        };
+        let after = self.client.stats();
+        Ok(Recording {
+            record,
+            travel_limited,
+            stats: Stats {
+                transactions: after.transactions - before.transactions,
+                attempts: after.attempts - before.attempts,
+                retries: after.retries - before.retries,
+                failures: after.failures - before.failures,
+            },
+        })
+    }
+
+    /// Arm, rest, step, poll; the caller stops the motor.
+    fn run(&mut self, plan: &StepPlan) -> Result<(StepRecord, bool), RecordError> {
+        if let Some(timeout) = plan.serial_timeout {
+            self.client
+                .set_serial_timeout(plan.address, timeout)
+                .map_err(|source| RecordError::Link {
+                    phase: Phase::Arm,
+                    source,
+                })?;
+        }
+        let origin = self.duty(plan, 0).map_err(|source| RecordError::Link {
+            phase: Phase::Rest,
+            source,
+        })?;
+        let mut samples: Vec<Sample> = Vec::new();
+
+        // Rest: at least one reading, so the step row has a count.
+        let mut rest_count;
+        loop {
+            let (t, count) = self.read(plan, origin)?;
+            push(
+                &mut samples,
+                Sample {
+                    t_s: t,
+                    voltage_v: 0.0,
+                    count,
+                },
+            )?;
+            rest_count = count;
+            if t >= plan.rest_s {
+                break;
+            }
+        }
+
+        let step_at = self
+            .duty(plan, plan.duty())
+            .map_err(|source| RecordError::Link {
+                phase: Phase::Step,
+                source,
+            })?;
+        let t_step = seconds_since(origin, step_at);
+        let voltage_v = plan.applied_voltage_v();
+        push(
+            &mut samples,
+            Sample {
+                t_s: t_step,
+                voltage_v,
+                count: rest_count,
+            },
+        )?;
+        let max_travel_counts = plan.max_travel_mm.map(|mm| mm / plan.mm_per_count);
+        loop {
+            let (t, count) = self.read(plan, origin)?;
+            push(
+                &mut samples,
+                Sample {
+                    t_s: t,
+                    voltage_v,
+                    count,
+                },
+            )?;
+            let travel = f64::from(count.wrapping_sub(rest_count)).abs();
+            if max_travel_counts.is_some_and(|limit| travel >= limit) {
+                return Ok((self.named(plan, samples), true));
+            }
+            if t - t_step >= plan.duration_s {
+                return Ok((self.named(plan, samples), false));
+            }
+        }
+    }
+
+    fn named(&self, plan: &StepPlan, samples: Vec<Sample>) -> StepRecord {
+        StepRecord {
+            name: plan.name(),
+            samples,
+        }
+    }
+
+    /// Commands `duty` on the plan's channel; returns when the request went out.
+    fn duty(&mut self, plan: &StepPlan, duty: i16) -> Result<Duration, roboclaw_driver::Error> {
+        match plan.channel {
+            Channel::M1 => self.client.duty_m1(plan.address, duty)?,
+            Channel::M2 => self.client.duty_m2(plan.address, duty)?,
+        }
+        Ok(self.stamp())
+    }
+
+    /// Reads the plan's encoder: seconds since `origin` and the count.
+    fn read(&mut self, plan: &StepPlan, origin: Duration) -> Result<(f64, i32), RecordError> {
+        let reading = match plan.channel {
+            Channel::M1 => self.client.read_encoder_m1(plan.address),
+            Channel::M2 => self.client.read_encoder_m2(plan.address),
+        };
+        let (count, _status) = reading.map_err(|source| RecordError::Link {
+            phase: Phase::Read,
+            source,
+        })?;
+        Ok((seconds_since(origin, self.stamp()), count))
+    }
+
+    /// When the last request went out: after a transaction that succeeded, its own.
+    fn stamp(&self) -> Duration {
+        self.client.transport().written_at()
+    }
+}
+
+/// Appends `sample`, refusing a time that does not increase (the record needs strict order).
+fn push(samples: &mut Vec<Sample>, sample: Sample) -> Result<(), RecordError> {
+    if let Some(previous) = samples.last() {
+        if sample.t_s <= previous.t_s {
+            return Err(RecordError::Clock {
+                previous_s: previous.t_s,
+                now_s: sample.t_s,
+            });
+        }
+    }
+    samples.push(sample);
+    Ok(())
+}
+
+fn seconds_since(origin: Duration, t: Duration) -> f64 {
+    t.saturating_sub(origin).as_secs_f64()
+}
+
+/// Arguments of `bench record-step`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordStepArgs {
+    /// Serial port of the leg's controller (hardware, or a `plant-emulator` pty).
+    #[arg(long)]
+    pub port: String,
+    /// Leg to step, 1-6 (the config maps it to a controller and channel).
+    #[arg(long)]
+    pub leg: usize,
+    /// Step voltage, V (within ± the supply; applied as the nearest duty).
+    #[arg(long, allow_hyphen_values = true)]
+    pub voltage: f64,
+    /// Length of the step, s.
+    #[arg(long)]
+    pub duration: f64,
+    /// CSV file to write (`t_s,voltage_v,count`, as `bench identify` reads).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Platform config (TOML).
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    pub config: PathBuf,
+    /// Rest at 0 V before the step, s.
+    #[arg(long, default_value_t = DEFAULT_REST_S)]
+    pub rest_s: f64,
+    /// End the record early once the leg has moved this far, mm (keeps it off the end stops).
+    #[arg(long, default_value_t = DEFAULT_MAX_TRAVEL_MM)]
+    pub max_travel_mm: f64,
+}
+
+/// Records one step from the port and writes its CSV.
+pub fn run_record_step(args: &RecordStepArgs) -> anyhow::Result<Recording> {
+    let config =
+        Config::load(&args.config).with_context(|| format!("loading {}", args.config.display()))?;
+    let mut plan =
+        StepPlan::from_config(&config, args.leg, args.voltage, args.rest_s, args.duration)?;
+    plan.max_travel_mm = Some(args.max_travel_mm);
+    plan.validate()?;
+    let transport = SerialTransport::open(&args.port, config.link.baud)
+        .with_context(|| format!("cannot open port {}", args.port))?;
+    let builder = ClientBuilder::new()
+        .timeout(Duration::from_millis(config.link.timeout_ms))
+        .retries(config.link.retries);
+    let mut recorder = Recorder::new(builder, transport, WallClock::new());
+    let recording = recorder.record(&plan)?;
+    let file = std::fs::File::create(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    recording
+        .record
+        .write_csv(std::io::BufWriter::new(file))
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    print!("{}", summary(&recording, &plan));
+    println!("written to {}", args.out.display());
+    Ok(recording)
+}
+
+/// A few lines about a recording: rows, sampling, travel, link counters.
+pub fn summary(recording: &Recording, plan: &StepPlan) -> String {
+    let samples = &recording.record.samples;
+    let step = samples.iter().position(|s| s.voltage_v != 0.0);
+    let mut lines = vec![format!(
+        "{}: {} rows ({} at rest)",
+        recording.record.name,
+        samples.len(),
+        step.unwrap_or(samples.len())
+    )];
+    if let (Some(i), Some(last)) = (step, samples.last()) {
+        let first = samples[i];
+        let rows = samples.len() - i - 1;
+        let span = last.t_s - first.t_s;
+        let travel_mm = f64::from(last.count.wrapping_sub(first.count)) * plan.mm_per_count;
+        lines.push(format!(
+            "  step {:+.4} V (duty {}) for {span:.4} s: {rows} readings, every {:.3} ms on \
+             average; travel {travel_mm:+.3} mm{}",
+            first.voltage_v,
+            plan.duty(),
+            if rows > 0 {
+                span / rows as f64 * 1e3
+            } else {
+                f64::NAN
+            },
+            if recording.travel_limited {
+                " (ended at the travel limit)"
+            } else {
+                ""
+            }
+        ));
+    }
+    let s = recording.stats;
+    lines.push(format!(
+        "  link: {} transactions, {} retries, {} failed",
+        s.transactions, s.retries, s.failures
+    ));
+    lines.push(String::new());
+    lines.join("\n")
+}

@@ -1,0 +1,337 @@
+//! `bench record-step`'s core over the emulator's in-memory bus in virtual time: what a record
+//! holds, that the motor is stopped on every path, and that both identification methods
+//! recover the emulated plant (eq. 16's constants, eq. 14's dead zone) from steps recorded
+//! through the driver's client with the plant's measurement noise on.
+
+use std::time::Duration;
+
+use bench::identify::{
+    identify_least_squares_with, identify_paper_with, report, Calibration, DeadZone, Identified,
+    IdentifyOptions, PlantModel, StepRecord,
+};
+use bench::record::{Phase, RecordError, RecordErrorKind, Recorder, Recording, StepPlan};
+use bench::scenario::VirtualClock;
+use plant_emulator::{
+    Emulator, EmulatorConfig, FaultConfig, Faults, LegId, NoiseConfig, SimBus, VirtualTime, Wiring,
+};
+use platform_ctl::Config;
+use roboclaw_driver::{ClientBuilder, Command, Transport, TransportError};
+
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+/// The link of the shipped config.
+const BAUD: u32 = 115_200;
+/// The client's reply timeout of the shipped config.
+const REPLY_TIMEOUT: Duration = Duration::from_millis(20);
+/// Mid-stroke of the assumed 200 mm stroke: the legs start here, far from both end stops.
+const MID_STROKE_MM: f64 = 100.0;
+/// Measurement noise on the stroke, mm (about 2.5 encoder counts of eq. 8).
+const NOISE_STD_MM: f64 = 0.002;
+/// Rest before each step, s.
+const REST_S: f64 = 0.05;
+/// One cmd 16 transaction (2-byte request, 7-byte reply) at 115200 baud, 10 bits a byte.
+const READ_ENCODER_WIRE: Duration = Duration::from_nanos(9 * 10 * 1_000_000_000 / 115_200);
+
+fn platform_config() -> Config {
+    Config::load(SHIPPED).expect("shipped config")
+}
+
+fn emulator_config(noise_std_mm: f64, seed: u64) -> EmulatorConfig {
+    let mut config = EmulatorConfig::load(SHIPPED).expect("shipped config");
+    config.plant.plant.power_up_stroke_mm = MID_STROKE_MM;
+    config.plant.plant.noise = NoiseConfig {
+        std_mm: noise_std_mm,
+        seed,
+    };
+    config
+}
+
+fn bus(config: &EmulatorConfig, faults: Faults) -> SimBus {
+    let emulator = Emulator::new(config, Wiring::SharedBus, faults).expect("emulator");
+    SimBus::new(emulator, VirtualTime::new(), BAUD).with_read_timeout(REPLY_TIMEOUT)
+}
+
+fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, VirtualClock> {
+    let builder = ClientBuilder::new().timeout(REPLY_TIMEOUT).retries(2);
+    Recorder::new(builder, transport, VirtualClock::new(time))
+}
+
+/// Records one step of leg 1 on a fresh emulator; returns the recording and the bus after it.
+fn record(plan: &StepPlan, noise_std_mm: f64, seed: u64) -> (Recording, SimBus) {
+    let bus = bus(&emulator_config(noise_std_mm, seed), Faults::none());
+    let time = bus.time().clone();
+    let mut recorder = recorder(bus, time);
+    let recording = recorder.record(plan).expect("recording");
+    (recording, recorder.into_transport())
+}
+
+fn plan(voltage_v: f64, duration_s: f64) -> StepPlan {
+    StepPlan::from_config(&platform_config(), 1, voltage_v, REST_S, duration_s).expect("plan")
+}
+
+fn leg_1_voltage(bus: &SimBus) -> f64 {
+    let leg = LegId::new(1).expect("leg 1");
+    bus.emulator().devices().plant().applied_voltage(leg)
+}
+
+#[test]
+fn a_record_rests_at_zero_then_steps_to_the_duty_voltage_and_stops_the_motor() {
+    let plan = plan(6.0, 0.3);
+    let (recording, bus) = record(&plan, 0.0, 0);
+    let samples = &recording.record.samples;
+    let step = samples
+        .iter()
+        .position(|s| s.voltage_v != 0.0)
+        .expect("a step row");
+    assert!(step >= 1, "at least one reading at rest");
+    assert!(samples[step - 1].t_s >= REST_S, "rests for rest_s");
+    // At rest without noise the count does not move; the step row repeats the last rest count.
+    assert!(samples[..=step].iter().all(|s| s.count == samples[0].count));
+    let applied = f64::from(plan.duty()) / 32767.0 * 12.0;
+    assert!(samples[step..].iter().all(|s| s.voltage_v == applied));
+    assert!((applied - 6.0).abs() < 12.0 / 32767.0);
+    // Outward at +6 V: the count climbs.
+    let last = samples.last().expect("rows");
+    assert!(
+        last.count > samples[step].count + 1000,
+        "moved {}",
+        last.count
+    );
+    assert!(last.t_s - samples[step].t_s >= 0.3);
+    assert!(samples.windows(2).all(|w| w[1].t_s > w[0].t_s));
+    assert!(!recording.travel_limited);
+    assert_eq!(recording.stats.failures, 0);
+    assert_eq!(leg_1_voltage(&bus), 0.0, "duty 0 at the end");
+    // The record is what identify reads.
+    let parsed = recording.record.step().expect("one step");
+    assert_eq!(parsed.index, step);
+}
+
+#[test]
+fn readings_come_back_to_back_at_the_wire_time_of_one_encoder_read() {
+    let (recording, _) = record(&plan(-8.0, 0.2), 0.0, 0);
+    let samples = &recording.record.samples;
+    let step = recording.record.step().expect("one step").index;
+    // After the step row, every reading is one cmd 16 transaction after the previous one.
+    for w in samples[step + 1..].windows(2) {
+        let dt = Duration::from_secs_f64(w[1].t_s - w[0].t_s);
+        let off = dt.abs_diff(READ_ENCODER_WIRE);
+        assert!(off < Duration::from_nanos(10), "interval {dt:?}");
+    }
+}
+
+#[test]
+fn the_step_is_stamped_when_its_duty_request_had_arrived() {
+    // Duty cmd 32 is 6 bytes: the step row is 6 byte times after the last rest reading went
+    // out plus that reading's 7-byte reply, not at the ack that follows one byte later.
+    let (recording, _) = record(&plan(6.0, 0.1), 0.0, 0);
+    let samples = &recording.record.samples;
+    let step = recording.record.step().expect("one step").index;
+    let byte = 10.0 / f64::from(BAUD);
+    let gap = samples[step].t_s - samples[step - 1].t_s;
+    assert!((gap - 13.0 * byte).abs() < 1e-8, "gap {gap} s");
+}
+
+#[test]
+fn the_record_ends_early_at_the_travel_limit() {
+    let mut plan = plan(12.0, 2.0);
+    plan.max_travel_mm = Some(5.0);
+    let (recording, bus) = record(&plan, 0.0, 0);
+    assert!(recording.travel_limited);
+    let samples = &recording.record.samples;
+    let step = recording.record.step().expect("one step").index;
+    let last = samples.last().expect("rows");
+    let travel = f64::from(last.count - samples[step].count) * plan.mm_per_count;
+    assert!((5.0..5.2).contains(&travel), "travel {travel} mm");
+    assert!(last.t_s - samples[step].t_s < 0.5);
+    assert_eq!(leg_1_voltage(&bus), 0.0);
+}
+
+#[test]
+fn a_voltage_beyond_the_supply_is_refused_before_anything_is_sent() {
+    let config = platform_config();
+    let err = StepPlan::from_config(&config, 1, 12.5, REST_S, 1.0).unwrap_err();
+    assert_eq!(err.kind(), RecordErrorKind::Invalid);
+    assert!(err.to_string().contains("voltage_v"), "{err}");
+    let err = StepPlan::from_config(&config, 7, 5.0, REST_S, 1.0).unwrap_err();
+    assert!(matches!(err, RecordError::NoSuchLeg { leg: 7 }), "{err}");
+
+    let bus = bus(&emulator_config(0.0, 0), Faults::none());
+    let time = bus.time().clone();
+    let mut recorder = recorder(bus, time);
+    let mut plan = plan(5.0, 1.0);
+    plan.voltage_v = 20.0;
+    let err = recorder.record(&plan).unwrap_err();
+    assert_eq!(err.kind(), RecordErrorKind::Invalid);
+    assert_eq!(recorder.transport().reply_counts(), (0, 0));
+}
+
+/// The in-memory bus with encoder reads swallowed after `cut_after` of virtual time: the
+/// controller never hears them, so they time out, while duty commands still go through.
+struct ReadsCut {
+    bus: SimBus,
+    cut_after: Duration,
+}
+
+impl Transport for ReadsCut {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        let is_read = bytes.get(1) == Some(&(Command::ReadEncoderM1 as u8));
+        if is_read && self.bus.time().now() > self.cut_after {
+            return Ok(());
+        }
+        self.bus.write_all(bytes)
+    }
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        self.bus.read(buf, timeout)
+    }
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        self.bus.discard_input()
+    }
+}
+
+#[test]
+fn a_link_failure_mid_step_stops_the_motor_and_names_the_read() {
+    let bus = bus(&emulator_config(0.0, 0), Faults::none());
+    let time = bus.time().clone();
+    let cut = ReadsCut {
+        bus,
+        cut_after: Duration::from_millis(200),
+    };
+    let mut recorder = recorder(cut, time);
+    let err = recorder.record(&plan(10.0, 1.0)).unwrap_err();
+    assert_eq!(err.kind(), RecordErrorKind::Link);
+    assert!(
+        matches!(
+            err,
+            RecordError::Link {
+                phase: Phase::Read,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(leg_1_voltage(&recorder.transport().bus), 0.0);
+}
+
+#[test]
+fn a_dead_link_reports_that_the_motor_may_not_be_stopped() {
+    let faults = Faults::new(FaultConfig {
+        drop: 1.0,
+        ..FaultConfig::default()
+    });
+    let bus = bus(&emulator_config(0.0, 0), faults);
+    let time = bus.time().clone();
+    let mut recorder = recorder(bus, time);
+    let err = recorder.record(&plan(10.0, 1.0)).unwrap_err();
+    assert_eq!(err.kind(), RecordErrorKind::NotStopped);
+    assert!(
+        err.to_string().contains("arming the serial timeout"),
+        "{err}"
+    );
+}
+
+/// The paper's step voltages with record lengths that keep a mid-stroke start off both end
+/// stops (the fastest, −12 V, travels about 86 mm in 1.45 s).
+const STEPS: [(f64, f64); 6] = [
+    (-12.0, 1.45),
+    (-10.0, 1.8),
+    (-5.0, 3.0),
+    (5.0, 3.0),
+    (10.0, 1.8),
+    (12.0, 1.45),
+];
+
+fn noisy_records() -> Vec<StepRecord> {
+    STEPS
+        .iter()
+        .enumerate()
+        .map(|(i, &(voltage_v, duration_s))| {
+            let (recording, bus) =
+                record(&plan(voltage_v, duration_s), NOISE_STD_MM, 100 + i as u64);
+            assert!(
+                !recording.travel_limited,
+                "{voltage_v} V hit the travel limit"
+            );
+            assert_eq!(leg_1_voltage(&bus), 0.0);
+            // Through the CSV, as `bench identify` would read the file.
+            let mut csv = Vec::new();
+            recording.record.write_csv(&mut csv).expect("write CSV");
+            StepRecord::from_csv_reader(recording.record.name.clone(), csv.as_slice())
+                .expect("read CSV")
+        })
+        .collect()
+}
+
+fn options() -> IdentifyOptions {
+    let config = platform_config();
+    IdentifyOptions {
+        calibration: Calibration {
+            mm_per_count: config.actuator.mm_per_count,
+            offset_mm: config.actuator.offset_mm,
+        },
+        ..IdentifyOptions::default()
+    }
+}
+
+fn assert_recovers_the_emulated_plant(id: &Identified) {
+    let truth = PlantModel::paper();
+    for (name, got, want) in [
+        ("a", id.plant.a, truth.a),
+        ("omega", id.plant.omega, truth.omega),
+        ("k1", id.plant.k1, truth.k1),
+        ("k2", id.plant.k2, truth.k2),
+    ] {
+        let err = (got - want).abs() / want;
+        assert!(
+            err <= 0.03,
+            "{}: {name} = {got}, emulated {want} ({:.2} %)",
+            id.method,
+            err * 100.0
+        );
+    }
+    let dz = DeadZone::PAPER;
+    assert!(
+        (id.dead_zone.low_v - dz.low_v).abs() <= 0.05,
+        "{}: low edge {} V, emulated {} V",
+        id.method,
+        id.dead_zone.low_v,
+        dz.low_v
+    );
+    assert!(
+        (id.dead_zone.high_v - dz.high_v).abs() <= 0.05,
+        "{}: high edge {} V, emulated {} V",
+        id.method,
+        id.dead_zone.high_v,
+        dz.high_v
+    );
+}
+
+/// Relative error of each parameter against the emulated plant, for the printed comparison.
+fn errors(id: &Identified) -> String {
+    let truth = PlantModel::paper();
+    let pct = |got: f64, want: f64| (got - want) / want * 100.0;
+    let dz = DeadZone::PAPER;
+    format!(
+        "{}: a {:+.3} %, omega {:+.3} %, k1 {:+.3} %, k2 {:+.3} %, dead zone {:+.4} V / {:+.4} V",
+        id.method,
+        pct(id.plant.a, truth.a),
+        pct(id.plant.omega, truth.omega),
+        pct(id.plant.k1, truth.k1),
+        pct(id.plant.k2, truth.k2),
+        id.dead_zone.low_v - dz.low_v,
+        id.dead_zone.high_v - dz.high_v
+    )
+}
+
+#[test]
+fn both_methods_recover_the_emulated_plant_from_noisy_recorded_steps() {
+    let records = noisy_records();
+    let options = options();
+    let paper = identify_paper_with(&records, &options).expect("paper method");
+    let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
+    println!("{}", report(&paper, &fitted));
+    println!("against the emulated plant (eq. 16, eq. 14):");
+    println!("  {}", errors(&paper));
+    println!("  {}", errors(&fitted));
+    assert_recovers_the_emulated_plant(&paper);
+    assert_recovers_the_emulated_plant(&fitted);
+}
