@@ -1,0 +1,112 @@
+//! Where the binaries under test are, building them when they are missing.
+//!
+//! An integration test of this crate cannot name other packages' binaries through
+//! `CARGO_BIN_EXE_*`, so they are looked up in the profile directory next to the test
+//! executable (`target/debug/`), where a workspace build or test puts them. When one is
+//! missing they are built once per test process with `cargo build -p plant-emulator -p
+//! platform-ctl --bins`, into a target directory of their own: the `cargo test` that runs
+//! this code holds the lock of its own target directory until the tests end, so a nested build
+//! there would wait forever. Cargo's lock on that second directory serialises test processes
+//! that build at the same time. `STEWART_HIL_BIN_DIR` names a directory to take them from
+//! instead (a CI job that built them already).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use crate::error::Error;
+
+/// The emulator binary's name.
+pub const EMULATOR: &str = "plant-emulator";
+/// The controller binary's name.
+pub const PLATFORM_CTL: &str = "platform-ctl";
+/// Environment variable naming a directory holding both binaries.
+pub const BIN_DIR_VAR: &str = "STEWART_HIL_BIN_DIR";
+/// Target directory (under the workspace's) for binaries this code builds itself.
+const OWN_TARGET_DIR: &str = "e2e-bins";
+
+/// Path of the binary `name` (one of [`EMULATOR`], [`PLATFORM_CTL`]).
+pub fn binary(name: &str) -> Result<PathBuf, Error> {
+    if let Some(dir) = std::env::var_os(BIN_DIR_VAR) {
+        let path = Path::new(&dir).join(name);
+        return if path.is_file() {
+            Ok(path)
+        } else {
+            Err(Error::io(
+                format!("{BIN_DIR_VAR} has no {name}"),
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ))
+        };
+    }
+    let profile_dir = profile_dir()?;
+    let beside = profile_dir.join(name);
+    if beside.is_file() {
+        return Ok(beside);
+    }
+    let built = built_dir(&profile_dir)?.join(name);
+    if built.is_file() {
+        Ok(built)
+    } else {
+        Err(Error::io(
+            format!("cargo built no {}", built.display()),
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        ))
+    }
+}
+
+/// `target/<profile>`: the test executable lives in its `deps/`.
+fn profile_dir() -> Result<PathBuf, Error> {
+    let exe = std::env::current_exe().map_err(|e| Error::io("locate the test executable", e))?;
+    exe.parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .ok_or_else(|| {
+            Error::io(
+                format!("{} has no target directory", exe.display()),
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )
+        })
+}
+
+/// Builds both binaries once per process; the directory they are in.
+fn built_dir(profile_dir: &Path) -> Result<PathBuf, Error> {
+    static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    BUILT
+        .get_or_init(|| build(profile_dir).map_err(|e| e.to_string()))
+        .clone()
+        .map_err(|stderr| Error::Build {
+            status: "see below".to_owned(),
+            stderr,
+        })
+}
+
+fn build(profile_dir: &Path) -> Result<PathBuf, Error> {
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let target = profile_dir
+        .parent()
+        .unwrap_or(profile_dir)
+        .join(OWN_TARGET_DIR);
+    let release = profile_dir.file_name().is_some_and(|n| n == "release");
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut command = Command::new(cargo);
+    command
+        .arg("build")
+        .arg("--manifest-path")
+        .arg(workspace.join("Cargo.toml"))
+        .args(["-p", EMULATOR, "-p", PLATFORM_CTL, "--bins"])
+        .arg("--target-dir")
+        .arg(&target);
+    if release {
+        command.arg("--release");
+    }
+    let out = command
+        .output()
+        .map_err(|e| Error::io("run cargo build", e))?;
+    if !out.status.success() {
+        return Err(Error::Build {
+            status: out.status.to_string(),
+            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        });
+    }
+    Ok(target.join(if release { "release" } else { "debug" }))
+}

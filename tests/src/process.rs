@@ -1,0 +1,298 @@
+//! The two processes of an end-to-end run: the emulator on its pty and `platform-ctl`.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+
+use crate::bins::{binary, EMULATOR, PLATFORM_CTL};
+use crate::error::Error;
+
+/// How long the emulator may take to print `ready`.
+pub const READY_LIMIT: Duration = Duration::from_secs(20);
+/// How often a waiting test looks at a child.
+const POLL: Duration = Duration::from_millis(5);
+
+fn pid_of(child: &Child) -> Pid {
+    // Linux pids fit an i32 (pid_max is at most 2^22).
+    Pid::from_raw(child.id() as i32)
+}
+
+fn signal(child: &Child, sig: Signal) -> Result<(), Error> {
+    kill(pid_of(child), sig).map_err(|e| Error::io(format!("send {sig}"), e.into()))
+}
+
+/// Waits up to `limit` for `child` to exit; kills it when it does not.
+fn wait_limited(child: &mut Child, what: &str, limit: Duration) -> Result<ExitStatus, Error> {
+    let start = Instant::now();
+    loop {
+        match child.try_wait() {
+            Ok(Some(status)) => return Ok(status),
+            Ok(None) if start.elapsed() < limit => std::thread::sleep(POLL),
+            Ok(None) => {
+                // The child is past its limit; kill it so the test does not hang.
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(Error::Hung {
+                    what: what.to_owned(),
+                    limit,
+                });
+            }
+            Err(e) => return Err(Error::io(format!("wait for {what}"), e)),
+        }
+    }
+}
+
+/// A running `plant-emulator` serving every controller on one pty.
+#[derive(Debug)]
+pub struct EmulatorProcess {
+    child: Option<Child>,
+    link: PathBuf,
+    trace: Option<PathBuf>,
+}
+
+impl EmulatorProcess {
+    /// Starts the emulator on `config` with its pty linked at `link` and `extra` arguments
+    /// (faults, `--baud`, ...), writing its trace to `trace` when given; returns once it has
+    /// printed `ready`. Its standard error goes to `<link>.stderr`.
+    pub fn spawn(
+        config: &Path,
+        link: &Path,
+        trace: Option<&Path>,
+        extra: &[&str],
+    ) -> Result<Self, Error> {
+        let stderr_path = link.with_extension("stderr");
+        let stderr = File::create(&stderr_path)
+            .map_err(|e| Error::io(format!("create {}", stderr_path.display()), e))?;
+        let mut command = Command::new(binary(EMULATOR)?);
+        command
+            .arg("--config")
+            .arg(config)
+            .arg("--link")
+            .arg(link)
+            .args(extra)
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(stderr);
+        if let Some(trace) = trace {
+            command.arg("--trace").arg(trace);
+        }
+        let mut child = command
+            .spawn()
+            .map_err(|e| Error::io("spawn plant-emulator", e))?;
+        let Some(stdout) = child.stdout.take() else {
+            return Err(Error::io(
+                "plant-emulator stdout",
+                std::io::Error::from(std::io::ErrorKind::BrokenPipe),
+            ));
+        };
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut line = String::new();
+            let read = BufReader::new(stdout).read_line(&mut line).map(|_| line);
+            // The receiver is gone only when the wait below gave up already.
+            let _ = tx.send(read);
+        });
+        let mut emulator = Self {
+            child: Some(child),
+            link: link.to_path_buf(),
+            trace: trace.map(Path::to_path_buf),
+        };
+        match rx.recv_timeout(READY_LIMIT) {
+            Ok(Ok(line)) if line.starts_with("ready ") => Ok(emulator),
+            Ok(Ok(line)) => {
+                let stderr = std::fs::read_to_string(&stderr_path)
+                    .unwrap_or_else(|e| format!("(its stderr is unreadable: {e})"));
+                let said = format!("{line}{stderr}");
+                emulator.kill_now();
+                Err(Error::NotReady {
+                    said,
+                    limit: READY_LIMIT,
+                })
+            }
+            Ok(Err(e)) => {
+                emulator.kill_now();
+                Err(Error::io("read the ready line", e))
+            }
+            Err(_) => {
+                emulator.kill_now();
+                Err(Error::NotReady {
+                    said: String::new(),
+                    limit: READY_LIMIT,
+                })
+            }
+        }
+    }
+
+    /// The pty path clients open.
+    pub fn link(&self) -> &Path {
+        &self.link
+    }
+
+    /// The link as a string argument.
+    pub fn port(&self) -> String {
+        self.link.display().to_string()
+    }
+
+    /// The trace file, when one was asked for.
+    pub fn trace_path(&self) -> Option<&Path> {
+        self.trace.as_deref()
+    }
+
+    /// Kills the emulator with SIGKILL (no clean-up: the pty goes away under its clients).
+    pub fn kill(mut self) -> Result<(), Error> {
+        if let Some(mut child) = self.child.take() {
+            signal(&child, Signal::SIGKILL)?;
+            child
+                .wait()
+                .map_err(|e| Error::io("wait for plant-emulator", e))?;
+        }
+        Ok(())
+    }
+
+    /// Stops the emulator with SIGTERM (it flushes its trace and removes its link) and waits.
+    pub fn terminate(mut self) -> Result<ExitStatus, Error> {
+        let Some(mut child) = self.child.take() else {
+            return Err(Error::io(
+                "plant-emulator already stopped",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ));
+        };
+        signal(&child, Signal::SIGTERM)?;
+        wait_limited(&mut child, EMULATOR, Duration::from_secs(10))
+    }
+
+    fn kill_now(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            // Best effort on a failure path or in drop: the error that got us here matters.
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Drop for EmulatorProcess {
+    fn drop(&mut self) {
+        self.kill_now();
+    }
+}
+
+/// How a `platform-ctl` run ended.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// Its exit status.
+    pub status: ExitStatus,
+    /// Everything it printed on standard output.
+    pub stdout: String,
+    /// Everything it printed on standard error.
+    pub stderr: String,
+    /// Wall time from start to exit.
+    pub elapsed: Duration,
+}
+
+impl Finished {
+    /// Exit code (None when a signal ended it).
+    pub fn code(&self) -> Option<i32> {
+        self.status.code()
+    }
+
+    /// Both outputs, for assertion messages.
+    pub fn output(&self) -> String {
+        format!("stdout:\n{}\nstderr:\n{}", self.stdout, self.stderr)
+    }
+}
+
+/// A running `platform-ctl`, its outputs going to files in a scratch directory.
+#[derive(Debug)]
+pub struct PlatformCtl {
+    child: Option<Child>,
+    stdout: PathBuf,
+    stderr: PathBuf,
+    started: Instant,
+}
+
+impl PlatformCtl {
+    /// Starts `platform-ctl` with `args`; its outputs go to `<dir>/ctl.stdout` and `.stderr`.
+    pub fn spawn(dir: &Path, args: &[&str]) -> Result<Self, Error> {
+        let stdout = dir.join("ctl.stdout");
+        let stderr = dir.join("ctl.stderr");
+        let out = File::create(&stdout)
+            .map_err(|e| Error::io(format!("create {}", stdout.display()), e))?;
+        let err = File::create(&stderr)
+            .map_err(|e| Error::io(format!("create {}", stderr.display()), e))?;
+        let started = Instant::now();
+        let child = Command::new(binary(PLATFORM_CTL)?)
+            .args(args)
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .map_err(|e| Error::io("spawn platform-ctl", e))?;
+        Ok(Self {
+            child: Some(child),
+            stdout,
+            stderr,
+            started,
+        })
+    }
+
+    /// Runs `platform-ctl` with `args` to its end (at most `limit`).
+    pub fn run(dir: &Path, args: &[&str], limit: Duration) -> Result<Finished, Error> {
+        Self::spawn(dir, args)?.wait(limit)
+    }
+
+    /// Time since it was started.
+    pub fn elapsed(&self) -> Duration {
+        self.started.elapsed()
+    }
+
+    /// Sends `sig` (SIGINT for Ctrl-C, SIGKILL for a host that dies).
+    pub fn signal(&self, sig: Signal) -> Result<(), Error> {
+        match &self.child {
+            Some(child) => signal(child, sig),
+            None => Err(Error::io(
+                "platform-ctl already waited for",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )),
+        }
+    }
+
+    /// Waits up to `limit` for the exit and collects its outputs.
+    pub fn wait(mut self, limit: Duration) -> Result<Finished, Error> {
+        let Some(mut child) = self.child.take() else {
+            return Err(Error::io(
+                "platform-ctl already waited for",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ));
+        };
+        let status = wait_limited(&mut child, PLATFORM_CTL, limit)?;
+        let elapsed = self.started.elapsed();
+        let read = |path: &Path| {
+            std::fs::read_to_string(path)
+                .map_err(|e| Error::io(format!("read {}", path.display()), e))
+        };
+        Ok(Finished {
+            status,
+            stdout: read(&self.stdout)?,
+            stderr: read(&self.stderr)?,
+            elapsed,
+        })
+    }
+}
+
+impl Drop for PlatformCtl {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            // Only reached when a test failed before waiting: do not leave the process behind.
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}

@@ -1,0 +1,103 @@
+//! One end-to-end set-up: a scratch directory, a config, the emulator's pty and trace, and the
+//! `platform-ctl run` arguments that point at them.
+
+use std::path::PathBuf;
+
+use plant_emulator::TraceRecord;
+use platform_ctl::telemetry::read_all;
+use platform_ctl::TelemetryRow;
+
+use crate::error::Error;
+use crate::legs::LegMap;
+use crate::process::EmulatorProcess;
+use crate::scratch::Scratch;
+
+/// The deadline rule as shipped, and relaxed: these tests pin control and safety behaviour on
+/// a shared two-core machine, not timing (loop timing is the bench's business).
+pub const RELAXED_DEADLINES: (&str, &str) =
+    ("max_missed_deadlines = 10", "max_missed_deadlines = 100000");
+
+/// Wire time of the emulated link, as the real controllers at the config's baud.
+pub const BAUD: &str = "115200";
+
+/// Scratch directory, config and file names of one test.
+#[derive(Debug, Clone)]
+pub struct Rig {
+    /// The directory.
+    pub scratch: Scratch,
+    /// The config every process reads.
+    pub config: PathBuf,
+    /// Where the emulator links its pty.
+    pub link: PathBuf,
+    /// The emulator's frame trace.
+    pub trace: PathBuf,
+    /// The run's telemetry.
+    pub telemetry: PathBuf,
+}
+
+impl Rig {
+    /// A rig named `name` whose config is the repository's with the relaxed deadline rule and
+    /// `replacements` applied.
+    pub fn new(name: &str, replacements: &[(&str, &str)]) -> Result<Self, Error> {
+        let scratch = Scratch::new(name)?;
+        let mut all = vec![RELAXED_DEADLINES];
+        all.extend_from_slice(replacements);
+        let config = scratch.config(&all)?;
+        Ok(Self {
+            link: scratch.path("bus"),
+            trace: scratch.path("trace.txt"),
+            telemetry: scratch.path("telemetry.csv"),
+            config,
+            scratch,
+        })
+    }
+
+    /// Starts the emulator on the rig's pty with its trace and real wire timing, plus `extra`
+    /// arguments (faults).
+    pub fn emulator(&self, extra: &[&str]) -> Result<EmulatorProcess, Error> {
+        let mut args = vec!["--baud", BAUD];
+        args.extend_from_slice(extra);
+        EmulatorProcess::spawn(&self.config, &self.link, Some(&self.trace), &args)
+    }
+
+    /// `platform-ctl run` arguments: `--step <step> --duration <duration_s>` on `port`.
+    pub fn run_args(&self, port: &str, step: &str, duration_s: &str) -> Vec<String> {
+        [
+            "run",
+            "--config",
+            &self.config.display().to_string(),
+            "--port",
+            port,
+            "--step",
+            step,
+            "--duration",
+            duration_s,
+            "--telemetry",
+            &self.telemetry.display().to_string(),
+        ]
+        .map(str::to_owned)
+        .to_vec()
+    }
+
+    /// The telemetry rows written.
+    pub fn rows(&self) -> Result<Vec<TelemetryRow>, Error> {
+        let file = std::fs::File::open(&self.telemetry)
+            .map_err(|e| Error::io(format!("open {}", self.telemetry.display()), e))?;
+        Ok(read_all(file)?)
+    }
+
+    /// The emulator's trace records.
+    pub fn trace(&self) -> Result<Vec<TraceRecord>, Error> {
+        crate::trace::read(&self.trace)
+    }
+
+    /// The config's leg map.
+    pub fn legs(&self) -> Result<LegMap, Error> {
+        LegMap::load(&self.config)
+    }
+}
+
+/// Arguments as `&str`, for [`crate::PlatformCtl::spawn`].
+pub fn as_strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
