@@ -20,6 +20,8 @@ enum Command {
     Identify(bench::identify::IdentifyArgs),
     /// Refit the paper-fit gains to the paper's simulated dz response (virtual time).
     FitPaper(bench::fit::FitPaperArgs),
+    /// Record one leg's voltage step (time, voltage, encoder count) as a CSV for identify.
+    RecordStep(bench::record::RecordStepArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,5 +39,6 @@ fn dispatch(command: Command) -> Result<()> {
     match command {
         Command::Identify(args) => bench::identify::run_identify(&args),
         Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
+        Command::RecordStep(args) => bench::record::run_record_step(&args).map(drop),
     }
 }

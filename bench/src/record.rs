@@ -36,6 +36,10 @@ pub const DEFAULT_REST_S: f64 = 0.05;
 /// so a step started mid-stroke never reaches an end stop.
 pub const DEFAULT_MAX_TRAVEL_MM: f64 = 90.0;
 
+/// Spread of the counts at rest above which the leg was still moving, mm: far above the
+/// encoder's resolution (eq. 8: 0.8 µm a count) and its noise, far below a step's travel.
+pub const REST_DRIFT_WARN_MM: f64 = 0.05;
+
 /// Default platform config path, relative to the repository root.
 pub const DEFAULT_CONFIG: &str = "config/platform.toml";
 
@@ -213,6 +217,9 @@ pub struct Recording {
     pub record: StepRecord,
     /// The record ended before its duration because the leg reached the travel limit.
     pub travel_limited: bool,
+    /// Spread (largest less smallest) of the counts read at rest: well above the noise means
+    /// the leg was still coasting from an earlier move, and the rest was too short.
+    pub rest_spread_counts: i64,
     /// The client's transaction counters over the recording.
     pub stats: Stats,
 }
@@ -362,7 +369,12 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
             }
         };
         let after = self.client.stats();
+        let rest = record.samples.iter().take_while(|s| s.voltage_v == 0.0);
+        let (low, high) = rest.fold((i64::MAX, i64::MIN), |(lo, hi), s| {
+            (lo.min(i64::from(s.count)), hi.max(i64::from(s.count)))
+        });
         Ok(Recording {
+            rest_spread_counts: high.saturating_sub(low).max(0),
             record,
             travel_limited,
             stats: Stats {
@@ -550,6 +562,13 @@ pub fn run_record_step(args: &RecordStepArgs) -> anyhow::Result<Recording> {
         .with_context(|| format!("writing {}", args.out.display()))?;
     print!("{}", summary(&recording, &plan));
     println!("written to {}", args.out.display());
+    let spread_mm = recording.rest_spread_counts as f64 * plan.mm_per_count;
+    if spread_mm > REST_DRIFT_WARN_MM {
+        eprintln!(
+            "bench: warning: the leg moved {spread_mm:.3} mm during the rest: it was not at \
+             rest when the step began; give a longer --rest-s"
+        );
+    }
     Ok(recording)
 }
 
@@ -558,10 +577,11 @@ pub fn summary(recording: &Recording, plan: &StepPlan) -> String {
     let samples = &recording.record.samples;
     let step = samples.iter().position(|s| s.voltage_v != 0.0);
     let mut lines = vec![format!(
-        "{}: {} rows ({} at rest)",
+        "{}: {} rows ({} at rest, spread {} counts)",
         recording.record.name,
         samples.len(),
-        step.unwrap_or(samples.len())
+        step.unwrap_or(samples.len()),
+        recording.rest_spread_counts
     )];
     if let (Some(i), Some(last)) = (step, samples.last()) {
         let first = samples[i];

@@ -99,11 +99,27 @@ fn a_record_rests_at_zero_then_steps_to_the_duty_voltage_and_stops_the_motor() {
     assert!(last.t_s - samples[step].t_s >= 0.3);
     assert!(samples.windows(2).all(|w| w[1].t_s > w[0].t_s));
     assert!(!recording.travel_limited);
+    assert_eq!(recording.rest_spread_counts, 0);
     assert_eq!(recording.stats.failures, 0);
     assert_eq!(leg_1_voltage(&bus), 0.0, "duty 0 at the end");
     // The record is what identify reads.
     let parsed = recording.record.step().expect("one step");
     assert_eq!(parsed.index, step);
+}
+
+#[test]
+fn a_leg_still_coasting_from_an_earlier_step_shows_in_the_rest_spread() {
+    let bus = bus(&emulator_config(0.0, 0), Faults::none());
+    let time = bus.time().clone();
+    let mut recorder = recorder(bus, time);
+    recorder.record(&plan(12.0, 0.5)).expect("first step");
+    // The first-order part of eq. 9 decays with 1/a = 78 ms: 50 ms later the leg still moves.
+    let second = recorder.record(&plan(-5.0, 0.2)).expect("second step");
+    let spread_mm = second.rest_spread_counts as f64 * 0.000813;
+    assert!(
+        spread_mm > bench::record::REST_DRIFT_WARN_MM,
+        "spread {spread_mm} mm"
+    );
 }
 
 #[test]
