@@ -188,3 +188,38 @@ pub fn encoder_replies(records: &[TraceRecord]) -> Result<BTreeMap<u8, Vec<Encod
     }
     Ok(out)
 }
+
+/// The records of the complete lines written to `path` so far (the emulator may be writing
+/// the next one); an absent file has none yet.
+pub fn read_so_far(path: &Path) -> Result<Vec<TraceRecord>, Error> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(format!("read {}", path.display()), e)),
+    };
+    let complete = text.rfind('\n').map_or("", |end| &text[..end]);
+    complete
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| TraceRecord::parse(l).map_err(Error::from))
+        .collect()
+}
+
+/// Waits up to `limit` until the trace at `path` shows a request that drives a motor;
+/// returns the records so far.
+pub fn wait_for_motion(path: &Path, limit: std::time::Duration) -> Result<Vec<TraceRecord>, Error> {
+    let start = std::time::Instant::now();
+    loop {
+        let records = read_so_far(path)?;
+        if requests(&records)?.iter().any(|s| drives_motor(&s.request)) {
+            return Ok(records);
+        }
+        if start.elapsed() > limit {
+            return Err(Error::Hung {
+                what: "waiting for a motion command in the trace".to_owned(),
+                limit,
+            });
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}

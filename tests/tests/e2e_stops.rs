@@ -1,0 +1,234 @@
+//! How a run ends when something dies or is stopped, the real binaries on a pty: the emulator
+//! killed mid-run, Ctrl-C (SIGINT) to `platform-ctl`, and `platform-ctl` killed outright.
+
+use std::thread::sleep;
+use std::time::{Duration, Instant};
+
+use nix::sys::signal::Signal;
+use plant_emulator::Direction;
+use roboclaw_driver::{Client, Request, SerialTransport, Status};
+use stewart_hil_tests::trace::{self, drives_motor, FAULT_NONE};
+use stewart_hil_tests::{as_strs, Counters, PlatformCtl, Rig};
+
+/// Longest a run may take to start moving the legs.
+const MOTION_LIMIT: Duration = Duration::from_secs(15);
+/// Longest a stopped run may take to exit.
+const EXIT_LIMIT: Duration = Duration::from_secs(15);
+/// The serial timeout the shipped config arms (`serial_timeout_ms`).
+const SERIAL_TIMEOUT: Duration = Duration::from_millis(300);
+/// The shipped `max_failed_cycles`.
+const MAX_FAILED_CYCLES: usize = 3;
+/// Counts in 0.05 mm (eq. 8: 0.000813 mm per count).
+const COUNTS_AT_REST: i32 = 61;
+/// Control period at the shipped 100 Hz, s.
+const PERIOD_S: f64 = 0.01;
+
+fn client(rig: &Rig) -> Client<SerialTransport> {
+    Client::builder()
+        .timeout(Duration::from_millis(50))
+        .retries(2)
+        .open(&rig.link.display().to_string(), 115_200)
+        .expect("open the emulator's pty")
+}
+
+#[test]
+fn emulator_killed_mid_run_stops_the_run_within_a_few_cycles_with_telemetry_flushed_and_the_reason()
+{
+    let rig = Rig::new("emu-killed", &[]).expect("rig");
+    let emulator = rig.emulator(&[]).expect("emulator ready");
+    let args = rig.run_args(&emulator.port(), "dz=50", "20");
+    let ctl = PlatformCtl::spawn(rig.scratch.dir(), &as_strs(&args)).expect("platform-ctl");
+    trace::wait_for_motion(&rig.trace, MOTION_LIMIT).expect("the legs move");
+    sleep(Duration::from_millis(500));
+    let killed = Instant::now();
+    emulator.kill().expect("emulator killed");
+    let done = ctl.wait(EXIT_LIMIT).expect("platform-ctl exits");
+    let noticed = killed.elapsed();
+
+    assert_eq!(done.code(), Some(2), "{}", done.output());
+    assert!(
+        done.stderr
+            .contains(&format!("{MAX_FAILED_CYCLES} failed cycles in a row")),
+        "the reason is given: {}",
+        done.output()
+    );
+    assert!(
+        ["disconnected", "timed out", "serial port error"]
+            .iter()
+            .any(|reason| done.stderr.contains(reason)),
+        "the reason names the link failure: {}",
+        done.output()
+    );
+    assert!(
+        noticed < Duration::from_secs(2),
+        "exited {noticed:?} after the kill"
+    );
+
+    let counters = Counters::parse(&done.stdout).expect("summary printed");
+    let rows = rig.rows().expect("telemetry flushed and readable");
+    assert_eq!(
+        rows.len() as u64,
+        counters.cycles,
+        "every cycle's row was flushed"
+    );
+    let first_failed = rows
+        .iter()
+        .position(|r| r.failed)
+        .expect("failed cycles logged");
+    assert!(first_failed > 20, "the run was going before the kill");
+    assert_eq!(
+        rows.len() - first_failed,
+        MAX_FAILED_CYCLES,
+        "it stopped at the first streak of {MAX_FAILED_CYCLES} failed cycles"
+    );
+    let last_good = &rows[first_failed - 1];
+    let last = rows.last().expect("rows");
+    assert!(
+        last.time_s - last_good.time_s < (MAX_FAILED_CYCLES as f64 + 2.0) * PERIOD_S + 0.1,
+        "noticed {} s after the last good cycle",
+        last.time_s - last_good.time_s
+    );
+}
+
+#[test]
+fn sigint_to_platform_ctl_writes_duty_0_to_every_channel_before_it_exits() {
+    let rig = Rig::new("sigint", &[]).expect("rig");
+    let emulator = rig.emulator(&[]).expect("emulator ready");
+    let args = rig.run_args(&emulator.port(), "dz=50", "20");
+    let ctl = PlatformCtl::spawn(rig.scratch.dir(), &as_strs(&args)).expect("platform-ctl");
+    trace::wait_for_motion(&rig.trace, MOTION_LIMIT).expect("the legs move");
+    sleep(Duration::from_millis(200));
+    ctl.signal(Signal::SIGINT).expect("SIGINT sent");
+    let done = ctl.wait(EXIT_LIMIT).expect("platform-ctl exits");
+    assert_eq!(done.code(), Some(2), "{}", done.output());
+    assert!(done.stderr.contains("interrupted"), "{}", done.output());
+    let counters = Counters::parse(&done.stdout).expect("summary printed");
+    assert_eq!(
+        rig.rows().expect("telemetry").len() as u64,
+        counters.cycles,
+        "telemetry flushed"
+    );
+
+    // What the controllers see after the exit: both motors of each at duty 0.
+    let mut port = client(&rig);
+    for (address, _) in rig.legs().expect("legs").controllers {
+        assert_eq!(port.read_pwms(address).expect("cmd 48"), (0, 0));
+    }
+    drop(port);
+    emulator.terminate().expect("emulator stops");
+
+    let records = rig.trace().expect("trace");
+    let sent = trace::requests(&records).expect("requests decode");
+    let duties = trace::duty_pairs(&sent);
+    for (address, _) in rig.legs().expect("legs").controllers {
+        let pairs = &duties[&address];
+        assert!(
+            pairs.iter().any(|&(m1, m2)| m1 != 0 || m2 != 0),
+            "{address:#04X} was driven before the interrupt"
+        );
+        assert_eq!(
+            pairs.last(),
+            Some(&(0, 0)),
+            "the last duty written to {address:#04X} is 0 on both channels"
+        );
+        // The stop was acknowledged: the request's reply went out intact.
+        let stop_at = records
+            .iter()
+            .rposition(|r| {
+                r.dir == Direction::In
+                    && r.addr == address
+                    && r.cmd == roboclaw_driver::Command::DutyM1M2.number()
+            })
+            .expect("the stop request");
+        let reply = records[stop_at + 1..]
+            .iter()
+            .find(|r| r.dir == Direction::Out && r.addr == address)
+            .expect("the stop was answered");
+        assert_eq!(reply.fault.as_deref(), Some(FAULT_NONE));
+    }
+    let last_motion = sent.iter().rposition(|s| drives_motor(&s.request));
+    let last_stop = sent
+        .iter()
+        .rposition(|s| s.request == Request::DutyM1M2 { m1: 0, m2: 0 });
+    assert!(
+        last_stop > last_motion,
+        "nothing drove a motor after the stop"
+    );
+}
+
+#[test]
+fn platform_ctl_killed_leaves_the_serial_timeout_to_stop_the_motors_within_its_armed_time() {
+    let rig = Rig::new("sigkill", &[]).expect("rig");
+    let emulator = rig.emulator(&[]).expect("emulator ready");
+    let args = rig.run_args(&emulator.port(), "dz=50", "20");
+    let ctl = PlatformCtl::spawn(rig.scratch.dir(), &as_strs(&args)).expect("platform-ctl");
+    trace::wait_for_motion(&rig.trace, MOTION_LIMIT).expect("the legs move");
+    sleep(Duration::from_millis(100));
+    ctl.signal(Signal::SIGKILL).expect("SIGKILL sent");
+    let done = ctl.wait(EXIT_LIMIT).expect("platform-ctl dies");
+    assert_eq!(done.status.code(), None, "ended by the signal");
+
+    // Leave the line quiet past the armed timeout, then ask the controllers.
+    sleep(SERIAL_TIMEOUT + Duration::from_millis(60));
+    let mut port = client(&rig);
+    let addresses: Vec<u8> = rig
+        .legs()
+        .expect("legs")
+        .controllers
+        .iter()
+        .map(|c| c.0)
+        .collect();
+    for &address in &addresses {
+        let status = port.read_status(address).expect("cmd 90");
+        assert!(
+            status.contains(Status::E_STOP),
+            "{address:#04X} shows the serial-timeout stop: {status:?}"
+        );
+        assert_eq!(port.read_pwms(address).expect("cmd 48"), (0, 0));
+    }
+    // The legs coast to rest (eq. 9's first-order part decays with 1/a = 78 ms): half a
+    // second later they creep less than 0.05 mm in 100 ms, where driven they ran ~6 mm.
+    sleep(Duration::from_millis(500));
+    let counts = |port: &mut Client<SerialTransport>| -> Vec<(i32, i32)> {
+        addresses
+            .iter()
+            .map(|&a| port.read_encoders(a).expect("cmd 78"))
+            .collect()
+    };
+    let before = counts(&mut port);
+    sleep(Duration::from_millis(100));
+    let after = counts(&mut port);
+    for (b, a) in before.iter().zip(&after) {
+        let creep = (a.0 - b.0).abs().max((a.1 - b.1).abs());
+        assert!(
+            creep < COUNTS_AT_REST,
+            "still moving: {before:?} -> {after:?}"
+        );
+    }
+    drop(port);
+    emulator.terminate().expect("emulator stops");
+
+    // In the emulator's own time: the host's last frame left every motor driven, and the
+    // stop showed when first asked, inside the armed timeout plus this test's polling slack.
+    let records = rig.trace().expect("trace");
+    let sent = trace::requests(&records).expect("requests decode");
+    let duties = trace::duty_pairs(&sent);
+    let host_frames = sent
+        .iter()
+        .position(|s| s.request == Request::ReadStatus)
+        .expect("the status query is in the trace");
+    let last_host = &sent[host_frames - 1];
+    assert!(
+        duties
+            .values()
+            .any(|pairs| pairs.last().is_some_and(|&(m1, m2)| m1 != 0 || m2 != 0)),
+        "the host died with motors driven: {:?}",
+        duties.values().map(|p| p.last()).collect::<Vec<_>>()
+    );
+    let asked = sent[host_frames].t_us - last_host.t_us;
+    let timeout_us = SERIAL_TIMEOUT.as_micros() as u64;
+    assert!(
+        asked >= timeout_us && asked < timeout_us + 300_000,
+        "first asked {asked} µs after the host's last frame"
+    );
+}
