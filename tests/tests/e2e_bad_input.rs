@@ -1,0 +1,108 @@
+//! Input `platform-ctl run` must refuse: a malformed config, a trajectory that leaves the
+//! workspace, a port that does not exist, a port where nothing answers. Each gives a clear
+//! message and a non-zero exit, and the emulator's trace shows no motor ever driven.
+
+use std::time::Duration;
+
+use stewart_hil_tests::trace::{self, drives_motor};
+use stewart_hil_tests::{as_strs, Finished, PlatformCtl, Rig};
+
+/// Exit status of an error before motion.
+const EXIT_ERROR: i32 = 1;
+/// Longest a refused run may take.
+const LIMIT: Duration = Duration::from_secs(20);
+
+/// Runs a 1 s heave step with `step` on `port` (the emulator's when `None`) against an
+/// emulator on the rig's config; returns the run and every request the emulator received.
+fn run_against_emulator(
+    rig: &Rig,
+    step: &str,
+    port: Option<&str>,
+    emulator_args: &[&str],
+) -> (Finished, Vec<trace::Sent>) {
+    let emulator = rig.emulator(emulator_args).expect("emulator ready");
+    let port = port.map_or_else(|| emulator.port(), str::to_owned);
+    let args = rig.run_args(&port, step, "1");
+    let done = PlatformCtl::run(rig.scratch.dir(), &as_strs(&args), LIMIT).expect("run ends");
+    emulator.terminate().expect("emulator stops");
+    let sent = trace::requests(&rig.trace().expect("trace")).expect("requests decode");
+    (done, sent)
+}
+
+/// The refusal every bad input must give: exit 1, one `error:` line naming `what`.
+fn assert_refused(done: &Finished, what: &[&str]) {
+    assert_eq!(done.code(), Some(EXIT_ERROR), "{}", done.output());
+    assert!(
+        done.stderr.contains("platform-ctl: error: "),
+        "{}",
+        done.output()
+    );
+    for w in what {
+        assert!(
+            done.stderr.contains(w),
+            "message names `{w}`: {}",
+            done.output()
+        );
+    }
+    assert!(!done.stdout.contains("run completed"), "{}", done.output());
+}
+
+#[test]
+fn a_malformed_config_is_refused_naming_the_key_before_anything_is_sent() {
+    let cases: [(&str, (&str, &str), &[&str]); 3] = [
+        (
+            "cfg-range",
+            ("rate_hz = 100.0", "rate_hz = -100.0"),
+            &["control.rate_hz", "-100"],
+        ),
+        (
+            "cfg-type",
+            ("kp = 2.0", "kp = \"two\""),
+            &["kp", "expected f64"],
+        ),
+        (
+            "cfg-unknown",
+            ("kd = 0.05", "kd = 0.05\nkdd = 0.01"),
+            &["kdd"],
+        ),
+    ];
+    for (name, edit, named) in cases {
+        let rig = Rig::new(name, &[edit]).expect("rig");
+        // The emulator reads [plant] and [[controllers]] only, so it starts on this config.
+        let (done, sent) = run_against_emulator(&rig, "dz=50", None, &[]);
+        assert_refused(&done, named);
+        assert!(sent.is_empty(), "{name}: nothing sent, got {sent:?}");
+    }
+}
+
+#[test]
+fn a_trajectory_leaving_the_workspace_is_refused_before_any_motion_naming_the_leg_and_limit() {
+    let rig = Rig::new("unreachable", &[]).expect("rig");
+    let (done, sent) = run_against_emulator(&rig, "dz=500", None, &[]);
+    assert_refused(&done, &["unreachable", "leg 1", "200.00 mm limit"]);
+    assert!(
+        sent.is_empty(),
+        "refused before the port was touched: {sent:?}"
+    );
+}
+
+#[test]
+fn a_port_that_does_not_exist_is_refused_naming_it() {
+    let rig = Rig::new("no-port", &[]).expect("rig");
+    let missing = rig.scratch.path("no-such-tty");
+    let missing = missing.display().to_string();
+    let (done, sent) = run_against_emulator(&rig, "dz=50", Some(&missing), &[]);
+    assert_refused(&done, &[&format!("cannot open port {missing}")]);
+    assert!(sent.is_empty(), "nothing reached the emulator: {sent:?}");
+}
+
+#[test]
+fn a_port_where_nothing_answers_fails_start_up_with_the_timeout_and_never_drives_a_motor() {
+    let rig = Rig::new("silent", &[]).expect("rig");
+    // Every reply dropped: the controllers hear the host but it hears nothing back.
+    let (done, sent) = run_against_emulator(&rig, "dz=50", None, &["--drop", "1"]);
+    assert_refused(&done, &["start-up", "timed out", "0x80"]);
+    assert!(!sent.is_empty(), "the host did try the port");
+    let driven: Vec<_> = sent.iter().filter(|s| drives_motor(&s.request)).collect();
+    assert!(driven.is_empty(), "only duty 0 may be sent: {driven:?}");
+}
