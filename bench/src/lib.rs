@@ -4,5 +4,6 @@
 pub mod bound;
 pub mod fit;
 pub mod identify;
+pub mod loop_rate;
 pub mod record;
 pub mod scenario;

@@ -22,6 +22,8 @@ enum Command {
     FitPaper(bench::fit::FitPaperArgs),
     /// Record one leg's voltage step (time, voltage, encoder count) as a CSV for identify.
     RecordStep(bench::record::RecordStepArgs),
+    /// Achieved control-cycle rate and jitter on a link, beside its wire-time limit.
+    LoopRate(bench::loop_rate::LoopRateArgs),
 }
 
 fn main() -> ExitCode {
@@ -40,5 +42,6 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Identify(args) => bench::identify::run_identify(&args),
         Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
         Command::RecordStep(args) => bench::record::run_record_step(&args).map(drop),
+        Command::LoopRate(args) => bench::loop_rate::run_loop_rate(&args).map(drop),
     }
 }

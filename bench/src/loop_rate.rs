@@ -1,0 +1,423 @@
+//! `bench loop-rate`: how fast the platform-ctl control cycle can run on a link, and how
+//! steady it is, beside the wire-time limit of the bytes one cycle needs.
+//!
+//! A cycle is what platform-ctl's runner puts on the bus (DESIGN §3): read every encoder
+//! (cmd 78 per controller), then write every duty (cmd 34 per controller), through the same
+//! [`LegBus`]. Here every duty is 0, so nothing moves, and the cycles run back to back with no
+//! sleep: the achieved rate is the most the link allows, and the spread of the cycle times is
+//! the jitter a paced loop would have to absorb. The limit counts only bytes on the wire
+//! (10 bits a byte, 8N1); turnaround in the controller, the USB or pty layer and the host's
+//! scheduling are what the measurement adds on top.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use platform_ctl::{BusError, ClientBus, Clock, Config, LegBus, PortsBus, WallClock, LEGS};
+use roboclaw_driver::command::{Access, ReplyLen, CRC_LEN};
+use roboclaw_driver::{Client, Command};
+use thiserror::Error;
+
+use crate::record::DEFAULT_CONFIG;
+
+/// Bits on the wire per byte: start, eight data bits, stop (8N1).
+pub const BITS_PER_BYTE: u32 = 10;
+
+/// Address and command bytes that open every request.
+const REQUEST_HEADER_LEN: usize = 2;
+
+/// The command that reads both encoders of a controller in one cycle.
+pub const READ_COMMAND: Command = Command::ReadEncoders;
+
+/// The command that writes both duties of a controller in one cycle.
+pub const WRITE_COMMAND: Command = Command::DutyM1M2;
+
+/// Bytes of one transaction of `command`, from the driver's command table: (request, reply).
+pub fn transaction_bytes(command: Command) -> (usize, usize) {
+    let spec = command.spec();
+    let data = spec.request_data.first().copied().unwrap_or(0);
+    let request = REQUEST_HEADER_LEN
+        + data
+        + match spec.access {
+            Access::Write => CRC_LEN,
+            Access::Read => 0,
+        };
+    let reply = match spec.reply {
+        ReplyLen::Ack => 1,
+        ReplyLen::Fixed(n) => n + CRC_LEN,
+        // Not a cycle command; the longest text bounds it.
+        ReplyLen::VersionText => roboclaw_driver::command::MAX_VERSION_LEN + CRC_LEN,
+    };
+    (request, reply)
+}
+
+/// The wire-time limit of one control cycle on one link.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WireLimit {
+    /// Controllers polled on the busiest link.
+    pub controllers: usize,
+    /// Bytes a cycle puts on that link, both directions.
+    pub bytes: usize,
+    /// Of those, the bytes the controllers send back (replies and acks).
+    pub reply_bytes: usize,
+    /// Baud rate of the link.
+    pub baud: u32,
+    /// Wire time of those bytes, s.
+    pub cycle_s: f64,
+    /// The cycle rate that wire time allows, Hz.
+    pub rate_hz: f64,
+}
+
+impl WireLimit {
+    /// Wire time of the reply bytes alone, s: all that `plant-emulator --baud` delays (a pty
+    /// hands the host's requests over at once), so the floor of a cycle against it.
+    pub fn reply_s(&self) -> f64 {
+        (self.reply_bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(self.baud.max(1))
+    }
+}
+
+impl WireLimit {
+    /// The limit for `controllers` on one link at `baud`: each costs one cmd 78 and one cmd 34.
+    pub fn new(controllers: usize, baud: u32) -> Self {
+        let (read_req, read_reply) = transaction_bytes(READ_COMMAND);
+        let (write_req, write_ack) = transaction_bytes(WRITE_COMMAND);
+        let bytes = controllers * (read_req + read_reply + write_req + write_ack);
+        let cycle_s = (bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(baud.max(1));
+        Self {
+            controllers,
+            bytes,
+            reply_bytes: controllers * (read_reply + write_ack),
+            baud,
+            cycle_s,
+            rate_hz: if cycle_s > 0.0 {
+                1.0 / cycle_s
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+}
+
+/// Cycle counts, rate and cycle-time spread of a measurement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopRate {
+    /// Cycles run (each one read and, when the read worked, one write).
+    pub cycles: u64,
+    /// Cycles in which a transaction still failed after its retries.
+    pub failed_cycles: u64,
+    /// From the start of the first cycle to the end of the last, s.
+    pub elapsed_s: f64,
+    /// Cycles per second achieved.
+    pub rate_hz: f64,
+    /// Shortest cycle, s.
+    pub min_s: f64,
+    /// Median cycle, s.
+    pub median_s: f64,
+    /// 99th percentile cycle (nearest rank), s.
+    pub p99_s: f64,
+    /// Longest cycle, s.
+    pub max_s: f64,
+    /// What the last failed cycle reported, if any failed.
+    pub last_failure: Option<String>,
+}
+
+/// Why a measurement failed.
+#[derive(Debug, Error)]
+pub enum LoopRateError {
+    /// The duration is not a positive time.
+    #[error("loop-rate: duration {0} s must be > 0")]
+    InvalidDuration(f64),
+    /// Too many cycles in a row failed: the link is dead, not weather.
+    #[error(
+        "{count} cycles in a row failed; last: {last}{}",
+        stop.as_ref().map(|e| format!("; then stopping the motors failed too: {e}")).unwrap_or_default()
+    )]
+    FailedCycles {
+        /// The streak.
+        count: u32,
+        /// The last failure.
+        last: BusError,
+        /// The closing duty-0 command's failure, when it failed too.
+        stop: Option<Box<BusError>>,
+    },
+    /// The closing duty-0 command failed.
+    #[error("stopping the motors at the end failed: {0}")]
+    Stop(BusError),
+}
+
+/// What callers of [`LoopRateError`] branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum LoopRateErrorKind {
+    /// A setting is unusable; nothing was sent.
+    Invalid,
+    /// The link failed.
+    Link,
+}
+
+impl LoopRateError {
+    /// The category of this error.
+    pub fn kind(&self) -> LoopRateErrorKind {
+        match self {
+            Self::InvalidDuration(_) => LoopRateErrorKind::Invalid,
+            Self::FailedCycles { .. } | Self::Stop(_) => LoopRateErrorKind::Link,
+        }
+    }
+}
+
+/// Runs duty-0 cycles back to back on `bus` for `duration` of `clock`'s time and measures them.
+///
+/// A cycle that fails is counted and timed like any other (it is what the loop lives through);
+/// `max_failed_streak` failures in a row end the measurement with an error. Duty 0 is sent to
+/// every channel at the end, on the error path too.
+pub fn measure<B, C>(
+    bus: &mut B,
+    clock: &C,
+    duration: Duration,
+    max_failed_streak: u32,
+) -> Result<LoopRate, LoopRateError>
+where
+    B: LegBus + ?Sized,
+    C: Clock + ?Sized,
+{
+    if duration.is_zero() {
+        return Err(LoopRateError::InvalidDuration(0.0));
+    }
+    let result = cycles(bus, clock, duration, max_failed_streak);
+    match (result, bus.stop_all()) {
+        (Ok(rate), Ok(())) => Ok(rate),
+        (Ok(_), Err(e)) => Err(LoopRateError::Stop(e)),
+        (Err((count, last)), stop) => Err(LoopRateError::FailedCycles {
+            count,
+            last,
+            stop: stop.err().map(Box::new),
+        }),
+    }
+}
+
+fn cycles<B, C>(
+    bus: &mut B,
+    clock: &C,
+    duration: Duration,
+    max_failed_streak: u32,
+) -> Result<LoopRate, (u32, BusError)>
+where
+    B: LegBus + ?Sized,
+    C: Clock + ?Sized,
+{
+    /// A guess at the shortest cycle, only to reserve the cycle-time list up front.
+    const RESERVE_CYCLE: Duration = Duration::from_millis(1);
+    let zero = [0_i16; LEGS];
+    let capacity = (duration.as_nanos() / RESERVE_CYCLE.as_nanos()) as usize + 1;
+    let mut times: Vec<Duration> = Vec::with_capacity(capacity);
+    let mut failed_cycles = 0_u64;
+    let mut streak = 0_u32;
+    let mut last_failure = None;
+    let start = clock.now();
+    let mut end = start;
+    while end.saturating_sub(start) < duration {
+        let began = clock.now();
+        let outcome = bus
+            .read_counts()
+            .and_then(|_counts| bus.write_duties(&zero));
+        end = clock.now();
+        times.push(end.saturating_sub(began));
+        match outcome {
+            Ok(()) => streak = 0,
+            Err(last) => {
+                failed_cycles += 1;
+                streak += 1;
+                last_failure = Some(last.to_string());
+                if streak >= max_failed_streak.max(1) {
+                    return Err((streak, last));
+                }
+            }
+        }
+    }
+    let elapsed_s = end.saturating_sub(start).as_secs_f64();
+    times.sort_unstable();
+    let rank = |q: f64| {
+        // Nearest rank: the smallest time at or above a share q of the cycles.
+        let i = ((q * times.len() as f64).ceil() as usize).clamp(1, times.len()) - 1;
+        times[i].as_secs_f64()
+    };
+    let cycles = times.len() as u64;
+    Ok(LoopRate {
+        cycles,
+        failed_cycles,
+        elapsed_s,
+        rate_hz: cycles as f64 / elapsed_s,
+        min_s: rank(0.0),
+        median_s: rank(0.5),
+        p99_s: rank(0.99),
+        max_s: rank(1.0),
+        last_failure,
+    })
+}
+
+/// Arguments of `bench loop-rate`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LoopRateArgs {
+    /// One port for every controller (a shared link, e.g. a `plant-emulator --link` pty), or
+    /// one per controller in config order, comma separated.
+    #[arg(long)]
+    pub port: String,
+    /// How long to run cycles, s.
+    #[arg(long)]
+    pub duration: f64,
+    /// Platform config (TOML): controllers, baud, reply timeout, retries, failed-cycle limit.
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    pub config: PathBuf,
+}
+
+/// A measurement with what it is compared against.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopRateReport {
+    /// The ports measured, as given.
+    pub port: String,
+    /// The measurement.
+    pub rate: LoopRate,
+    /// The wire-time limit of the busiest link.
+    pub limit: WireLimit,
+    /// The config's control rate, Hz.
+    pub control_rate_hz: f64,
+}
+
+impl std::fmt::Display for LoopRateReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = &self.rate;
+        let l = &self.limit;
+        let (read_req, read_reply) = transaction_bytes(READ_COMMAND);
+        let (write_req, write_ack) = transaction_bytes(WRITE_COMMAND);
+        let ms = |s: f64| s * 1e3;
+        writeln!(
+            f,
+            "loop-rate on {} at {} baud, {:.2} s of duty-0 cycles back to back:",
+            self.port, l.baud, r.elapsed_s
+        )?;
+        writeln!(
+            f,
+            "  achieved       {:>9.1} Hz  ({} cycles, {} failed)",
+            r.rate_hz, r.cycles, r.failed_cycles
+        )?;
+        if let Some(e) = &r.last_failure {
+            writeln!(f, "  last failure   {e}")?;
+        }
+        writeln!(
+            f,
+            "  cycle time     median {:.3} ms, p99 {:.3} ms, max {:.3} ms (min {:.3} ms)",
+            ms(r.median_s),
+            ms(r.p99_s),
+            ms(r.max_s),
+            ms(r.min_s)
+        )?;
+        writeln!(
+            f,
+            "  wire limit     {:>9.1} Hz  ({} bytes a cycle = {:.3} ms: {} x (cmd {}: {} + {} B, \
+             cmd {}: {} + {} B), {} bits a byte)",
+            l.rate_hz,
+            l.bytes,
+            ms(l.cycle_s),
+            l.controllers,
+            READ_COMMAND.number(),
+            read_req,
+            read_reply,
+            WRITE_COMMAND.number(),
+            write_req,
+            write_ack,
+            BITS_PER_BYTE
+        )?;
+        writeln!(
+            f,
+            "  replies alone  {:>9.1} Hz  ({} of those bytes = {:.3} ms: what plant-emulator \
+             --baud delays; a pty passes requests at once)",
+            1.0 / l.reply_s(),
+            l.reply_bytes,
+            ms(l.reply_s())
+        )?;
+        writeln!(
+            f,
+            "  achieved / limit {:.1} %; median cycle {:.3} ms over the wire time; the config's \
+             {} Hz loop leaves {:.3} ms of slack at the p99",
+            r.rate_hz / l.rate_hz * 100.0,
+            ms(r.median_s - l.cycle_s),
+            self.control_rate_hz,
+            ms(1.0 / self.control_rate_hz - r.p99_s)
+        )
+    }
+}
+
+/// Points every controller of `config` at `port`: one path for all, or one per controller.
+pub fn apply_ports(config: &mut Config, port: &str) -> anyhow::Result<()> {
+    let ports: Vec<&str> = port.split(',').map(str::trim).collect();
+    match ports.len() {
+        1 => {
+            for c in &mut config.controllers {
+                c.port = ports[0].to_owned();
+            }
+        }
+        n if n == config.controllers.len() => {
+            for (c, p) in config.controllers.iter_mut().zip(&ports) {
+                c.port = (*p).to_owned();
+            }
+        }
+        n => anyhow::bail!(
+            "--port lists {n} ports but the config has {} controllers",
+            config.controllers.len()
+        ),
+    }
+    Ok(())
+}
+
+/// Controllers on the busiest port of `config`.
+fn busiest_port(config: &Config) -> usize {
+    config
+        .controllers
+        .iter()
+        .map(|c| {
+            config
+                .controllers
+                .iter()
+                .filter(|o| o.port == c.port)
+                .count()
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// Measures the loop rate on the ports of `args` and prints the report.
+pub fn run_loop_rate(args: &LoopRateArgs) -> anyhow::Result<LoopRateReport> {
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        return Err(LoopRateError::InvalidDuration(args.duration).into());
+    }
+    let mut config =
+        Config::load(&args.config).with_context(|| format!("loading {}", args.config.display()))?;
+    apply_ports(&mut config, &args.port)?;
+    let duration = Duration::from_secs_f64(args.duration);
+    let clock = WallClock::new();
+    let max_failed = config.safety.max_failed_cycles;
+    let first = config.controllers[0].port.clone();
+    let shared = config.controllers.iter().all(|c| c.port == first);
+    // The same choice as platform-ctl's binary: one sync client on a shared link, the
+    // concurrent async bus across several ports.
+    let rate = if shared {
+        let client = Client::builder()
+            .timeout(Duration::from_millis(config.link.timeout_ms))
+            .retries(config.link.retries)
+            .open(&first, config.link.baud)
+            .with_context(|| format!("cannot open port {first}"))?;
+        let mut bus = ClientBus::new(client, &config)?;
+        measure(&mut bus, &clock, duration, max_failed)?
+    } else {
+        let mut bus = PortsBus::open(&config)?;
+        measure(&mut bus, &clock, duration, max_failed)?
+    };
+    let report = LoopRateReport {
+        port: args.port.clone(),
+        rate,
+        limit: WireLimit::new(busiest_port(&config), config.link.baud),
+        control_rate_hz: config.control.rate_hz,
+    };
+    print!("{report}");
+    Ok(report)
+}
