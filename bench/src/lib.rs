@@ -3,7 +3,10 @@
 
 pub mod bound;
 pub mod fit;
+pub mod hil;
 pub mod identify;
 pub mod loop_rate;
+pub mod paper;
 pub mod record;
+pub mod report;
 pub mod scenario;

@@ -16,6 +16,8 @@ struct Cli {
 /// One bench job.
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The paper's two experiments with both controllers, a table and the report folder.
+    Paper(bench::paper::PaperArgs),
     /// Identify the actuator model from step records (paper method and least squares).
     Identify(bench::identify::IdentifyArgs),
     /// Refit the paper-fit gains to the paper's simulated dz response (virtual time).
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
 
 fn dispatch(command: Command) -> Result<()> {
     match command {
+        Command::Paper(args) => bench::paper::run_paper(&args),
         Command::Identify(args) => bench::identify::run_identify(&args),
         Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
         Command::RecordStep(args) => bench::record::run_record_step(&args).map(drop),

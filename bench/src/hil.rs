@@ -1,0 +1,377 @@
+//! `bench paper --hil`: the same scenarios through the real binaries in real time. For each
+//! run a fresh `plant-emulator --link <tmp>/roboclaw --baud 115200` (the plant at rest at
+//! home), then `platform-ctl run --port <link> ...` writing its telemetry, read back here.
+//!
+//! The binaries are taken from the folder of the running `bench` executable (target/<profile>/)
+//! unless another is named; building them is the user's `cargo build --release`.
+//!
+//! What the `platform-ctl` CLI cannot be told, and how it is worked around: it takes its eq. 17
+//! gains only from the config's `[control]`, so each run gets a copy of the config with the
+//! controller's gains; and its `--move` uses fixed leg limits, so the designed controller's
+//! planned move is handed over as a `--trajectory` CSV sampled every millisecond, from which
+//! the CLI derives velocity feed-forward (no acceleration feed-forward, unlike in process).
+
+use std::io::{BufRead as _, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use platform_ctl::telemetry::read_all;
+use platform_ctl::{Summary, Trajectory};
+use thiserror::Error;
+
+use crate::report::table::Source;
+use crate::report::RunRecord;
+use crate::scenario::{Controller, Scenario, ScenarioError, Setup, DURATION_S};
+
+/// Name of the emulator binary.
+pub const EMULATOR_BIN: &str = "plant-emulator";
+/// Name of the controller binary.
+pub const CONTROLLER_BIN: &str = "platform-ctl";
+/// Baud rate the emulator delays its replies at.
+pub const HIL_BAUD: u32 = 115_200;
+/// How long the emulator may take to print `ready`.
+pub const READY_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a run may take beyond its duration before it is killed.
+pub const RUN_GRACE: Duration = Duration::from_secs(30);
+/// Sampling step of the planned move handed to the CLI as a CSV, s.
+pub const TRAJECTORY_CSV_STEP_S: f64 = 0.001;
+
+/// Why a HIL run failed.
+#[derive(Debug, Error)]
+pub enum HilError {
+    /// A binary is not where it was looked for.
+    #[error("`{name}` not found at {path}: build the binaries first with `cargo build --release` (or pass --bin-dir)")]
+    MissingBinary {
+        /// Binary name.
+        name: &'static str,
+        /// Where it was expected.
+        path: PathBuf,
+    },
+    /// The folder of the running executable is unknown.
+    #[error("cannot locate the running executable: {0}")]
+    CurrentExe(std::io::Error),
+    /// A file or process operation failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// The emulator did not report `ready` in time, or exited.
+    #[error("plant-emulator did not become ready: {0}")]
+    NotReady(String),
+    /// `platform-ctl run` failed.
+    #[error("platform-ctl run ({run}) failed with {status}: {stderr}")]
+    RunFailed {
+        /// Scenario and controller.
+        run: String,
+        /// Exit status.
+        status: String,
+        /// What it printed on stderr.
+        stderr: String,
+    },
+    /// `platform-ctl run` overran its duration by more than [`RUN_GRACE`].
+    #[error("platform-ctl run ({0}) did not finish in time and was killed")]
+    Timeout(String),
+    /// The config copy could not be made.
+    #[error("config: {0}")]
+    Config(String),
+    /// The scenario could not be planned.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The telemetry could not be read back.
+    #[error("telemetry of {run}: {source}")]
+    Telemetry {
+        /// Scenario and controller.
+        run: String,
+        /// Underlying error.
+        source: platform_ctl::telemetry::TelemetryError,
+    },
+}
+
+/// What callers of [`HilError`] branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum HilErrorKind {
+    /// A binary is missing: build it.
+    MissingBinary,
+    /// A process failed or timed out.
+    Process,
+    /// Files, config or telemetry.
+    Data,
+}
+
+impl HilError {
+    /// The category of this error.
+    pub fn kind(&self) -> HilErrorKind {
+        match self {
+            Self::MissingBinary { .. } => HilErrorKind::MissingBinary,
+            Self::NotReady(_) | Self::RunFailed { .. } | Self::Timeout(_) => HilErrorKind::Process,
+            Self::CurrentExe(_)
+            | Self::Io { .. }
+            | Self::Config(_)
+            | Self::Scenario(_)
+            | Self::Telemetry { .. } => HilErrorKind::Data,
+        }
+    }
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> HilError {
+    let what = what.into();
+    move |source| HilError::Io { what, source }
+}
+
+/// Paths of the two binaries a HIL run spawns.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HilBinaries {
+    /// `plant-emulator`.
+    pub emulator: PathBuf,
+    /// `platform-ctl`.
+    pub controller: PathBuf,
+}
+
+/// Finds both binaries in `dir`, or next to the running executable; names the missing one.
+pub fn locate_binaries(dir: Option<&Path>) -> Result<HilBinaries, HilError> {
+    let dir = match dir {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let exe = std::env::current_exe().map_err(HilError::CurrentExe)?;
+            exe.parent().map(Path::to_path_buf).ok_or_else(|| {
+                HilError::CurrentExe(std::io::Error::other("the executable has no folder"))
+            })?
+        }
+    };
+    let find = |name: &'static str| {
+        let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+        if path.is_file() {
+            Ok(path)
+        } else {
+            Err(HilError::MissingBinary { name, path })
+        }
+    };
+    Ok(HilBinaries {
+        emulator: find(EMULATOR_BIN)?,
+        controller: find(CONTROLLER_BIN)?,
+    })
+}
+
+/// The config text with `[control]`'s kp, ki, kd replaced by `controller`'s gains.
+pub fn config_with_gains(text: &str, controller: &Controller) -> Result<String, HilError> {
+    let mut table: toml::Table =
+        toml::from_str(text).map_err(|e| HilError::Config(e.to_string()))?;
+    let control = table
+        .get_mut("control")
+        .and_then(toml::Value::as_table_mut)
+        .ok_or_else(|| HilError::Config("no [control] section".to_owned()))?;
+    let g = controller.gains();
+    for (key, value) in [("kp", g.kp), ("ki", g.ki), ("kd", g.kd)] {
+        control.insert(key.to_owned(), toml::Value::Float(value));
+    }
+    toml::to_string(&table).map_err(|e| HilError::Config(e.to_string()))
+}
+
+/// The trajectory as the CLI's `--trajectory` CSV (`t,x,y,z,roll,pitch,yaw`; s, mm, degrees),
+/// sampled every [`TRAJECTORY_CSV_STEP_S`] over its motion plus one final sample.
+pub fn trajectory_csv(trajectory: &dyn Trajectory) -> String {
+    let end = trajectory.duration();
+    let steps = (end / TRAJECTORY_CSV_STEP_S).ceil() as usize;
+    let mut out = String::from("t,x,y,z,roll,pitch,yaw\n");
+    for k in 0..=steps + 1 {
+        let t = (k as f64 * TRAJECTORY_CSV_STEP_S).min(end + TRAJECTORY_CSV_STEP_S);
+        let p = trajectory.pose_at(t);
+        out.push_str(&format!(
+            "{t},{},{},{},{},{},{}\n",
+            p.x,
+            p.y,
+            p.z,
+            p.roll.to_degrees(),
+            p.pitch.to_degrees(),
+            p.yaw.to_degrees()
+        ));
+    }
+    out
+}
+
+/// A child process killed when dropped, so no emulator outlives its run.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            if let Err(e) = self.0.kill() {
+                eprintln!("bench: could not stop plant-emulator: {e}");
+            }
+            // Reap it; its exit status after a kill says nothing new.
+            if let Err(e) = self.0.wait() {
+                eprintln!("bench: could not reap plant-emulator: {e}");
+            }
+        }
+    }
+}
+
+fn start_emulator(bins: &HilBinaries, config: &Path, link: &Path) -> Result<Reaped, HilError> {
+    let mut child = Command::new(&bins.emulator)
+        .arg("--config")
+        .arg(config)
+        .arg("--link")
+        .arg(link)
+        .arg("--baud")
+        .arg(HIL_BAUD.to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .map_err(io(format!("spawning {}", bins.emulator.display())))?;
+    let stdout = child
+        .stdout
+        .take()
+        .ok_or_else(|| HilError::NotReady("no stdout".to_owned()))?;
+    let child = Reaped(child);
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            if line.starts_with("ready") {
+                // The receiver may have given up already; nothing else waits for this.
+                tx.send(line).ok();
+            }
+        }
+    });
+    match rx.recv_timeout(READY_TIMEOUT) {
+        Ok(_) => Ok(child),
+        Err(mpsc::RecvTimeoutError::Timeout) => Err(HilError::NotReady(format!(
+            "no `ready` within {} s",
+            READY_TIMEOUT.as_secs()
+        ))),
+        Err(mpsc::RecvTimeoutError::Disconnected) => {
+            Err(HilError::NotReady("it exited before `ready`".to_owned()))
+        }
+    }
+}
+
+/// One scenario × controller through the binaries; `work` is a scratch folder.
+fn run_one(
+    setup: &Setup,
+    config_text: &str,
+    scenario: Scenario,
+    controller: &Controller,
+    bins: &HilBinaries,
+    work: &Path,
+) -> Result<RunRecord, HilError> {
+    let name = format!("{scenario}_{}", controller.kind());
+    let config = work.join(format!("{name}.toml"));
+    std::fs::write(&config, config_with_gains(config_text, controller)?)
+        .map_err(io(format!("writing {}", config.display())))?;
+    let link = work.join("roboclaw");
+    let telemetry = work.join(format!("{name}.csv"));
+    let (trajectory, _) = setup.plan(scenario, controller, DURATION_S)?;
+    let mut cmd = Command::new(&bins.controller);
+    cmd.arg("run")
+        .arg("--config")
+        .arg(&config)
+        .arg("--port")
+        .arg(&link)
+        .arg("--duration")
+        .arg(DURATION_S.to_string())
+        .arg("--telemetry")
+        .arg(&telemetry)
+        .arg("--gains")
+        .arg("config");
+    match controller {
+        Controller::PaperFit { .. } => {
+            cmd.arg("--step").arg(scenario.step_arg());
+        }
+        Controller::Designed { .. } => {
+            let csv = work.join(format!("{name}_trajectory.csv"));
+            std::fs::write(&csv, trajectory_csv(trajectory.as_ref()))
+                .map_err(io(format!("writing {}", csv.display())))?;
+            cmd.arg("--trajectory").arg(&csv);
+        }
+    }
+    let emulator = start_emulator(bins, &config, &link)?;
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(io(format!("spawning {}", bins.controller.display())))?;
+    let deadline = Instant::now() + Duration::from_secs_f64(DURATION_S) + RUN_GRACE;
+    let status = loop {
+        if let Some(status) = child.try_wait().map_err(io("waiting for platform-ctl"))? {
+            break status;
+        }
+        if Instant::now() > deadline {
+            if let Err(e) = child.kill() {
+                eprintln!("bench: could not stop platform-ctl: {e}");
+            }
+            child.wait().map_err(io("reaping platform-ctl"))?;
+            return Err(HilError::Timeout(name));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    drop(emulator);
+    if !status.success() {
+        let mut stderr = String::new();
+        if let Some(mut s) = child.stderr.take() {
+            std::io::Read::read_to_string(&mut s, &mut stderr)
+                .map_err(io("reading platform-ctl's stderr"))?;
+        }
+        return Err(HilError::RunFailed {
+            run: name,
+            status: status.to_string(),
+            stderr: stderr.trim().to_owned(),
+        });
+    }
+    let bytes =
+        std::fs::read(&telemetry).map_err(io(format!("reading {}", telemetry.display())))?;
+    let rows = read_all(bytes.as_slice()).map_err(|source| HilError::Telemetry {
+        run: name.clone(),
+        source,
+    })?;
+    let geometry = setup.config.geometry().map_err(ScenarioError::from)?;
+    let summary = Summary::compute(&rows, trajectory.as_ref(), &geometry, DURATION_S);
+    Ok(RunRecord {
+        scenario,
+        controller: controller.kind(),
+        source: Source::Hil,
+        telemetry_csv: bytes,
+        rows,
+        summary,
+    })
+}
+
+/// Runs every scenario with every controller through the binaries, one fresh emulator each;
+/// `on_run` is called with `scenario controller` after each run.
+pub fn run_hil(
+    setup: &Setup,
+    config_path: &Path,
+    controllers: &[Controller],
+    bins: &HilBinaries,
+    on_run: &mut dyn FnMut(&str),
+) -> Result<Vec<RunRecord>, HilError> {
+    let config_text = std::fs::read_to_string(config_path)
+        .map_err(io(format!("reading {}", config_path.display())))?;
+    let work = std::env::temp_dir().join(format!("bench-hil-{}", std::process::id()));
+    std::fs::create_dir_all(&work).map_err(io(format!("creating {}", work.display())))?;
+    let mut records = Vec::new();
+    let mut result = Ok(());
+    'outer: for scenario in Scenario::ALL {
+        for controller in controllers {
+            match run_one(setup, &config_text, scenario, controller, bins, &work) {
+                Ok(r) => records.push(r),
+                Err(e) => {
+                    result = Err(e);
+                    break 'outer;
+                }
+            }
+            on_run(&format!("{scenario} {}", controller.kind()));
+        }
+    }
+    if let Err(e) = std::fs::remove_dir_all(&work) {
+        eprintln!("bench: could not remove {}: {e}", work.display());
+    }
+    result.map(|()| records)
+}

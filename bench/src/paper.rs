@@ -1,0 +1,170 @@
+//! `bench paper`: the paper's two experiments with both controllers side by side, the
+//! physical bound, the paper's own figures, a printed table and the report folder.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::bound::physical_bound;
+use crate::hil::{locate_binaries, run_hil};
+use crate::report::table::{bound_line, paper_lines, summary_lines, Line, Signal, Source};
+use crate::report::{write_report, PaperReport, RunRecord, INDEX_HTML};
+use crate::scenario::{
+    run_virtual, Controller, ControllerKind, Scenario, Setup, DESIGNED_PEAK_SHARE, DURATION_S,
+};
+
+/// The designed controller's 2 % settling target, s.
+pub const TARGET_SETTLING_S: f64 = 1.0;
+/// The designed controller's overshoot target, mm.
+pub const TARGET_OVERSHOOT_MM: f64 = 0.5;
+
+/// Arguments of `bench paper`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PaperArgs {
+    /// Platform config (TOML).
+    #[arg(long, default_value = "config/platform.toml")]
+    pub config: PathBuf,
+    /// Report folder to write.
+    #[arg(long, default_value = "report")]
+    pub out: PathBuf,
+    /// Also run every scenario through the real binaries (`plant-emulator` on a pty,
+    /// `platform-ctl run`) in real time; build them first with `cargo build --release`.
+    #[arg(long)]
+    pub hil: bool,
+    /// Folder holding the `plant-emulator` and `platform-ctl` binaries for --hil (default: the
+    /// folder of this executable, i.e. target/<profile>/).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+}
+
+/// Whether the designed controller met its targets on one scenario, as a sentence.
+fn target_verdict(scenario: Scenario, line: &Line) -> String {
+    let settled = line.settling_s.is_some_and(|t| t <= TARGET_SETTLING_S);
+    let small = line.overshoot_mm.is_some_and(|o| o <= TARGET_OVERSHOOT_MM);
+    let shown = |v: Option<f64>, unit: &str| {
+        v.map_or_else(|| "none".to_owned(), |x| format!("{x:.3} {unit}"))
+    };
+    format!(
+        "designed on {scenario} ({}): settling {} (target <= {TARGET_SETTLING_S} s), overshoot {} (target <= {TARGET_OVERSHOOT_MM} mm): {}",
+        line.source.name(),
+        shown(line.settling_s, "s"),
+        shown(line.overshoot_mm, "mm"),
+        if settled && small { "met" } else { "NOT met" }
+    )
+}
+
+fn describe(controller: &Controller) -> String {
+    let g = controller.gains();
+    match controller {
+        Controller::PaperFit { .. } => format!(
+            "paper-fit: plain eq. 17 PID on the raw step, kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm. The paper publishes no gains: these were FITTED (bench fit-paper) so the simulated dz step settles in about 6 s with about 5 mm of overshoot, like the paper's simulation (Fig. 7).",
+            g.kp, g.ki, g.kd
+        ),
+        Controller::Designed { limits, .. } => format!(
+            "designed: pole placement on the identified model (eqs. 9, 16) giving kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm, following a planned move (quintic, peak leg speed {:.1} mm/s and acceleration {:.0} mm/s², {:.2} times the full-voltage figures) with feed-forward.",
+            g.kp, g.ki, g.kd, limits.max_speed, limits.max_acceleration, DESIGNED_PEAK_SHARE
+        ),
+    }
+}
+
+/// Runs `bench paper`: prints the table and writes the report folder.
+pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
+    let setup = Setup::load(&args.config)?;
+    let controllers = [setup.paper_fit(), setup.designed()?];
+    let hil_bins = if args.hil {
+        Some(locate_binaries(args.bin_dir.as_deref())?)
+    } else {
+        None
+    };
+    let per_source = Scenario::ALL.len() * controllers.len();
+    let total = per_source * if args.hil { 2 } else { 1 };
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} runs {msg}")
+            .context("progress bar template")?,
+    );
+
+    let mut runs: Vec<RunRecord> = Vec::new();
+    let mut virtual_wall = Duration::ZERO;
+    for scenario in Scenario::ALL {
+        for controller in &controllers {
+            bar.set_message(format!("{scenario} {} (virtual time)", controller.kind()));
+            let run = run_virtual(&setup, scenario, controller, DURATION_S)?;
+            virtual_wall += run.wall;
+            runs.push(RunRecord {
+                scenario,
+                controller: run.controller,
+                source: Source::Virtual,
+                telemetry_csv: run.telemetry_csv,
+                rows: run.rows,
+                summary: run.report.summary,
+            });
+            bar.inc(1);
+        }
+    }
+    if let Some(bins) = &hil_bins {
+        let hil = run_hil(&setup, &args.config, &controllers, bins, &mut |what| {
+            bar.set_message(format!("{what} (HIL, real time)"));
+            bar.inc(1);
+        })?;
+        runs.extend(hil);
+    }
+    bar.finish_and_clear();
+
+    let mut lines = Vec::new();
+    let papers = paper_lines();
+    for scenario in Scenario::ALL {
+        lines.extend(papers.iter().filter(|l| l.scenario == scenario).cloned());
+        lines.push(bound_line(&physical_bound(&setup, scenario)?));
+        for kind in ControllerKind::ALL {
+            for source in [Source::Virtual, Source::Hil] {
+                for run in runs.iter().filter(|r| {
+                    r.scenario == scenario && r.controller == kind && r.source == source
+                }) {
+                    lines.extend(summary_lines(scenario, kind, source, &run.summary));
+                }
+            }
+        }
+    }
+
+    let virtual_runs = per_source as f64;
+    let speed = (virtual_runs * DURATION_S) / virtual_wall.as_secs_f64().max(1e-9);
+    let mut intro = vec![
+        format!(
+            "The paper's two experiments on the emulated platform: a {} mm step in z and in y from the home pose at rest, {DURATION_S} s each, in deterministic virtual time (in process: plant-emulator's in-memory bus under the driver, the platform-ctl runner, a clock on the bus's virtual time){}.",
+            crate::scenario::STEP_MM,
+            if args.hil { ", and again through the real binaries over a pty in real time (HIL)" } else { "" }
+        ),
+        format!(
+            "Virtual time: {virtual_runs} runs of {DURATION_S} s took {:.2} s of wall time, {speed:.0} times faster than real time.",
+            virtual_wall.as_secs_f64()
+        ),
+    ];
+    intro.extend(controllers.iter().map(describe));
+    intro.push("bound: the fastest any controller could make the move, the leg with the largest length change driven open loop at full supply voltage from rest (plant of eqs. 9, 14-16).".to_owned());
+    let verdicts: Vec<String> = lines
+        .iter()
+        .filter(|l| {
+            l.controller == ControllerKind::Designed.name() && matches!(l.signal, Signal::Pose(_))
+        })
+        .map(|l| target_verdict(l.scenario, l))
+        .collect();
+    intro.extend(verdicts.iter().cloned());
+
+    let table = crate::report::table::render_text(&lines);
+    println!("{table}");
+    for v in &verdicts {
+        println!("{v}");
+    }
+    println!("{}", intro[1]);
+    let report = PaperReport { intro, lines, runs };
+    let written = write_report(&args.out, &report)?;
+    println!(
+        "report: {} ({} files)",
+        args.out.join(INDEX_HTML).display(),
+        written.len()
+    );
+    Ok(())
+}
