@@ -10,3 +10,4 @@ pub mod paper;
 pub mod record;
 pub mod report;
 pub mod scenario;
+pub mod virtual_speed;
