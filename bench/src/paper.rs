@@ -131,18 +131,22 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
 
     let virtual_runs = per_source as f64;
     let speed = (virtual_runs * DURATION_S) / virtual_wall.as_secs_f64().max(1e-9);
+    let speed_line = format!(
+        "Virtual time: {virtual_runs} runs of {DURATION_S} s took {:.2} s of wall time, {speed:.0} times faster than real time.",
+        virtual_wall.as_secs_f64()
+    );
     let mut intro = vec![
         format!(
             "The paper's two experiments on the emulated platform: a {} mm step in z and in y from the home pose at rest, {DURATION_S} s each, in deterministic virtual time (in process: plant-emulator's in-memory bus under the driver, the platform-ctl runner, a clock on the bus's virtual time){}.",
             crate::scenario::STEP_MM,
             if args.hil { ", and again through the real binaries over a pty in real time (HIL)" } else { "" }
         ),
-        format!(
-            "Virtual time: {virtual_runs} runs of {DURATION_S} s took {:.2} s of wall time, {speed:.0} times faster than real time.",
-            virtual_wall.as_secs_f64()
-        ),
+        speed_line.clone(),
     ];
     intro.extend(controllers.iter().map(describe));
+    if args.hil {
+        intro.push("HIL: each run spawns a fresh plant-emulator on a pty (--baud 115200) and runs platform-ctl run against it in real time. The CLI takes gains only from [control], so each run gets a config copy with its gains; and its --move has fixed leg limits, so the designed controller's planned move goes over as a --trajectory CSV, from which the CLI derives velocity feed-forward but no acceleration feed-forward: that, not the real-time link, is why designed overshoots more in HIL (the same CSV in virtual time overshoots as much).".to_owned());
+    }
     intro.push("bound: the fastest any controller could make the move, the leg with the largest length change driven open loop at full supply voltage from rest (plant of eqs. 9, 14-16).".to_owned());
     let verdicts: Vec<String> = lines
         .iter()
@@ -158,7 +162,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     for v in &verdicts {
         println!("{v}");
     }
-    println!("{}", intro[1]);
+    println!("{speed_line}");
     let report = PaperReport { intro, lines, runs };
     let written = write_report(&args.out, &report)?;
     println!(
