@@ -10,4 +10,5 @@ pub mod paper;
 pub mod record;
 pub mod report;
 pub mod scenario;
+pub mod soak;
 pub mod virtual_speed;

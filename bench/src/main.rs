@@ -26,6 +26,9 @@ enum Command {
     RecordStep(bench::record::RecordStepArgs),
     /// Achieved control-cycle rate and jitter on a link, beside its wire-time limit.
     LoopRate(bench::loop_rate::LoopRateArgs),
+    /// Driver transactions against the in-memory bus with seeded faults: every one a correct
+    /// value or a typed error, none silently wrong.
+    Soak(bench::soak::SoakArgs),
     /// Time the 10 s paper scenario in virtual time: how many times faster than real time.
     VirtualSpeed(bench::virtual_speed::VirtualSpeedArgs),
 }
@@ -48,6 +51,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
         Command::RecordStep(args) => bench::record::run_record_step(&args).map(drop),
         Command::LoopRate(args) => bench::loop_rate::run_loop_rate(&args).map(drop),
+        Command::Soak(args) => bench::soak::run_soak(&args).map(drop),
         Command::VirtualSpeed(args) => bench::virtual_speed::run_virtual_speed(&args).map(drop),
     }
 }

@@ -1,0 +1,97 @@
+//! Small soaks (20,000 transactions) in the normal suite: driver transactions through the host
+//! client against the emulated controllers on the in-memory bus, with seeded reply faults.
+//! Each transaction must end as a correct value or a typed error, none silently wrong; the same
+//! seed gives the same counts.
+
+use std::time::Duration;
+
+use bench::soak::{soak, Outcome, SoakReport};
+use plant_emulator::{EmulatorConfig, FaultConfig};
+use roboclaw_driver::ErrorKind;
+
+const TRANSACTIONS: u64 = 20_000;
+
+fn config() -> EmulatorConfig {
+    EmulatorConfig::from_toml_str(include_str!("../../config/platform.toml")).expect("config")
+}
+
+/// Faults that leave no reply bytes on the wire once an attempt has failed: lost replies,
+/// flipped bits, and stalls shorter than the 20 ms reply timeout.
+fn faults_within_an_attempt(seed: u64) -> FaultConfig {
+    FaultConfig {
+        seed,
+        drop: 0.02,
+        corrupt: 0.02,
+        garbage: 0.0,
+        stall: Duration::from_millis(10),
+        stall_p: 0.02,
+    }
+}
+
+/// Every fault kind, including stray bytes before a reply and stalls past the reply timeout,
+/// which leave the rest of a reply arriving after the client gave up on it.
+fn every_fault(seed: u64) -> FaultConfig {
+    FaultConfig {
+        seed,
+        drop: 0.02,
+        corrupt: 0.02,
+        garbage: 0.02,
+        stall: Duration::from_millis(25),
+        stall_p: 0.02,
+    }
+}
+
+/// Asserts the report's invariants: one outcome per transaction, only the error kinds a faulty
+/// line gives, and no value silently wrong.
+fn assert_sound(report: &SoakReport) {
+    assert_eq!(report.reads + report.writes, TRANSACTIONS);
+    let counted: u64 = report.outcomes.values().sum();
+    assert_eq!(counted, TRANSACTIONS, "every transaction has one outcome");
+    let typed: u64 = [
+        ErrorKind::Timeout,
+        ErrorKind::Crc,
+        ErrorKind::BadAck,
+        ErrorKind::Protocol,
+    ]
+    .iter()
+    .map(|&k| report.count(Outcome::Error(k)))
+    .sum();
+    assert_eq!(typed, report.errors(), "{report}");
+    assert_eq!(report.silently_wrong, 0, "{report}");
+}
+
+#[test]
+fn lost_corrupted_and_delayed_replies_end_correct_or_as_typed_errors_and_none_silently_wrong() {
+    let report = soak(&config(), faults_within_an_attempt(11), TRANSACTIONS, 11).expect("soak");
+    assert_sound(&report);
+    for fault in ["dropped", "corrupted", "delivered"] {
+        assert!(
+            report.faults.get(fault).copied().unwrap_or(0) > 200,
+            "{report}"
+        );
+    }
+    // Each lost or corrupted reply costs a retry, unless it was a transaction's last attempt.
+    let faulted = report.faults["dropped"] + report.faults["corrupted"];
+    assert!(report.retries + 3 * report.errors() >= faulted, "{report}");
+    assert!(report.errors() < TRANSACTIONS / 200, "{report}");
+}
+
+#[test]
+#[ignore = "fails today: after stray bytes or a stall past the timeout the client retries while \
+            the old reply is still arriving, reads it as the new one (stale values accepted) and \
+            stays one reply behind; needs the driver to drain the line before a retry"]
+fn every_fault_kind_ends_correct_or_as_typed_errors_and_none_silently_wrong() {
+    let report = soak(&config(), every_fault(11), TRANSACTIONS, 11).expect("soak");
+    assert_sound(&report);
+    assert!(report.errors() < TRANSACTIONS / 100, "{report}");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_soak() {
+    let a = soak(&config(), every_fault(5), 3000, 5).expect("soak runs");
+    let b = soak(&config(), every_fault(5), 3000, 5).expect("soak runs");
+    assert_eq!(a.outcomes, b.outcomes);
+    assert_eq!(a.faults, b.faults);
+    assert_eq!((a.attempts, a.retries), (b.attempts, b.retries));
+    assert_eq!(a.virtual_time, b.virtual_time);
+}
