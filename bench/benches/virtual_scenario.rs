@@ -16,7 +16,7 @@ fn paper_dz_scenario(c: &mut Criterion) {
     let designed = setup.designed().expect("designed gains");
     let mut group = c.benchmark_group("paper_dz_10s_virtual");
     group.sample_size(10);
-    group.measurement_time(Duration::from_secs(20));
+    group.measurement_time(Duration::from_secs(10));
     for (name, controller) in [("paper-fit", setup.paper_fit()), ("designed", designed)] {
         group.bench_function(name, |b| {
             b.iter(|| {

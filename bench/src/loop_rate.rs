@@ -337,10 +337,10 @@ impl std::fmt::Display for LoopRateReport {
         )?;
         writeln!(
             f,
-            "  achieved / limit {:.1} %; median cycle {:.3} ms over the wire time; the config's \
-             {} Hz loop leaves {:.3} ms of slack at the p99",
+            "  achieved / limit {:.1} %; median cycle less the reply wire time: {:.3} ms of \
+             turnaround (host, pty, emulator); the config's {} Hz loop leaves {:.3} ms at the p99",
             r.rate_hz / l.rate_hz * 100.0,
-            ms(r.median_s - l.cycle_s),
+            ms(r.median_s - l.reply_s()),
             self.control_rate_hz,
             ms(1.0 / self.control_rate_hz - r.p99_s)
         )
