@@ -11,8 +11,10 @@
 //! stamped at the moment the request finished going out (the transport's write returned,
 //! see [`Stamped`]), not when the reply was read: stamping at the reply would date each count
 //! by the reply's wire time (7 bytes, 0.6 ms at 115200 baud) and the step by the 1-byte ack,
-//! and that mismatch biases the fitted pole. The step row carries the count of the last read
-//! at rest: the leg is still there when the step starts, so it is the count at the step.
+//! and that 0.52 ms mismatch biases the fit: on the emulator's noisy steps it costs the paper
+//! method 0.7 % of a and the least-squares fit 22 % of k1 (the oscillation's phase moves).
+//! The step row carries the count of the last read at rest: the leg is still there when the
+//! step starts, so it is the count at the step.
 //!
 //! The core is generic over the [`Transport`] and the [`Clock`], so the same code records from
 //! hardware on wall time and from the emulator's in-memory bus in virtual time.

@@ -1,7 +1,7 @@
 //! `bench record-step`'s core over the emulator's in-memory bus in virtual time: what a record
 //! holds, that the motor is stopped on every path, and that both identification methods
 //! recover the emulated plant (eq. 16's constants, eq. 14's dead zone) from steps recorded
-//! through the driver's client with the plant's measurement noise on.
+//! through the driver's client with the plant's measurement noise and a speed ripple on.
 
 use std::time::Duration;
 
@@ -12,7 +12,8 @@ use bench::identify::{
 use bench::record::{Phase, RecordError, RecordErrorKind, Recorder, Recording, StepPlan};
 use bench::scenario::VirtualClock;
 use plant_emulator::{
-    Emulator, EmulatorConfig, FaultConfig, Faults, LegId, NoiseConfig, SimBus, VirtualTime, Wiring,
+    Emulator, EmulatorConfig, FaultConfig, Faults, LegId, NoiseConfig, RippleConfig, SimBus,
+    VirtualTime, Wiring,
 };
 use platform_ctl::Config;
 use roboclaw_driver::{ClientBuilder, Command, Transport, TransportError};
@@ -26,6 +27,13 @@ const REPLY_TIMEOUT: Duration = Duration::from_millis(20);
 const MID_STROKE_MM: f64 = 100.0;
 /// Measurement noise on the stroke, mm (about 2.5 encoder counts of eq. 8).
 const NOISE_STD_MM: f64 = 0.002;
+/// A steady speed ripple off eq. 9's frequency (25 Hz against ω/2π = 12.7 Hz), a fifth of the
+/// oscillation eq. 9 itself predicts (k1 = 0.049 mm/s per V): the disturbance the paper saw
+/// as "increased noise" on the steady oscillation.
+const RIPPLE: RippleConfig = RippleConfig {
+    mm_s_per_v: 0.01,
+    hz: 25.0,
+};
 /// Rest before each step, s.
 const REST_S: f64 = 0.05;
 /// One cmd 16 transaction (2-byte request, 7-byte reply) at 115200 baud, 10 bits a byte.
@@ -45,6 +53,13 @@ fn emulator_config(noise_std_mm: f64, seed: u64) -> EmulatorConfig {
     config
 }
 
+/// The same with the speed ripple on as well.
+fn disturbed_config(seed: u64) -> EmulatorConfig {
+    let mut config = emulator_config(NOISE_STD_MM, seed);
+    config.plant.plant.ripple = RIPPLE;
+    config
+}
+
 fn bus(config: &EmulatorConfig, faults: Faults) -> SimBus {
     let emulator = Emulator::new(config, Wiring::SharedBus, faults).expect("emulator");
     SimBus::new(emulator, VirtualTime::new(), BAUD).with_read_timeout(REPLY_TIMEOUT)
@@ -57,7 +72,11 @@ fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, Virtua
 
 /// Records one step of leg 1 on a fresh emulator; returns the recording and the bus after it.
 fn record(plan: &StepPlan, noise_std_mm: f64, seed: u64) -> (Recording, SimBus) {
-    let bus = bus(&emulator_config(noise_std_mm, seed), Faults::none());
+    record_on(plan, &emulator_config(noise_std_mm, seed))
+}
+
+fn record_on(plan: &StepPlan, config: &EmulatorConfig) -> (Recording, SimBus) {
+    let bus = bus(config, Faults::none());
     let time = bus.time().clone();
     let mut recorder = recorder(bus, time);
     let recording = recorder.record(plan).expect("recording");
@@ -256,13 +275,14 @@ const STEPS: [(f64, f64); 6] = [
     (12.0, 1.45),
 ];
 
-fn noisy_records() -> Vec<StepRecord> {
+/// The paper's six steps recorded with noise and ripple on, each on a fresh emulator.
+fn disturbed_records() -> Vec<StepRecord> {
     STEPS
         .iter()
         .enumerate()
         .map(|(i, &(voltage_v, duration_s))| {
-            let (recording, bus) =
-                record(&plan(voltage_v, duration_s), NOISE_STD_MM, 100 + i as u64);
+            let config = disturbed_config(100 + i as u64);
+            let (recording, bus) = record_on(&plan(voltage_v, duration_s), &config);
             assert!(
                 !recording.travel_limited,
                 "{voltage_v} V hit the travel limit"
@@ -339,8 +359,8 @@ fn errors(id: &Identified) -> String {
 }
 
 #[test]
-fn both_methods_recover_the_emulated_plant_from_noisy_recorded_steps() {
-    let records = noisy_records();
+fn both_methods_recover_the_emulated_plant_from_steps_recorded_with_noise_and_ripple() {
+    let records = disturbed_records();
     let options = options();
     let paper = identify_paper_with(&records, &options).expect("paper method");
     let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
@@ -350,4 +370,28 @@ fn both_methods_recover_the_emulated_plant_from_noisy_recorded_steps() {
     println!("  {}", errors(&fitted));
     assert_recovers_the_emulated_plant(&paper);
     assert_recovers_the_emulated_plant(&fitted);
+}
+
+#[test]
+fn stamping_readings_at_their_reply_instead_would_bias_the_fitted_k1() {
+    // What the recorder avoids: dating each count by its reply's arrival (7 bytes after the
+    // request) and the step by its ack (1 byte after) shifts every reading 6 byte times late
+    // against the step. The least-squares fit then misplaces the oscillation's phase and
+    // loses far more than 3 % of k1.
+    let shift_s = 6.0 * 10.0 / f64::from(BAUD);
+    let records: Vec<StepRecord> = disturbed_records()
+        .into_iter()
+        .map(|mut record| {
+            let step = record.step().expect("one step").index;
+            for sample in &mut record.samples[step + 1..] {
+                sample.t_s += shift_s;
+            }
+            record
+        })
+        .collect();
+    let options = options();
+    let paper = identify_paper_with(&records, &options).expect("paper method");
+    let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
+    let k1_error = (fitted.plant.k1 - PlantModel::paper().k1).abs() / PlantModel::paper().k1;
+    assert!(k1_error > 0.1, "k1 error {:.2} %", k1_error * 100.0);
 }
