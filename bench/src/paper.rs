@@ -6,13 +6,15 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressStyle};
+use platform_ctl::trajectory::CsvTrajectory;
 
 use crate::bound::physical_bound;
-use crate::hil::{locate_binaries, run_hil};
+use crate::hil::{locate_binaries, run_hil, trajectory_csv};
 use crate::report::table::{bound_line, paper_lines, summary_lines, Line, Signal, Source};
 use crate::report::{write_report, PaperReport, RunRecord, INDEX_HTML};
 use crate::scenario::{
-    run_virtual, Controller, ControllerKind, Scenario, Setup, DESIGNED_PEAK_SHARE, DURATION_S,
+    run_virtual, run_virtual_with, Controller, ControllerKind, Scenario, Setup,
+    DESIGNED_PEAK_SHARE, DURATION_S,
 };
 
 /// The designed controller's 2 % settling target, s.
@@ -105,6 +107,26 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         }
     }
     if let Some(bins) = &hil_bins {
+        // The designed move replayed in virtual time from the very CSV the CLI gets, so the
+        // table shows what the real-time link changes and what the trajectory form does.
+        for scenario in Scenario::ALL {
+            for controller in controllers
+                .iter()
+                .filter(|c| c.kind() == ControllerKind::Designed)
+            {
+                let (planned, options) = setup.plan(scenario, controller, DURATION_S)?;
+                let csv = CsvTrajectory::from_reader(trajectory_csv(planned.as_ref()).as_bytes())?;
+                let run = run_virtual_with(&setup, scenario, controller.kind(), &csv, &options)?;
+                runs.push(RunRecord {
+                    scenario,
+                    controller: run.controller,
+                    source: Source::VirtualCli,
+                    telemetry_csv: run.telemetry_csv,
+                    rows: run.rows,
+                    summary: run.report.summary,
+                });
+            }
+        }
         let hil = run_hil(&setup, &args.config, &controllers, bins, &mut |what| {
             bar.set_message(format!("{what} (HIL, real time)"));
             bar.inc(1);
@@ -119,7 +141,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         lines.extend(papers.iter().filter(|l| l.scenario == scenario).cloned());
         lines.push(bound_line(&physical_bound(&setup, scenario)?));
         for kind in ControllerKind::ALL {
-            for source in [Source::Virtual, Source::Hil] {
+            for source in [Source::Virtual, Source::VirtualCli, Source::Hil] {
                 for run in runs.iter().filter(|r| {
                     r.scenario == scenario && r.controller == kind && r.source == source
                 }) {
@@ -145,7 +167,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     ];
     intro.extend(controllers.iter().map(describe));
     if args.hil {
-        intro.push("HIL: each run spawns a fresh plant-emulator on a pty (--baud 115200) and runs platform-ctl run against it in real time. The CLI takes gains only from [control], so each run gets a config copy with its gains; and its --move has fixed leg limits, so the designed controller's planned move goes over as a --trajectory CSV, from which the CLI derives velocity feed-forward but no acceleration feed-forward: that, not the real-time link, is why designed overshoots more in HIL (the same CSV in virtual time overshoots as much).".to_owned());
+        intro.push("HIL: each run spawns a fresh plant-emulator on a pty (--baud 115200) and runs platform-ctl run against it in real time. The CLI takes gains only from [control], so each run gets a config copy with its gains; and its --move has fixed leg limits, so the designed controller's planned move goes over as a --trajectory CSV, from which the CLI derives velocity feed-forward but no acceleration feed-forward. The virtual-csv rows replay that same CSV in virtual time: designed overshoots more in HIL because of the trajectory form, not because of the real-time link.".to_owned());
     }
     intro.push("bound: the fastest any controller could make the move, the leg with the largest length change driven open loop at full supply voltage from rest (plant of eqs. 9, 14-16).".to_owned());
     let verdicts: Vec<String> = lines

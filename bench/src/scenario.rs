@@ -417,8 +417,26 @@ pub fn run_virtual(
     controller: &Controller,
     duration_s: f64,
 ) -> Result<ScenarioRun, ScenarioError> {
-    let started = Instant::now();
     let (trajectory, options) = setup.plan(scenario, controller, duration_s)?;
+    run_virtual_with(
+        setup,
+        scenario,
+        controller.kind(),
+        trajectory.as_ref(),
+        &options,
+    )
+}
+
+/// Runs `trajectory` with `options` on the in-memory bus in virtual time, labelled as
+/// `scenario` and `controller` (e.g. a planned move replayed from the CSV the CLI gets).
+pub fn run_virtual_with(
+    setup: &Setup,
+    scenario: Scenario,
+    controller: ControllerKind,
+    trajectory: &dyn Trajectory,
+    options: &RunOptions,
+) -> Result<ScenarioRun, ScenarioError> {
+    let started = Instant::now();
     let emulator = Emulator::new(&setup.emulator, Wiring::SharedBus, Faults::none())?;
     let time = VirtualTime::new();
     let link = &setup.config.link;
@@ -436,15 +454,15 @@ pub fn run_virtual(
         &setup.config,
         &mut bus,
         &mut clock,
-        trajectory.as_ref(),
-        &options,
+        trajectory,
+        options,
         &mut telemetry,
         &never,
     )?;
     if let platform_ctl::Outcome::Stopped(reason) = &report.outcome {
         return Err(ScenarioError::Stopped {
             scenario,
-            controller: controller.kind(),
+            controller,
             reason: reason.to_string(),
         });
     }
@@ -452,7 +470,7 @@ pub fn run_virtual(
     let rows = read_all(telemetry_csv.as_slice())?;
     Ok(ScenarioRun {
         scenario,
-        controller: controller.kind(),
+        controller,
         telemetry_csv,
         rows,
         report,
