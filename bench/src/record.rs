@@ -129,6 +129,10 @@ pub struct StepPlan {
     pub max_travel_mm: Option<f64>,
     /// Serial timeout armed (cmd 14) before the first command, or `None` to leave it.
     pub serial_timeout: Option<Duration>,
+    /// Encoder reads in a row that may fail (after the client's retries) before the record
+    /// fails: one lost reading is weather and only leaves a longer gap between two rows, a
+    /// streak is a dead link (the control loop's rule, DESIGN §8).
+    pub max_failed_reads: u32,
 }
 
 impl StepPlan {
@@ -155,6 +159,7 @@ impl StepPlan {
             mm_per_count: config.actuator.mm_per_count,
             max_travel_mm: Some(DEFAULT_MAX_TRAVEL_MM),
             serial_timeout: Some(Duration::from_millis(config.safety.serial_timeout_ms)),
+            max_failed_reads: config.safety.max_failed_cycles,
         };
         plan.validate()?;
         Ok(plan)
@@ -186,6 +191,9 @@ impl StepPlan {
         }
         if !(self.mm_per_count.is_finite() && self.mm_per_count > 0.0) {
             return invalid("mm_per_count", self.mm_per_count, "> 0");
+        }
+        if self.max_failed_reads == 0 {
+            return invalid("max_failed_reads", 0.0, ">= 1");
         }
         if let Some(travel) = self.max_travel_mm {
             if !(travel.is_finite() && travel > 0.0) {
@@ -219,9 +227,12 @@ pub struct Recording {
     pub record: StepRecord,
     /// The record ended before its duration because the leg reached the travel limit.
     pub travel_limited: bool,
-    /// Spread (largest less smallest) of the counts read at rest: well above the noise means
-    /// the leg was still coasting from an earlier move, and the rest was too short.
+    /// Spread (largest less smallest) of the counts read over the second half of the rest:
+    /// well above the noise means the leg was still coasting from an earlier move when the
+    /// step began, and the rest was too short.
     pub rest_spread_counts: i64,
+    /// Encoder reads that failed after the client's retries (each left a gap in the rows).
+    pub failed_reads: u64,
     /// The client's transaction counters over the recording.
     pub stats: Stats,
 }
@@ -328,6 +339,7 @@ impl RecordError {
 #[derive(Debug)]
 pub struct Recorder<T, C> {
     client: Client<Stamped<T, C>>,
+    failed_reads: u64,
 }
 
 impl<T: Transport, C: Clock> Recorder<T, C> {
@@ -335,6 +347,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
     pub fn new(builder: ClientBuilder, transport: T, clock: C) -> Self {
         Self {
             client: builder.build(Stamped::new(transport, clock)),
+            failed_reads: 0,
         }
     }
 
@@ -357,6 +370,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
     pub fn record(&mut self, plan: &StepPlan) -> Result<Recording, RecordError> {
         plan.validate()?;
         let before = self.client.stats();
+        self.failed_reads = 0;
         let outcome = self.run(plan);
         let stop = self.duty(plan, 0).map_err(|source| (Phase::Stop, source));
         let (record, travel_limited) = match (outcome, stop) {
@@ -371,12 +385,17 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
             }
         };
         let after = self.client.stats();
-        let rest = record.samples.iter().take_while(|s| s.voltage_v == 0.0);
+        let rest = record
+            .samples
+            .iter()
+            .take_while(|s| s.voltage_v == 0.0)
+            .filter(|s| s.t_s >= plan.rest_s / 2.0);
         let (low, high) = rest.fold((i64::MAX, i64::MIN), |(lo, hi), s| {
             (lo.min(i64::from(s.count)), hi.max(i64::from(s.count)))
         });
         Ok(Recording {
             rest_spread_counts: high.saturating_sub(low).max(0),
+            failed_reads: self.failed_reads,
             record,
             travel_limited,
             stats: Stats {
@@ -476,16 +495,28 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
     }
 
     /// Reads the plan's encoder: seconds since `origin` and the count.
+    /// A failed read is counted and tried again, up to the plan's streak.
     fn read(&mut self, plan: &StepPlan, origin: Duration) -> Result<(f64, i32), RecordError> {
-        let reading = match plan.channel {
-            Channel::M1 => self.client.read_encoder_m1(plan.address),
-            Channel::M2 => self.client.read_encoder_m2(plan.address),
-        };
-        let (count, _status) = reading.map_err(|source| RecordError::Link {
-            phase: Phase::Read,
-            source,
-        })?;
-        Ok((seconds_since(origin, self.stamp()), count))
+        let mut streak = 0;
+        loop {
+            let reading = match plan.channel {
+                Channel::M1 => self.client.read_encoder_m1(plan.address),
+                Channel::M2 => self.client.read_encoder_m2(plan.address),
+            };
+            match reading {
+                Ok((count, _status)) => return Ok((seconds_since(origin, self.stamp()), count)),
+                Err(source) => {
+                    self.failed_reads += 1;
+                    streak += 1;
+                    if streak >= plan.max_failed_reads {
+                        return Err(RecordError::Link {
+                            phase: Phase::Read,
+                            source,
+                        });
+                    }
+                }
+            }
+        }
     }
 
     /// When the last request went out: after a transaction that succeeded, its own.
@@ -567,8 +598,8 @@ pub fn run_record_step(args: &RecordStepArgs) -> anyhow::Result<Recording> {
     let spread_mm = recording.rest_spread_counts as f64 * plan.mm_per_count;
     if spread_mm > REST_DRIFT_WARN_MM {
         eprintln!(
-            "bench: warning: the leg moved {spread_mm:.3} mm during the rest: it was not at \
-             rest when the step began; give a longer --rest-s"
+            "bench: warning: the leg moved {spread_mm:.3} mm in the second half of the rest: it \
+             was not at rest when the step began; give a longer --rest-s"
         );
     }
     Ok(recording)
@@ -579,7 +610,7 @@ pub fn summary(recording: &Recording, plan: &StepPlan) -> String {
     let samples = &recording.record.samples;
     let step = samples.iter().position(|s| s.voltage_v != 0.0);
     let mut lines = vec![format!(
-        "{}: {} rows ({} at rest, spread {} counts)",
+        "{}: {} rows ({} at rest, spread {} counts over its second half)",
         recording.record.name,
         samples.len(),
         step.unwrap_or(samples.len()),
@@ -609,8 +640,8 @@ pub fn summary(recording: &Recording, plan: &StepPlan) -> String {
     }
     let s = recording.stats;
     lines.push(format!(
-        "  link: {} transactions, {} retries, {} failed",
-        s.transactions, s.retries, s.failures
+        "  link: {} transactions, {} retries, {} failed ({} of them encoder reads, skipped)",
+        s.transactions, s.retries, s.failures, recording.failed_reads
     ));
     lines.push(String::new());
     lines.join("\n")

@@ -139,6 +139,16 @@ fn a_leg_still_coasting_from_an_earlier_step_shows_in_the_rest_spread() {
         spread_mm > bench::record::REST_DRIFT_WARN_MM,
         "spread {spread_mm} mm"
     );
+    // A second's rest lets it stop: the coast happens in the first half, which is not judged.
+    let mut rested = plan(-5.0, 0.2);
+    rested.rest_s = 1.0;
+    recorder.record(&plan(12.0, 0.5)).expect("third step");
+    let fourth = recorder.record(&rested).expect("fourth step");
+    let spread_mm = fourth.rest_spread_counts as f64 * 0.000813;
+    assert!(
+        spread_mm < bench::record::REST_DRIFT_WARN_MM,
+        "spread {spread_mm} mm"
+    );
 }
 
 #[test]
@@ -200,17 +210,30 @@ fn a_voltage_beyond_the_supply_is_refused_before_anything_is_sent() {
     assert_eq!(recorder.transport().reply_counts(), (0, 0));
 }
 
-/// The in-memory bus with encoder reads swallowed after `cut_after` of virtual time: the
-/// controller never hears them, so they time out, while duty commands still go through.
+/// The in-memory bus with encoder reads swallowed from `cut_from` to `cut_until` of virtual
+/// time: the controller never hears them, so they time out, while duty commands still go
+/// through.
 struct ReadsCut {
     bus: SimBus,
-    cut_after: Duration,
+    cut_from: Duration,
+    cut_until: Duration,
+}
+
+impl ReadsCut {
+    fn new(cut_from: Duration, cut_until: Duration) -> Self {
+        Self {
+            bus: bus(&emulator_config(0.0, 0), Faults::none()),
+            cut_from,
+            cut_until,
+        }
+    }
 }
 
 impl Transport for ReadsCut {
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         let is_read = bytes.get(1) == Some(&(Command::ReadEncoderM1 as u8));
-        if is_read && self.bus.time().now() > self.cut_after {
+        let now = self.bus.time().now();
+        if is_read && now > self.cut_from && now < self.cut_until {
             return Ok(());
         }
         self.bus.write_all(bytes)
@@ -224,13 +247,28 @@ impl Transport for ReadsCut {
 }
 
 #[test]
+fn one_lost_reading_leaves_a_gap_in_the_rows_and_the_record_goes_on() {
+    // 50 ms without replies: one read's three attempts (20 ms each) fail, the next succeeds.
+    let cut = ReadsCut::new(Duration::from_millis(200), Duration::from_millis(250));
+    let time = cut.bus.time().clone();
+    let mut recorder = recorder(cut, time);
+    let recording = recorder.record(&plan(10.0, 0.5)).expect("recording");
+    assert_eq!(recording.failed_reads, 1);
+    assert_eq!(recording.stats.failures, 1);
+    let samples = &recording.record.samples;
+    let widest = samples
+        .windows(2)
+        .map(|w| w[1].t_s - w[0].t_s)
+        .fold(0.0, f64::max);
+    assert!((0.06..0.062).contains(&widest), "widest gap {widest} s");
+    assert!(recording.record.step().is_ok());
+    assert_eq!(leg_1_voltage(&recorder.transport().bus), 0.0);
+}
+
+#[test]
 fn a_link_failure_mid_step_stops_the_motor_and_names_the_read() {
-    let bus = bus(&emulator_config(0.0, 0), Faults::none());
-    let time = bus.time().clone();
-    let cut = ReadsCut {
-        bus,
-        cut_after: Duration::from_millis(200),
-    };
+    let cut = ReadsCut::new(Duration::from_millis(200), Duration::MAX);
+    let time = cut.bus.time().clone();
     let mut recorder = recorder(cut, time);
     let err = recorder.record(&plan(10.0, 1.0)).unwrap_err();
     assert_eq!(err.kind(), RecordErrorKind::Link);
