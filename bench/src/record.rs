@@ -284,12 +284,14 @@ pub enum RecordError {
         requirement: &'static str,
     },
     /// A transaction failed after its retries.
-    #[error("{phase}: {source}")]
+    // Not named `source`: the message already carries it, and a chained report (`{:#}`)
+    // would print it twice.
+    #[error("{phase}: {error}")]
     Link {
         /// What was being done.
         phase: Phase,
         /// The driver's error.
-        source: roboclaw_driver::Error,
+        error: roboclaw_driver::Error,
     },
     /// The clock did not move forward between two readings, so they cannot be told apart.
     #[error("time did not increase between readings ({previous_s} s, then {now_s} s)")]
@@ -375,7 +377,12 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
         let stop = self.duty(plan, 0).map_err(|source| (Phase::Stop, source));
         let (record, travel_limited) = match (outcome, stop) {
             (Ok(done), Ok(_)) => done,
-            (Ok(_), Err((phase, source))) => return Err(RecordError::Link { phase, source }),
+            (Ok(_), Err((phase, source))) => {
+                return Err(RecordError::Link {
+                    phase,
+                    error: source,
+                })
+            }
             (Err(cause), Ok(_)) => return Err(cause),
             (Err(cause), Err((_, stop))) => {
                 return Err(RecordError::NotStopped {
@@ -414,12 +421,12 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
                 .set_serial_timeout(plan.address, timeout)
                 .map_err(|source| RecordError::Link {
                     phase: Phase::Arm,
-                    source,
+                    error: source,
                 })?;
         }
         let origin = self.duty(plan, 0).map_err(|source| RecordError::Link {
             phase: Phase::Rest,
-            source,
+            error: source,
         })?;
         let mut samples: Vec<Sample> = Vec::new();
 
@@ -445,7 +452,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
             .duty(plan, plan.duty())
             .map_err(|source| RecordError::Link {
                 phase: Phase::Step,
-                source,
+                error: source,
             })?;
         let t_step = seconds_since(origin, step_at);
         let voltage_v = plan.applied_voltage_v();
@@ -511,7 +518,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
                     if streak >= plan.max_failed_reads {
                         return Err(RecordError::Link {
                             phase: Phase::Read,
-                            source,
+                            error: source,
                         });
                     }
                 }
