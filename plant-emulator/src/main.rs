@@ -41,7 +41,8 @@ struct Args {
     /// One pty per controller, in config order, linked at these comma-separated paths.
     #[arg(long, value_delimiter = ',')]
     links: Vec<PathBuf>,
-    /// Delay each reply by its wire time at this baud (10 bits per byte); off by default.
+    /// Delay each reply by the request's and its own wire time at this baud (10 bits per
+    /// byte), as on a real serial link; off by default.
     #[arg(long)]
     baud: Option<u32>,
     /// Extra delay before each reply, µs (with or without --baud).
@@ -225,7 +226,11 @@ fn serve(
                     match nix::unistd::read(&pty.master, &mut buf) {
                         Ok(0) | Err(Errno::EAGAIN) | Err(Errno::EIO) => break,
                         Ok(n) => {
-                            let arrived = Instant::now();
+                            // A pty hands the request over at once; on a real link its last
+                            // byte lands its wire time after the host wrote it, and only then
+                            // can the controller act and answer.
+                            let arrived = Instant::now()
+                                + baud.map_or(Duration::ZERO, |(b, _)| wire_time(n, b));
                             let replies = emulator.feed(link, &buf[..n], arrived - start)?;
                             schedule(pty, replies, arrived, baud, latency);
                         }
@@ -243,7 +248,7 @@ fn serve(
 }
 
 /// Queues replies: all at once without --baud (after --latency-us), else each byte at its wire
-/// time after the latency; a stall adds its pause.
+/// time after the request's own wire time and the latency; a stall adds its pause.
 fn schedule(
     pty: &mut Pty,
     replies: Vec<OutFrame>,

@@ -143,12 +143,13 @@ fn baud_delays_each_reply_by_its_wire_time() {
     ]);
     let mut port = open(&link);
     let start = Instant::now();
-    // 30 bytes of version reply at 2400 baud: 125 ms of wire time, plus 2 ms of latency.
+    // 2 request bytes and 30 bytes of version reply at 2400 baud: 133.3 ms of wire time,
+    // plus 2 ms of latency.
     let reply = common::exchange(&mut port, &[0x80, 0x15]);
     let took = start.elapsed();
     assert_eq!(reply.len(), 30);
     assert!(
-        took >= Duration::from_millis(127),
+        took >= Duration::from_micros(135_300),
         "reply came after {took:?}"
     );
     assert!(emu.terminate());
