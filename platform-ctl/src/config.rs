@@ -1,8 +1,9 @@
 //! The platform description read from `config/platform.toml`, validated once at load.
 //!
 //! Degrees appear only here: [`Config::dimensions`] hands the geometry its half-angles in
-//! radians. Sections this crate does not read (`[plant]` belongs to the emulator) are ignored;
-//! unknown keys inside the sections it reads are errors, so typos are caught.
+//! radians. Sections this crate does not read are ignored; unknown keys inside the sections it
+//! reads are errors, so typos are caught. `[plant]` is shared with the emulator: this crate reads
+//! only the identified model in it (a, omega, k1, k2) and ignores the emulator's other keys.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -11,6 +12,7 @@ use encoder_io::{Calibration, Channel};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::control::ActuatorModel;
 use crate::geometry::{Dimensions, Geometry};
 use crate::pose::LEGS;
 
@@ -117,6 +119,40 @@ pub struct SafetyConfig {
     pub serial_timeout_ms: u64,
 }
 
+/// The identified actuator model in `[plant]` (eqs. 9, 16), as design and feed-forward use it.
+///
+/// Not `deny_unknown_fields`: the rest of `[plant]` (sub-step, power-up stroke, current
+/// estimate, disturbances) belongs to the emulator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlantModelConfig {
+    /// Pole of the first-order velocity part, 1/s.
+    pub a: f64,
+    /// Natural frequency of the undamped second-order part, rad/s.
+    pub omega: f64,
+    /// Gain of the second-order part, mm/s per V.
+    pub k1: f64,
+    /// Gain of the first-order part, mm/s² per V.
+    pub k2: f64,
+}
+
+/// Where the actuator model used for design and feed-forward comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelSource {
+    /// The config's `[plant]` section.
+    PlantSection,
+    /// Eq. 16's constants, because the config has no `[plant]` section.
+    PaperFallback,
+}
+
+impl fmt::Display for ModelSource {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::PlantSection => "the config's [plant] section",
+            Self::PaperFallback => "eq. 16's constants (the config has no [plant] section)",
+        })
+    }
+}
+
 /// The sections of `platform.toml` that platform-ctl reads.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Config {
@@ -132,6 +168,9 @@ pub struct Config {
     pub control: ControlConfig,
     /// `[safety]`.
     pub safety: SafetyConfig,
+    /// The identified model of `[plant]`; `None` when the section is absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantModelConfig>,
 }
 
 /// Where a leg's motor and encoder are: which controller, which channel.
@@ -272,6 +311,7 @@ impl Config {
         self.validate_link()?;
         self.validate_control()?;
         self.validate_safety()?;
+        self.validate_plant()?;
         self.validate_home_pose()
     }
 
@@ -465,6 +505,17 @@ impl Config {
         Ok(())
     }
 
+    fn validate_plant(&self) -> Result<(), ConfigError> {
+        let Some(p) = &self.plant else {
+            return Ok(());
+        };
+        check("plant.a", p.a, p.a > 0.0, "> 0")?;
+        check("plant.omega", p.omega, p.omega > 0.0, "> 0")?;
+        check("plant.k1", p.k1, p.k1 >= 0.0, ">= 0")?;
+        // The feed-forward divides by k2 and the design needs a plant that answers.
+        check("plant.k2", p.k2, p.k2 > 0.0, "> 0")
+    }
+
     fn validate_home_pose(&self) -> Result<(), ConfigError> {
         let geometry = self.geometry()?;
         geometry.strokes(&geometry.home_pose()).map_err(|e| {
@@ -502,6 +553,29 @@ impl Config {
             };
             ConfigError::invalid(key, e.requirement)
         })
+    }
+
+    /// The actuator model for design and feed-forward: `[plant]`'s a, omega, k1, k2, or eq. 16's
+    /// constants when the config has no `[plant]` section (see [`Config::model_source`]).
+    pub fn actuator_model(&self) -> ActuatorModel {
+        match &self.plant {
+            Some(p) => ActuatorModel {
+                a: p.a,
+                k2: p.k2,
+                k1: p.k1,
+                omega: p.omega,
+            },
+            None => ActuatorModel::paper(),
+        }
+    }
+
+    /// Where [`Config::actuator_model`] comes from.
+    pub fn model_source(&self) -> ModelSource {
+        if self.plant.is_some() {
+            ModelSource::PlantSection
+        } else {
+            ModelSource::PaperFallback
+        }
     }
 
     /// The calibration line of eq. 8 from `[actuator]`.
@@ -924,6 +998,60 @@ mod tests {
             "max_missed_deadlines = 0",
         ));
         assert_eq!(key, "safety.max_missed_deadlines");
+    }
+
+    /// The shipped config without its `[plant]` section.
+    fn without_plant() -> String {
+        let text = shipped_text();
+        let start = text.find("[plant]").unwrap();
+        let end = text.find("[[controllers]]").unwrap();
+        format!("{}{}", &text[..start], &text[end..])
+    }
+
+    #[test]
+    fn the_model_comes_from_plant_and_the_emulators_keys_there_are_ignored() {
+        // [plant] also holds substep_us, power_up_stroke_mm, ... which are the emulator's.
+        let text = edited("\na = 12.79", "\na = 10.5");
+        let config = Config::from_toml_str(&text).unwrap();
+        assert_eq!(config.model_source(), ModelSource::PlantSection);
+        let m = config.actuator_model();
+        assert_eq!(
+            (m.a, m.k2, m.k1, m.omega),
+            (10.5, 74.75, 0.04879575, 79.96249)
+        );
+    }
+
+    #[test]
+    fn without_a_plant_section_the_model_falls_back_to_eq_16_and_says_so() {
+        let config = Config::from_toml_str(&without_plant()).unwrap();
+        assert_eq!(config.plant, None);
+        assert_eq!(config.model_source(), ModelSource::PaperFallback);
+        assert_eq!(config.actuator_model(), ActuatorModel::paper());
+        assert!(config
+            .model_source()
+            .to_string()
+            .contains("no [plant] section"));
+    }
+
+    #[test]
+    fn a_malformed_plant_value_is_an_error_naming_its_key() {
+        let err = Config::from_toml_str(&edited("\nk2 = 74.75", "\nk2 = \"fast\"")).unwrap_err();
+        assert_eq!(err.kind(), ConfigErrorKind::Parse);
+        assert!(err.to_string().contains("k2"), "{err}");
+        let err = Config::from_toml_str(&edited("\nk1 = 0.04879575", "\n")).unwrap_err();
+        assert_eq!(err.kind(), ConfigErrorKind::Parse);
+        assert!(
+            err.to_string().contains("k1"),
+            "a missing key is named: {err}"
+        );
+        for (from, to, want) in [
+            ("\na = 12.79", "\na = 0.0", "plant.a"),
+            ("\nomega = 79.96249", "\nomega = -1.0", "plant.omega"),
+            ("\nk1 = 0.04879575", "\nk1 = -0.1", "plant.k1"),
+            ("\nk2 = 74.75", "\nk2 = nan", "plant.k2"),
+        ] {
+            assert_eq!(invalid_key(&edited(from, to)).0, want);
+        }
     }
 
     #[test]

@@ -7,6 +7,7 @@ pub mod bus;
 pub mod clock;
 pub mod config;
 pub mod control;
+pub mod designed;
 pub mod geometry;
 pub mod homing;
 pub mod kinematics;
@@ -21,7 +22,8 @@ pub mod trajectory;
 
 pub use bus::{BusError, BusErrorKind, ClientBus, LegBus, PortsBus};
 pub use clock::{Clock, WallClock};
-pub use config::{Config, ConfigError, ConfigErrorKind, LegChannel};
+pub use config::{Config, ConfigError, ConfigErrorKind, LegChannel, ModelSource};
+pub use designed::{DesignError, DesignErrorKind, DesignedController};
 pub use geometry::{Dimensions, Geometry, GeometryError};
 pub use kinematics::{
     FkError, FkErrorKind, FkOptions, FkSolution, IkError, IkErrorKind, StrokeLimit,

@@ -15,8 +15,8 @@ use platform_ctl::homing::{home, HomingOptions};
 use platform_ctl::scenario::MOVE_LIMITS;
 use platform_ctl::trajectory::Trajectory;
 use platform_ctl::{
-    run, ClientBus, Config, LegBus, PortsBus, Pose, RunOptions, TelemetryWriter, TrajectorySpec,
-    WallClock,
+    run, ClientBus, Config, DesignedController, GainSource, Geometry, LegBus, LegLimits,
+    ModelSource, PortsBus, Pose, RunOptions, TelemetryWriter, TrajectorySpec, WallClock,
 };
 use roboclaw_driver::Client;
 use serde_json::json;
@@ -148,32 +148,114 @@ fn interrupt_flag() -> Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
-fn trajectory_of(args: &cli::RunArgs, config: &Config) -> Result<Box<dyn Trajectory>> {
-    let spec = if let Some(step) = &args.step {
-        TrajectorySpec::Step {
-            delta: cli::parse_step(step)?,
+/// The target pose of `--step` or `--move`, from the home pose.
+fn target_of(args: &cli::RunArgs, home: &Pose) -> Result<Option<Pose>> {
+    if let Some(step) = &args.step {
+        let delta = cli::parse_step(step)?;
+        let mut to = home.to_array();
+        for (t, d) in to.iter_mut().zip(delta) {
+            *t += d;
         }
-    } else if let Some(path) = &args.trajectory {
-        TrajectorySpec::Csv(path.clone())
+        Ok(Some(Pose::from_array(to)))
     } else if let Some(target) = &args.move_to {
-        TrajectorySpec::Move {
-            to: cli::parse_pose(target)?,
-            limits: MOVE_LIMITS,
-        }
+        Ok(Some(cli::parse_pose(target)?))
     } else {
-        bail!("run needs one of --step, --trajectory or --move")
+        Ok(None)
+    }
+}
+
+/// `defaults` with `--max-speed` and `--max-accel` applied.
+fn limits_of(args: &cli::RunArgs, defaults: LegLimits) -> Result<LegLimits> {
+    let mut limits = defaults;
+    for (flag, given, slot) in [
+        ("--max-speed", args.max_speed, &mut limits.max_speed),
+        ("--max-accel", args.max_accel, &mut limits.max_acceleration),
+    ] {
+        if let Some(v) = given {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{flag} {v} must be a positive number");
+            }
+            *slot = v;
+        }
+    }
+    Ok(limits)
+}
+
+/// The trajectory and options of a run, as the gains and the trajectory flags ask.
+fn plan_of(args: &cli::RunArgs, config: &Config) -> Result<(Box<dyn Trajectory>, RunOptions)> {
+    let geometry = config.geometry()?;
+    let home = geometry.home_pose();
+    let target = target_of(args, &home)?;
+    let planned = target.is_some() && (args.gains == cli::Gains::Designed || args.step.is_none());
+    if !planned && (args.max_speed.is_some() || args.max_accel.is_some()) {
+        bail!("--max-speed and --max-accel limit a planned move: use --move, or --step with --gains designed");
+    }
+    if args.step.is_none() && args.trajectory.is_none() && args.move_to.is_none() {
+        bail!("run needs one of --step, --trajectory or --move");
+    }
+    match args.gains {
+        cli::Gains::Designed => {
+            let designed = DesignedController::for_config(config)?;
+            let designed = designed.with_limits(limits_of(args, designed.limits)?);
+            if designed.model_source == ModelSource::PaperFallback {
+                tracing::warn!("the config has no [plant] section: the designed controller uses eq. 16's constants");
+            }
+            let g = designed.gains;
+            println!(
+                "designed: kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm on the model of {}",
+                g.kp, g.ki, g.kd, designed.model_source
+            );
+            match target {
+                Some(to) => {
+                    let (plan, options) = designed
+                        .plan_run(&geometry, home, to, args.duration)
+                        .context("trajectory")?;
+                    println!(
+                        "planned move of {:.3} s, peak leg speed {:.1} mm/s and acceleration {:.0} mm/s², velocity and acceleration feed-forward",
+                        plan.move_duration(),
+                        designed.limits.max_speed,
+                        designed.limits.max_acceleration
+                    );
+                    Ok((Box::new(plan), options))
+                }
+                None => Ok((
+                    csv_trajectory(args, &geometry)?,
+                    designed.run_options(args.duration)?,
+                )),
+            }
+        }
+        cli::Gains::Config => {
+            let options = RunOptions::new(config, args.duration, GainSource::Config)?;
+            let spec = if let Some(step) = &args.step {
+                TrajectorySpec::Step {
+                    delta: cli::parse_step(step)?,
+                }
+            } else if let Some(to) = target {
+                TrajectorySpec::Move {
+                    to,
+                    limits: limits_of(args, MOVE_LIMITS)?,
+                }
+            } else {
+                return Ok((csv_trajectory(args, &geometry)?, options));
+            };
+            Ok((spec.build(&geometry).context("trajectory")?, options))
+        }
+    }
+}
+
+/// The `--trajectory` CSV, followed as given.
+fn csv_trajectory(args: &cli::RunArgs, geometry: &Geometry) -> Result<Box<dyn Trajectory>> {
+    let Some(path) = &args.trajectory else {
+        bail!("run needs one of --step, --trajectory or --move");
     };
-    spec.build(&config.geometry()?)
-        .with_context(|| match &args.trajectory {
-            Some(path) => format!("trajectory {}", path.display()),
-            None => "trajectory".to_owned(),
-        })
+    TrajectorySpec::Csv(path.clone())
+        .build(geometry)
+        .with_context(|| format!("trajectory {}", path.display()))
 }
 
 fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let config = config_with_ports(&args.ports)?;
-    let trajectory = trajectory_of(args, &config)?;
-    let mut options = RunOptions::new(&config, args.duration, args.gains.into())?;
+    let (trajectory, mut options) = plan_of(args, &config)?;
     options.homed = args.homed;
     // Refuse an unreachable trajectory before touching the port.
     platform_ctl::check_reachable(

@@ -13,11 +13,12 @@ use thiserror::Error;
 
 use crate::bus::{BusError, LegBus};
 use crate::clock::Clock;
-use crate::config::Config;
+use crate::config::{Config, ModelSource};
 use crate::control::{
-    ActuatorModel, ClosedLoopPoles, ControlError, DeadZone, FeedForward, Gains, LegCommand,
-    LegController, LegControllerConfig, LegSetpoint,
+    ControlError, DeadZone, FeedForward, Gains, LegCommand, LegController, LegControllerConfig,
+    LegSetpoint,
 };
+use crate::designed::DesignedController;
 use crate::geometry::Geometry;
 use crate::kinematics::FkOptions;
 use crate::pose::{PerLeg, Pose, LEGS};
@@ -25,10 +26,6 @@ use crate::safety::{check_reachable, StopReason, Unreachable};
 use crate::summary::Summary;
 use crate::telemetry::{TelemetryRow, TelemetryWriter};
 use crate::trajectory::Trajectory;
-
-/// Triple closed-loop pole of the designed gains, rad/s: fast enough to settle a 50 mm step
-/// in about a second, slow enough that the step saturates only briefly (assumed choice).
-pub const DESIGNED_POLE_RAD_S: f64 = 8.0;
 
 /// Newton steps allowed for the per-cycle pose estimate: warm-started from the previous
 /// estimate it converges in two or three, so a start that needs more is refused quickly.
@@ -42,7 +39,7 @@ pub const ESTIMATE_TOLERANCE_MM: f64 = 1e-9;
 pub enum GainSource {
     /// `[control] kp, ki, kd` from the config.
     Config,
-    /// Pole placement on the paper's model (eq. 16) at [`DESIGNED_POLE_RAD_S`].
+    /// The designed controller's gains ([`crate::designed::DesignedController`]).
     Designed,
 }
 
@@ -60,17 +57,20 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
-    /// Options for a run of `duration_s` with gains from `source`, the paper model's
-    /// feed-forward, and the encoders set at start.
+    /// Options for a run of `duration_s` with gains from `source`, feed-forward from the
+    /// config's actuator model ([`Config::actuator_model`]), and the encoders set at start.
     pub fn new(config: &Config, duration_s: f64, source: GainSource) -> Result<Self, RunError> {
-        let model = ActuatorModel::paper();
+        let model = config.actuator_model();
+        if config.model_source() == ModelSource::PaperFallback {
+            tracing::warn!("the config has no [plant] section: the feed-forward and the designed gains use eq. 16's constants");
+        }
         let gains = match source {
             GainSource::Config => Gains {
                 kp: config.control.kp,
                 ki: config.control.ki,
                 kd: config.control.kd,
             },
-            GainSource::Designed => place_designed(&model)?,
+            GainSource::Designed => DesignedController::for_config(config)?.gains,
         };
         Ok(Self {
             duration_s,
@@ -79,15 +79,6 @@ impl RunOptions {
             feed_forward: Some(model.feed_forward()?),
         })
     }
-}
-
-fn place_designed(model: &ActuatorModel) -> Result<Gains, ControlError> {
-    crate::control::place_poles(
-        model,
-        &ClosedLoopPoles::Triple {
-            p: DESIGNED_POLE_RAD_S,
-        },
-    )
 }
 
 /// Why a run could not start; nothing moved.

@@ -196,3 +196,97 @@ fn a_port_list_must_match_the_controllers() {
         "{err}"
     );
 }
+
+#[test]
+fn run_help_documents_the_designed_controller_and_the_move_limits() {
+    let out = platform_ctl(&["run", "--help"]);
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "--gains",
+        "designed",
+        "planned move",
+        "--max-speed <MM_S>",
+        "--max-accel <MM_S2>",
+    ] {
+        assert!(help.contains(needle), "`{needle}` missing from:\n{help}");
+    }
+}
+
+/// `run` on a port that does not exist, with `extra` arguments.
+fn run_without_port(name: &str, extra: &[&str]) -> Output {
+    let telemetry = scratch(name);
+    let mut args = vec![
+        "run",
+        "--config",
+        SHIPPED,
+        "--port",
+        "/dev/does-not-exist",
+        "--duration",
+        "1",
+        "--telemetry",
+        telemetry.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    platform_ctl(&args)
+}
+
+/// The planned move's length the designed run prints before opening the port, s.
+fn planned_move_s(out: &Output) -> f64 {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    stdout
+        .split("planned move of ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no planned move in {stdout}"))
+}
+
+#[test]
+fn move_limits_override_the_designed_plan_and_a_slower_plan_takes_longer() {
+    let designed = run_without_port("d.csv", &["--step", "dz=50", "--gains", "designed"]);
+    let slow = run_without_port(
+        "s.csv",
+        &[
+            "--step",
+            "dz=50",
+            "--gains",
+            "designed",
+            "--max-speed",
+            "20",
+            "--max-accel",
+            "200",
+        ],
+    );
+    // Both got as far as the port: the plan was made first.
+    for out in [&designed, &slow] {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("/dev/does-not-exist"), "{err}");
+    }
+    let (fast_s, slow_s) = (planned_move_s(&designed), planned_move_s(&slow));
+    assert!(fast_s > 0.5 && fast_s < 1.5, "designed move {fast_s} s");
+    assert!(slow_s > 2.0 * fast_s, "{slow_s} s vs {fast_s} s");
+}
+
+#[test]
+fn move_limits_without_a_planned_move_or_out_of_range_are_refused_before_the_port() {
+    for extra in [
+        &["--step", "dz=50", "--max-speed", "20"][..],
+        &["--step", "dz=50", "--gains", "designed", "--max-accel", "0"][..],
+    ] {
+        let out = run_without_port("l.csv", extra);
+        assert_eq!(out.status.code(), Some(1), "{extra:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--max-"), "{extra:?}: {err}");
+        assert!(!err.contains("does-not-exist"), "{err}");
+    }
+}
+
+#[test]
+fn an_unreachable_designed_step_is_refused_before_the_port_is_opened() {
+    let out = run_without_port("u.csv", &["--step", "dz=250", "--gains", "designed"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("leg") && err.contains("limit"), "{err}");
+    assert!(!err.contains("does-not-exist"), "{err}");
+}

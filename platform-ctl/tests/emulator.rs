@@ -88,10 +88,15 @@ impl Bench {
     }
 
     fn run_on(&self, port: &str, duration_s: &str) -> Child {
+        self.run_with(port, duration_s, &[])
+    }
+
+    fn run_with(&self, port: &str, duration_s: &str, extra: &[&str]) -> Child {
         Command::new(env!("CARGO_BIN_EXE_platform-ctl"))
             .args(["run", "--config", self.config.to_str().unwrap()])
             .args(["--port", port])
             .args(["--step", "dz=50", "--duration", duration_s])
+            .args(extra)
             .args(["--telemetry", self.telemetry().to_str().unwrap()])
             .env_remove("RUST_LOG")
             .stdout(Stdio::piped())
@@ -149,6 +154,49 @@ fn heave_step_of_50_mm_reaches_its_target_within_2_percent_with_a_row_per_cycle(
     let z = last.pose.expect("pose estimated").z;
     assert!((z - 400.0).abs() < 0.02 * 50.0, "z = {z}");
     assert!(stdout.contains("pose z: settling"), "{stdout}");
+}
+
+#[test]
+fn designed_step_follows_a_planned_move_to_the_target_without_the_raw_steps_overshoot() {
+    let bench = Bench::new("designed");
+    let emulator = bench.start_emulator();
+    let out = bench
+        .run_with(bench.link.to_str().unwrap(), "3", &["--gains", "designed"])
+        .wait_with_output()
+        .unwrap();
+    stop(emulator);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("designed: kp"), "{stdout}");
+    assert!(
+        stdout.contains("[plant]"),
+        "names where the model came from: {stdout}"
+    );
+    assert!(stdout.contains("planned move of"), "{stdout}");
+    let rows = bench.rows();
+    let (first, last) = (&rows[0], rows.last().unwrap());
+    for i in 0..6 {
+        // A planned move starts where the legs are, unlike the raw step's jump to the target.
+        let jump = first.setpoint_mm[i] - first.measured_mm[i];
+        assert!(
+            jump.abs() < 0.5,
+            "leg {}: first setpoint {jump} mm away",
+            i + 1
+        );
+        let error = last.setpoint_mm[i] - last.measured_mm[i];
+        assert!(error.abs() < 0.5, "leg {}: {error} mm at the end", i + 1);
+    }
+    let peak_z = rows
+        .iter()
+        .filter_map(|r| r.pose.map(|p| p.z))
+        .fold(f64::MIN, f64::max);
+    assert!(peak_z - 400.0 < 1.0, "overshoot {} mm", peak_z - 400.0);
+    let z = last.pose.expect("pose estimated").z;
+    assert!((z - 400.0).abs() < 0.5, "z = {z}");
 }
 
 #[test]

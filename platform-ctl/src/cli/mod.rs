@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use platform_ctl::{Config, GainSource, Pose, LEGS};
+use platform_ctl::{Config, Pose, LEGS};
 
 /// Port used when neither the command line nor the config names one.
 pub const DEFAULT_PORT: &str = "/dev/ttyACM0";
@@ -27,6 +27,13 @@ pub enum Command {
     /// The pose of six leg lengths.
     Fk(FkArgs),
     /// Run the control loop on a trajectory.
+    ///
+    /// With the default `--gains config`, plain eq. 17 with [control]'s kp, ki, kd follows the
+    /// trajectory as given (a --step is a raw step). With `--gains designed`, the gains are
+    /// placed on the identified model of [plant] (eq. 16's constants if the config has no
+    /// [plant]), and a --step or --move becomes a planned move from home to its target with
+    /// velocity and acceleration feed-forward: the same designed controller as `bench paper`.
+    /// --max-speed and --max-accel override the planned move's leg limits.
     Run(RunArgs),
     /// Find the retracted end stops, set the encoders, move to the home pose.
     Home(HomeArgs),
@@ -73,22 +80,15 @@ pub struct PortArgs {
     pub port: Option<String>,
 }
 
-/// Which gains a run uses.
+/// Which controller a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Gains {
-    /// Pole placement on the paper's model.
+    /// Pole placement on the config's [plant] model; --step and --move become a planned move
+    /// (1.35 times the full-voltage leg speed and acceleration) with velocity and acceleration
+    /// feed-forward.
     Designed,
-    /// `[control]` kp, ki, kd.
+    /// [control] kp, ki, kd: plain eq. 17, a --step stays a raw step.
     Config,
-}
-
-impl From<Gains> for GainSource {
-    fn from(g: Gains) -> Self {
-        match g {
-            Gains::Designed => GainSource::Designed,
-            Gains::Config => GainSource::Config,
-        }
-    }
 }
 
 /// `run` arguments.
@@ -115,9 +115,18 @@ pub struct RunArgs {
     /// The encoders already count absolutely: do not set them to the home count.
     #[arg(long)]
     pub homed: bool,
-    /// Gains to use.
+    /// Controller to use (see the values below).
     #[arg(long, value_enum, default_value_t = Gains::Config)]
     pub gains: Gains,
+    /// Peak leg speed of the planned move, mm/s (--move, or --step with --gains designed);
+    /// default 40 for --move with config gains, the designed share of the full-voltage speed
+    /// with --gains designed.
+    #[arg(long, value_name = "MM_S")]
+    pub max_speed: Option<f64>,
+    /// Peak leg acceleration of the planned move, mm/s² (as --max-speed); default 400 for
+    /// --move with config gains, the designed share with --gains designed.
+    #[arg(long, value_name = "MM_S2")]
+    pub max_accel: Option<f64>,
 }
 
 /// `home` arguments.

@@ -1,0 +1,278 @@
+//! The `designed` controller, defined once for the CLI (`run --gains designed`) and the bench:
+//! pole-placement gains on the config's identified model (eqs. 9, 16, 17), a [`PlannedMove`]
+//! from the start to the target pose whose peak leg speed and acceleration are a share of what
+//! a leg does at full voltage, and feed-forward of the plan's leg velocity and acceleration.
+
+use thiserror::Error;
+
+use crate::config::{ActuatorConfig, Config, ModelSource};
+use crate::control::{place_poles, ActuatorModel, ClosedLoopPoles, ControlError, Gains};
+use crate::geometry::Geometry;
+use crate::pose::Pose;
+use crate::runner::RunOptions;
+use crate::trajectory::{LegLimits, PlannedMove, TrajectoryError};
+
+/// Closed-loop poles of the `designed` controller (pole placement on the identified model,
+/// eqs. 9 and 16, with eq. 17): a well-damped pair at 15 rad/s holds the tracking error of the
+/// planned move, and a slow real pole at 1 rad/s keeps the integral gain small, so the integral
+/// winds up little while the legs saturate near the plan's peak speed. Chosen in virtual time
+/// over 10 s runs of both steps: triple poles fast enough to settle in 1 s (10-16 rad/s) need
+/// so much kp and kd that the hold at the target breaks into a growing limit cycle through
+/// the dead-zone compensation and eq. 9's undamped mode; slower ones overshoot by 0.8 mm.
+pub const DESIGNED_POLES: ClosedLoopPoles = ClosedLoopPoles::RealAndPair {
+    p: 1.0,
+    wn: 15.0,
+    zeta: 0.8,
+};
+
+/// Peak leg speed and acceleration of the planned move, as a share of the full-voltage figures
+/// of the plant. Above 1 on purpose: the quintic time scaling spends most of the move below
+/// its peak (its mean speed is 1/1.875 of the peak), so a plan peaking at 1.35 times the
+/// full-voltage speed asks for no more than 72 % of it on average, and the feedback saturates
+/// only briefly around the peak; a plan within the limits (share 0.9) needs 1.36 s on dz.
+pub const DESIGNED_PEAK_SHARE: f64 = 1.35;
+
+/// Effective voltage (eq. 14) at full supply, V: the supply less the wider dead-zone edge.
+pub fn full_effective_v(actuator: &ActuatorConfig) -> f64 {
+    actuator.supply_v - actuator.dead_zone_high_v.max(-actuator.dead_zone_low_v)
+}
+
+/// What a leg can do at full supply voltage: the mean steady speed (k1 + k2/a)·U_E and the
+/// acceleration from rest k2·U_E (eq. 9 with eq. 14's effective voltage U_E).
+pub fn full_voltage_limits(actuator: &ActuatorConfig, model: &ActuatorModel) -> LegLimits {
+    let u = full_effective_v(actuator);
+    LegLimits {
+        max_speed: (model.k1 + model.k2 / model.a) * u,
+        max_acceleration: model.k2 * u,
+    }
+}
+
+/// Why the designed controller's run could not be prepared.
+#[derive(Debug, Error)]
+pub enum DesignError {
+    /// The gains or the feed-forward cannot be made from the model.
+    #[error("designed controller: {0}")]
+    Control(#[from] ControlError),
+    /// The planned move cannot be made (limits, or a pose out of reach on the way).
+    #[error("designed controller's planned move: {0}")]
+    Trajectory(#[from] TrajectoryError),
+}
+
+/// What callers of [`DesignError`] branch on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum DesignErrorKind {
+    /// The model or a limit is unusable (fix the config or the limits).
+    Invalid,
+    /// The move leaves the workspace.
+    Unreachable,
+}
+
+impl DesignError {
+    /// The category of this error.
+    pub fn kind(&self) -> DesignErrorKind {
+        match self {
+            Self::Control(_) => DesignErrorKind::Invalid,
+            Self::Trajectory(e) => match e.kind() {
+                crate::trajectory::ErrorKind::Kinematics => DesignErrorKind::Unreachable,
+                _ => DesignErrorKind::Invalid,
+            },
+        }
+    }
+}
+
+/// The designed controller of one config: its model, gains and planned-move limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DesignedController {
+    /// The model the gains and the feed-forward are made from.
+    pub model: ActuatorModel,
+    /// Where [`DesignedController::model`] comes from.
+    pub model_source: ModelSource,
+    /// Eq. 17 gains placing the closed-loop poles at [`DESIGNED_POLES`].
+    pub gains: Gains,
+    /// Peak leg speed and acceleration of the planned move.
+    pub limits: LegLimits,
+}
+
+impl DesignedController {
+    /// The designed controller of `config`: [`DESIGNED_POLES`] on [`Config::actuator_model`],
+    /// a planned move peaking at [`DESIGNED_PEAK_SHARE`] of [`full_voltage_limits`].
+    pub fn for_config(config: &Config) -> Result<Self, ControlError> {
+        let model = config.actuator_model();
+        let gains = place_poles(&model, &DESIGNED_POLES)?;
+        let full = full_voltage_limits(&config.actuator, &model);
+        Ok(Self {
+            model,
+            model_source: config.model_source(),
+            gains,
+            limits: LegLimits {
+                max_speed: DESIGNED_PEAK_SHARE * full.max_speed,
+                max_acceleration: DESIGNED_PEAK_SHARE * full.max_acceleration,
+            },
+        })
+    }
+
+    /// The same controller with the planned move's limits replaced.
+    pub fn with_limits(self, limits: LegLimits) -> Self {
+        Self { limits, ..self }
+    }
+
+    /// Run options for `duration_s`: the designed gains and the model's feed-forward, with the
+    /// encoders set to the home count at start.
+    pub fn run_options(&self, duration_s: f64) -> Result<RunOptions, ControlError> {
+        Ok(RunOptions {
+            duration_s,
+            homed: false,
+            gains: self.gains,
+            feed_forward: Some(self.model.feed_forward()?),
+        })
+    }
+
+    /// The planned move from `from` to `to` on `geometry`, starting at t = 0.
+    pub fn plan(
+        &self,
+        geometry: &Geometry,
+        from: Pose,
+        to: Pose,
+    ) -> Result<PlannedMove, TrajectoryError> {
+        let retracted = geometry.retracted_length_mm();
+        let ik = |p: &Pose| geometry.strokes(p).map(|s| s.map(|v| v + retracted));
+        PlannedMove::plan(from, to, 0.0, self.limits, &ik)
+    }
+
+    /// The trajectory and run options of a designed run from `from` to `to` lasting
+    /// `duration_s`: the planned move, and gains with velocity and acceleration feed-forward.
+    pub fn plan_run(
+        &self,
+        geometry: &Geometry,
+        from: Pose,
+        to: Pose,
+        duration_s: f64,
+    ) -> Result<(PlannedMove, RunOptions), DesignError> {
+        Ok((
+            self.plan(geometry, from, to)?,
+            self.run_options(duration_s)?,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::closed_loop_polynomial;
+    use crate::trajectory::Trajectory;
+
+    const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+
+    fn shipped_text() -> String {
+        std::fs::read_to_string(SHIPPED).unwrap()
+    }
+
+    fn config(text: &str) -> Config {
+        Config::from_toml_str(text).unwrap()
+    }
+
+    #[test]
+    fn the_gains_place_the_designed_poles_on_the_configs_model() {
+        let text = shipped_text().replacen("\na = 12.79", "\na = 11.0", 1);
+        let designed = DesignedController::for_config(&config(&text)).unwrap();
+        assert_eq!(designed.model.a, 11.0);
+        assert_eq!(designed.model_source, ModelSource::PlantSection);
+        let got = closed_loop_polynomial(&designed.model, &designed.gains);
+        let want = DESIGNED_POLES.polynomial();
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-9, "{got:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn the_full_voltage_speed_is_the_papers_measured_62_mm_s_less_the_wider_dead_zone() {
+        // DESIGN §4: (k1 + k2/a)·(12 − 1.365) ≈ 62.68 mm/s; the wider edge here is 1.9353 V.
+        let c = config(&shipped_text());
+        let limits = full_voltage_limits(&c.actuator, &ActuatorModel::paper());
+        let u = 12.0 - 1.9353;
+        assert!((full_effective_v(&c.actuator) - u).abs() < 1e-12);
+        let per_volt = 62.68 / (12.0 - 1.365);
+        assert!((limits.max_speed - per_volt * u).abs() < 0.05, "{limits:?}");
+        assert!((limits.max_acceleration - 74.75 * u).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_planned_move_peaks_at_the_share_of_the_full_voltage_figures() {
+        let c = config(&shipped_text());
+        let designed = DesignedController::for_config(&c).unwrap();
+        let full = full_voltage_limits(&c.actuator, &c.actuator_model());
+        assert!((designed.limits.max_speed - DESIGNED_PEAK_SHARE * full.max_speed).abs() < 1e-9);
+        assert!(
+            (designed.limits.max_acceleration - DESIGNED_PEAK_SHARE * full.max_acceleration).abs()
+                < 1e-9
+        );
+    }
+
+    #[test]
+    fn a_designed_run_follows_the_planned_move_with_both_feed_forward_terms() {
+        let c = config(&shipped_text());
+        let geometry = c.geometry().unwrap();
+        let home = geometry.home_pose();
+        let to = Pose {
+            z: home.z + 50.0,
+            ..home
+        };
+        let designed = DesignedController::for_config(&c).unwrap();
+        let (plan, options) = designed.plan_run(&geometry, home, to, 10.0).unwrap();
+        assert_eq!(plan.pose_at(0.0), home);
+        assert_eq!(plan.pose_at(plan.duration()), to);
+        assert!(
+            plan.duration() > 0.5 && plan.duration() < 1.5,
+            "{}",
+            plan.duration()
+        );
+        let motion = plan.leg_motion_at(plan.duration() / 4.0).unwrap();
+        assert!(motion.acceleration.iter().all(|a| a.abs() > 1.0));
+        assert_eq!(options.gains, designed.gains);
+        assert_eq!(options.duration_s, 10.0);
+        assert!(!options.homed);
+        let ff = options.feed_forward.unwrap();
+        // u_ff = (a·v + acc)/k2: both the velocity and the acceleration terms are there.
+        let m = c.actuator_model();
+        assert!((ff.voltage(1.0, 0.0) - m.a / m.k2).abs() < 1e-12);
+        assert!((ff.voltage(0.0, 1.0) - 1.0 / m.k2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slower_limits_give_a_longer_move() {
+        let c = config(&shipped_text());
+        let geometry = c.geometry().unwrap();
+        let home = geometry.home_pose();
+        let to = Pose {
+            y: home.y + 50.0,
+            ..home
+        };
+        let designed = DesignedController::for_config(&c).unwrap();
+        let fast = designed.plan(&geometry, home, to).unwrap();
+        let slow = designed
+            .with_limits(LegLimits {
+                max_speed: 10.0,
+                max_acceleration: 100.0,
+            })
+            .plan(&geometry, home, to)
+            .unwrap();
+        assert!(slow.duration() > 2.0 * fast.duration());
+    }
+
+    #[test]
+    fn an_unreachable_target_is_an_unreachable_design_error() {
+        let c = config(&shipped_text());
+        let geometry = c.geometry().unwrap();
+        let home = geometry.home_pose();
+        let far = Pose {
+            z: home.z + 500.0,
+            ..home
+        };
+        let err = DesignedController::for_config(&c)
+            .unwrap()
+            .plan_run(&geometry, home, far, 10.0)
+            .unwrap_err();
+        assert_eq!(err.kind(), DesignErrorKind::Unreachable, "{err}");
+    }
+}
