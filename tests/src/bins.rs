@@ -70,14 +70,17 @@ fn profile_dir() -> Result<PathBuf, Error> {
 
 /// Builds both binaries once per process; the directory they are in.
 fn built_dir(profile_dir: &Path) -> Result<PathBuf, Error> {
-    static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    /// The build's outcome: the directory, or cargo's exit status and error output.
+    static BUILT: OnceLock<Result<PathBuf, (String, String)>> = OnceLock::new();
     BUILT
-        .get_or_init(|| build(profile_dir).map_err(|e| e.to_string()))
-        .clone()
-        .map_err(|stderr| Error::Build {
-            status: "see below".to_owned(),
-            stderr,
+        .get_or_init(|| {
+            build(profile_dir).map_err(|e| match e {
+                Error::Build { status, stderr } => (status, stderr),
+                other => ("not run".to_owned(), other.to_string()),
+            })
         })
+        .clone()
+        .map_err(|(status, stderr)| Error::Build { status, stderr })
 }
 
 fn build(profile_dir: &Path) -> Result<PathBuf, Error> {
