@@ -181,4 +181,7 @@ fn with_2_percent_dropped_and_2_percent_corrupted_replies_the_run_completes_coun
 
     let checked = assert_measurements_are_intact_replies(&rows, &records, &rig.legs().unwrap());
     assert_eq!(checked as u64, counters.cycles - counters.failed_cycles);
+    eprintln!(
+        "faults {faults:?}; {counters:?}; {checked} measured cycles traced to intact replies"
+    );
 }
