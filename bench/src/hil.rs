@@ -5,11 +5,12 @@
 //! The binaries are taken from the folder of the running `bench` executable (target/<profile>/)
 //! unless another is named; building them is the user's `cargo build --release`.
 //!
-//! What the `platform-ctl` CLI cannot be told, and how it is worked around: it takes its eq. 17
-//! gains only from the config's `[control]`, so each run gets a copy of the config with the
-//! controller's gains; and its `--move` uses fixed leg limits, so the designed controller's
-//! planned move is handed over as a `--trajectory` CSV sampled every millisecond, from which
-//! the CLI derives velocity feed-forward (no acceleration feed-forward, unlike in process).
+//! The designed controller runs as `platform-ctl run --step dz=50 --gains designed`: the CLI
+//! builds the very controller the in-process runs use (platform-ctl's
+//! [`platform_ctl::DesignedController`]: gains, planned move, velocity and acceleration
+//! feed-forward) from the same config. The paper-fit gains are the bench's own, and the CLI
+//! takes plain eq. 17 gains only from `[control]`, so paper-fit runs get a copy of the config
+//! with its gains and `--gains config`.
 
 use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
@@ -18,7 +19,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use platform_ctl::telemetry::read_all;
-use platform_ctl::{Summary, Trajectory};
+use platform_ctl::Summary;
 use thiserror::Error;
 
 use crate::report::table::Source;
@@ -35,8 +36,6 @@ pub const HIL_BAUD: u32 = 115_200;
 pub const READY_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long a run may take beyond its duration before it is killed.
 pub const RUN_GRACE: Duration = Duration::from_secs(30);
-/// Sampling step of the planned move handed to the CLI as a CSV, s.
-pub const TRAJECTORY_CSV_STEP_S: f64 = 0.001;
 
 /// Why a HIL run failed.
 #[derive(Debug, Error)]
@@ -173,28 +172,6 @@ pub fn config_with_gains(text: &str, controller: &Controller) -> Result<String, 
     toml::to_string(&table).map_err(|e| HilError::Config(e.to_string()))
 }
 
-/// The trajectory as the CLI's `--trajectory` CSV (`t,x,y,z,roll,pitch,yaw`; s, mm, degrees),
-/// sampled every [`TRAJECTORY_CSV_STEP_S`] over its motion plus one final sample.
-pub fn trajectory_csv(trajectory: &dyn Trajectory) -> String {
-    let end = trajectory.duration();
-    let steps = (end / TRAJECTORY_CSV_STEP_S).ceil() as usize;
-    let mut out = String::from("t,x,y,z,roll,pitch,yaw\n");
-    for k in 0..=steps + 1 {
-        let t = (k as f64 * TRAJECTORY_CSV_STEP_S).min(end + TRAJECTORY_CSV_STEP_S);
-        let p = trajectory.pose_at(t);
-        out.push_str(&format!(
-            "{t},{},{},{},{},{},{}\n",
-            p.x,
-            p.y,
-            p.z,
-            p.roll.to_degrees(),
-            p.pitch.to_degrees(),
-            p.yaw.to_degrees()
-        ));
-    }
-    out
-}
-
 /// A child process killed when dropped, so no emulator outlives its run.
 struct Reaped(Child);
 
@@ -255,6 +232,7 @@ fn start_emulator(bins: &HilBinaries, config: &Path, link: &Path) -> Result<Reap
 /// One scenario × controller through the binaries; `work` is a scratch folder.
 fn run_one(
     setup: &Setup,
+    config_path: &Path,
     config_text: &str,
     scenario: Scenario,
     controller: &Controller,
@@ -262,12 +240,18 @@ fn run_one(
     work: &Path,
 ) -> Result<RunRecord, HilError> {
     let name = format!("{scenario}_{}", controller.kind());
-    let config = work.join(format!("{name}.toml"));
-    std::fs::write(&config, config_with_gains(config_text, controller)?)
-        .map_err(io(format!("writing {}", config.display())))?;
     let link = work.join("roboclaw");
     let telemetry = work.join(format!("{name}.csv"));
     let (trajectory, _) = setup.plan(scenario, controller, DURATION_S)?;
+    let (config, gains) = match controller {
+        Controller::PaperFit { .. } => {
+            let copy = work.join(format!("{name}.toml"));
+            std::fs::write(&copy, config_with_gains(config_text, controller)?)
+                .map_err(io(format!("writing {}", copy.display())))?;
+            (copy, "config")
+        }
+        Controller::Designed(_) => (config_path.to_path_buf(), "designed"),
+    };
     let mut cmd = Command::new(&bins.controller);
     cmd.arg("run")
         .arg("--config")
@@ -278,19 +262,10 @@ fn run_one(
         .arg(DURATION_S.to_string())
         .arg("--telemetry")
         .arg(&telemetry)
+        .arg("--step")
+        .arg(scenario.step_arg())
         .arg("--gains")
-        .arg("config");
-    match controller {
-        Controller::PaperFit { .. } => {
-            cmd.arg("--step").arg(scenario.step_arg());
-        }
-        Controller::Designed { .. } => {
-            let csv = work.join(format!("{name}_trajectory.csv"));
-            std::fs::write(&csv, trajectory_csv(trajectory.as_ref()))
-                .map_err(io(format!("writing {}", csv.display())))?;
-            cmd.arg("--trajectory").arg(&csv);
-        }
-    }
+        .arg(gains);
     let emulator = start_emulator(bins, &config, &link)?;
     let mut child = cmd
         .stdin(Stdio::null())
@@ -360,7 +335,15 @@ pub fn run_hil(
     let mut result = Ok(());
     'outer: for scenario in Scenario::ALL {
         for controller in controllers {
-            match run_one(setup, &config_text, scenario, controller, bins, &work) {
+            match run_one(
+                setup,
+                config_path,
+                &config_text,
+                scenario,
+                controller,
+                bins,
+                &work,
+            ) {
                 Ok(r) => records.push(r),
                 Err(e) => {
                     result = Err(e);

@@ -6,16 +6,13 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressStyle};
-use platform_ctl::trajectory::CsvTrajectory;
+use platform_ctl::designed::DESIGNED_PEAK_SHARE;
 
 use crate::bound::physical_bound;
-use crate::hil::{locate_binaries, run_hil, trajectory_csv};
+use crate::hil::{locate_binaries, run_hil};
 use crate::report::table::{bound_line, paper_lines, summary_lines, Line, Signal, Source};
 use crate::report::{write_report, PaperReport, RunRecord, INDEX_HTML};
-use crate::scenario::{
-    run_virtual, run_virtual_with, Controller, ControllerKind, Scenario, Setup,
-    DESIGNED_PEAK_SHARE, DURATION_S,
-};
+use crate::scenario::{run_virtual, Controller, ControllerKind, Scenario, Setup, DURATION_S};
 
 /// The designed controller's 2 % settling target, s.
 pub const TARGET_SETTLING_S: f64 = 1.0;
@@ -64,9 +61,15 @@ fn describe(controller: &Controller) -> String {
             "paper-fit: plain eq. 17 PID on the raw step, kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm. The paper publishes no gains: these were FITTED (bench fit-paper) so the simulated dz step settles in about 6 s with about 5 mm of overshoot, like the paper's simulation (Fig. 7).",
             g.kp, g.ki, g.kd
         ),
-        Controller::Designed { limits, .. } => format!(
-            "designed: pole placement on the identified model (eqs. 9, 16) giving kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm, following a planned move (quintic, peak leg speed {:.1} mm/s and acceleration {:.0} mm/s², {:.2} times the full-voltage figures) with feed-forward.",
-            g.kp, g.ki, g.kd, limits.max_speed, limits.max_acceleration, DESIGNED_PEAK_SHARE
+        Controller::Designed(designed) => format!(
+            "designed (platform-ctl run --gains designed): pole placement on the identified model (eqs. 9, 16; from {}) giving kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm, following a planned move (quintic, peak leg speed {:.1} mm/s and acceleration {:.0} mm/s², {:.2} times the full-voltage figures) with velocity and acceleration feed-forward.",
+            designed.model_source,
+            g.kp,
+            g.ki,
+            g.kd,
+            designed.limits.max_speed,
+            designed.limits.max_acceleration,
+            DESIGNED_PEAK_SHARE
         ),
     }
 }
@@ -107,26 +110,6 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         }
     }
     if let Some(bins) = &hil_bins {
-        // The designed move replayed in virtual time from the very CSV the CLI gets, so the
-        // table shows what the real-time link changes and what the trajectory form does.
-        for scenario in Scenario::ALL {
-            for controller in controllers
-                .iter()
-                .filter(|c| c.kind() == ControllerKind::Designed)
-            {
-                let (planned, options) = setup.plan(scenario, controller, DURATION_S)?;
-                let csv = CsvTrajectory::from_reader(trajectory_csv(planned.as_ref()).as_bytes())?;
-                let run = run_virtual_with(&setup, scenario, controller.kind(), &csv, &options)?;
-                runs.push(RunRecord {
-                    scenario,
-                    controller: run.controller,
-                    source: Source::VirtualCli,
-                    telemetry_csv: run.telemetry_csv,
-                    rows: run.rows,
-                    summary: run.report.summary,
-                });
-            }
-        }
         let hil = run_hil(&setup, &args.config, &controllers, bins, &mut |what| {
             bar.set_message(format!("{what} (HIL, real time)"));
             bar.inc(1);
@@ -141,7 +124,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         lines.extend(papers.iter().filter(|l| l.scenario == scenario).cloned());
         lines.push(bound_line(&physical_bound(&setup, scenario)?));
         for kind in ControllerKind::ALL {
-            for source in [Source::Virtual, Source::VirtualCli, Source::Hil] {
+            for source in [Source::Virtual, Source::Hil] {
                 for run in runs.iter().filter(|r| {
                     r.scenario == scenario && r.controller == kind && r.source == source
                 }) {
@@ -167,7 +150,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     ];
     intro.extend(controllers.iter().map(describe));
     if args.hil {
-        intro.push("HIL: each run spawns a fresh plant-emulator on a pty (--baud 115200) and runs platform-ctl run against it in real time. The CLI takes gains only from [control], so each run gets a config copy with its gains; and its --move has fixed leg limits, so the designed controller's planned move goes over as a --trajectory CSV, from which the CLI derives velocity feed-forward but no acceleration feed-forward. The virtual-csv rows replay that same CSV in virtual time: designed overshoots more in HIL because of the trajectory form, not because of the real-time link.".to_owned());
+        intro.push("HIL: each run spawns a fresh plant-emulator on a pty (--baud 115200) and runs platform-ctl run --step against it in real time. Designed runs use --gains designed, which builds the same controller as the in-process runs from the same config (planned move, gains, velocity and acceleration feed-forward); paper-fit runs use --gains config on a config copy carrying the fitted gains in [control].".to_owned());
     }
     intro.push("bound: the fastest any controller could make the move, the leg with the largest length change driven open loop at full supply voltage from rest (plant of eqs. 9, 14-16).".to_owned());
     let verdicts: Vec<String> = lines

@@ -8,12 +8,13 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
-use platform_ctl::control::{place_poles, ActuatorModel, ClosedLoopPoles, Gains};
+use platform_ctl::control::{ActuatorModel, Gains};
+use platform_ctl::designed::{full_voltage_limits, DesignError, DesignedController};
 use platform_ctl::telemetry::{read_all, TelemetryError};
 use platform_ctl::trajectory::TrajectoryError;
 use platform_ctl::{
-    run, ClientBus, Clock, Config, LegLimits, PlannedMove, Pose, RunError, RunOptions, RunReport,
-    Step, TelemetryRow, TelemetryWriter, Trajectory, LEGS,
+    run, ClientBus, Clock, Config, LegLimits, Pose, RunError, RunOptions, RunReport, Step,
+    TelemetryRow, TelemetryWriter, Trajectory, LEGS,
 };
 use roboclaw_driver::ClientBuilder;
 use thiserror::Error;
@@ -38,26 +39,6 @@ pub const PAPER_FIT_GAINS: Gains = Gains {
     ki: 0.115,
     kd: 0.001875,
 };
-
-/// Closed-loop poles of the `designed` controller (pole placement on the identified model,
-/// eqs. 9 and 16, with eq. 17): a well-damped pair at 15 rad/s holds the tracking error of the
-/// planned move, and a slow real pole at 1 rad/s keeps the integral gain small, so the integral
-/// winds up little while the legs saturate near the plan's peak speed. Chosen in virtual time
-/// over 10 s runs of both steps: triple poles fast enough to settle in 1 s (10-16 rad/s) need
-/// so much kp and kd that the hold at the target breaks into a growing limit cycle through
-/// the dead-zone compensation and eq. 9's undamped mode; slower ones overshoot by 0.8 mm.
-pub const DESIGNED_POLES: ClosedLoopPoles = ClosedLoopPoles::RealAndPair {
-    p: 1.0,
-    wn: 15.0,
-    zeta: 0.8,
-};
-
-/// Peak leg speed and acceleration of the planned move, as a share of the full-voltage figures
-/// of the plant. Above 1 on purpose: the quintic time scaling spends most of the move below
-/// its peak (its mean speed is 1/1.875 of the peak), so a plan peaking at 1.35 times the
-/// full-voltage speed asks for no more than 72 % of it on average, and the feedback saturates
-/// only briefly around the peak; a plan within the limits (share 0.9) needs 1.36 s on dz.
-pub const DESIGNED_PEAK_SHARE: f64 = 1.35;
 
 /// One of the paper's two experiments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -115,14 +96,9 @@ pub enum Controller {
         /// Eq. 17 gains.
         gains: Gains,
     },
-    /// Pole-placement gains from the identified model, following a [`PlannedMove`] with
-    /// feed-forward.
-    Designed {
-        /// Eq. 17 gains.
-        gains: Gains,
-        /// Leg limits the planned move respects.
-        limits: LegLimits,
-    },
+    /// platform-ctl's designed controller (`run --gains designed`): pole-placement gains on
+    /// the identified model, following a planned move with feed-forward.
+    Designed(DesignedController),
 }
 
 /// The two controllers' names, as in tables and file names.
@@ -158,14 +134,15 @@ impl Controller {
     pub fn kind(&self) -> ControllerKind {
         match self {
             Self::PaperFit { .. } => ControllerKind::PaperFit,
-            Self::Designed { .. } => ControllerKind::Designed,
+            Self::Designed(_) => ControllerKind::Designed,
         }
     }
 
     /// Eq. 17 gains.
     pub fn gains(&self) -> Gains {
         match self {
-            Self::PaperFit { gains } | Self::Designed { gains, .. } => *gains,
+            Self::PaperFit { gains } => *gains,
+            Self::Designed(designed) => designed.gains,
         }
     }
 }
@@ -193,6 +170,9 @@ pub enum ScenarioError {
     /// The gain design failed.
     #[error("gain design: {0}")]
     Design(#[from] platform_ctl::control::ControlError),
+    /// The designed controller's run could not be prepared.
+    #[error(transparent)]
+    Designed(#[from] DesignError),
     /// A pose is out of reach.
     #[error("kinematics: {0}")]
     Kinematics(#[from] platform_ctl::IkError),
@@ -236,7 +216,7 @@ impl ScenarioError {
             Self::ReadConfig { .. } | Self::Config(_) | Self::EmulatorConfig(_) => {
                 ScenarioErrorKind::Config
             }
-            Self::Design(_) | Self::Trajectory(_) | Self::Kinematics(_) => {
+            Self::Design(_) | Self::Designed(_) | Self::Trajectory(_) | Self::Kinematics(_) => {
                 ScenarioErrorKind::Invalid
             }
             Self::Emulator(_) | Self::Run(_) | Self::Telemetry(_) | Self::Stopped { .. } => {
@@ -273,32 +253,14 @@ impl Setup {
         })
     }
 
-    /// The identified actuator model of `[plant]` (eqs. 9, 16).
+    /// The identified actuator model of `[plant]` (eqs. 9, 16), as platform-ctl reads it.
     pub fn model(&self) -> ActuatorModel {
-        let p = &self.emulator.plant.plant;
-        ActuatorModel {
-            a: p.a,
-            k2: p.k2,
-            k1: p.k1,
-            omega: p.omega,
-        }
+        self.config.actuator_model()
     }
 
-    /// Effective voltage (eq. 14) at full supply, V: the supply less the wider dead-zone edge.
-    pub fn full_effective_v(&self) -> f64 {
-        let act = &self.config.actuator;
-        act.supply_v - act.dead_zone_high_v.max(-act.dead_zone_low_v)
-    }
-
-    /// What a leg can do at full supply voltage: the mean steady speed (k1 + k2/a)·U_E and
-    /// the acceleration from rest k2·U_E (eq. 9 with eq. 14's effective voltage U_E).
+    /// What a leg can do at full supply voltage (platform-ctl's [`full_voltage_limits`]).
     pub fn full_voltage_limits(&self) -> LegLimits {
-        let m = self.model();
-        let u = self.full_effective_v();
-        LegLimits {
-            max_speed: (m.k1 + m.k2 / m.a) * u,
-            max_acceleration: m.k2 * u,
-        }
+        full_voltage_limits(&self.config.actuator, &self.model())
     }
 
     /// Leg length of every leg at `pose`, joint to joint, mm.
@@ -315,18 +277,11 @@ impl Setup {
         }
     }
 
-    /// The `designed` controller: pole placement on [`Setup::model`] at
-    /// [`DESIGNED_POLES`], a planned move peaking at [`DESIGNED_PEAK_SHARE`] of the
-    /// full-voltage leg speed and acceleration.
+    /// platform-ctl's `designed` controller for this config ([`DesignedController::for_config`]).
     pub fn designed(&self) -> Result<Controller, ScenarioError> {
-        let model = self.model();
-        let gains = place_poles(&model, &DESIGNED_POLES)?;
-        let limits = self.full_voltage_limits();
-        let limits = LegLimits {
-            max_speed: DESIGNED_PEAK_SHARE * limits.max_speed,
-            max_acceleration: DESIGNED_PEAK_SHARE * limits.max_acceleration,
-        };
-        Ok(Controller::Designed { gains, limits })
+        Ok(Controller::Designed(DesignedController::for_config(
+            &self.config,
+        )?))
     }
 
     /// The trajectory and run options of `controller` on `scenario`, lasting `duration_s`.
@@ -349,22 +304,9 @@ impl Setup {
                     feed_forward: None,
                 },
             )),
-            Controller::Designed { gains, limits } => {
-                let ik = |p: &Pose| {
-                    geometry
-                        .strokes(p)
-                        .map(|s| s.map(|v| v + geometry.retracted_length_mm()))
-                };
-                let planned = PlannedMove::plan(home, to, 0.0, *limits, &ik)?;
-                Ok((
-                    Box::new(planned),
-                    RunOptions {
-                        duration_s,
-                        homed: false,
-                        gains: *gains,
-                        feed_forward: Some(self.model().feed_forward()?),
-                    },
-                ))
+            Controller::Designed(designed) => {
+                let (planned, options) = designed.plan_run(&geometry, home, to, duration_s)?;
+                Ok((Box::new(planned), options))
             }
         }
     }
@@ -428,7 +370,7 @@ pub fn run_virtual(
 }
 
 /// Runs `trajectory` with `options` on the in-memory bus in virtual time, labelled as
-/// `scenario` and `controller` (e.g. a planned move replayed from the CSV the CLI gets).
+/// `scenario` and `controller`.
 pub fn run_virtual_with(
     setup: &Setup,
     scenario: Scenario,

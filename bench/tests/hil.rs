@@ -10,12 +10,11 @@
 
 use std::path::PathBuf;
 
-use bench::hil::{locate_binaries, run_hil};
-use bench::scenario::{run_virtual, Scenario, Setup, DURATION_S};
+use bench::hil::{locate_binaries, run_hil, HilBinaries};
+use bench::scenario::{run_virtual, Controller, Scenario, Setup, DURATION_S};
 
-#[test]
-#[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
-fn hil_paper_fit_runs_match_virtual_time() {
+/// The config, the binaries (target/debug or `BENCH_BIN_DIR`) and the setup.
+fn rig() -> (PathBuf, HilBinaries, Setup) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let config = root.join("config/platform.toml");
     let bin_dir = std::env::var_os("BENCH_BIN_DIR")
@@ -23,13 +22,21 @@ fn hil_paper_fit_runs_match_virtual_time() {
         .unwrap_or_else(|| root.join("target/debug"));
     let bins = locate_binaries(Some(&bin_dir)).expect("binaries built");
     let setup = Setup::load(&config).expect("config");
-    let controller = setup.paper_fit();
+    (config, bins, setup)
+}
+
+/// Runs `controller` on both scenarios through the binaries and compares each pose figure
+/// with the same run in virtual time: settling within `settling_s`, overshoot within
+/// `overshoot_mm`.
+fn hil_matches_virtual(controller: Controller, settling_s: f64, overshoot_mm: f64) {
+    let (config, bins, setup) = rig();
     let mut done = Vec::new();
     let records = run_hil(&setup, &config, &[controller], &bins, &mut |what| {
         done.push(what.to_owned())
     })
     .expect("HIL runs");
-    assert_eq!(done, ["dz paper-fit", "dy paper-fit"]);
+    let name = controller.kind().name();
+    assert_eq!(done, [format!("dz {name}"), format!("dy {name}")]);
     for record in &records {
         // Real time on a shared machine (and a debug build): an overrun cycle is skipped, not
         // caught up, so the cycle count varies; the run must still cover the whole duration
@@ -60,9 +67,13 @@ fn hil_paper_fit_runs_match_virtual_time() {
             hil.settling_time.expect("HIL settles"),
             virt.settling_time.expect("virtual settles"),
         );
-        assert!((th - tv).abs() < 0.5, "{}: {th} s vs {tv} s", record.stem());
         assert!(
-            (hil.overshoot - virt.overshoot).abs() < 0.5,
+            (th - tv).abs() < settling_s,
+            "{}: {th} s vs {tv} s",
+            record.stem()
+        );
+        assert!(
+            (hil.overshoot - virt.overshoot).abs() < overshoot_mm,
             "{}: {} mm vs {} mm",
             record.stem(),
             hil.overshoot,
@@ -70,4 +81,20 @@ fn hil_paper_fit_runs_match_virtual_time() {
         );
     }
     assert!(records.iter().any(|r| r.scenario == Scenario::Dy));
+}
+
+#[test]
+#[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
+fn hil_paper_fit_runs_match_virtual_time() {
+    let (_, _, setup) = rig();
+    hil_matches_virtual(setup.paper_fit(), 0.5, 0.5);
+}
+
+#[test]
+#[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
+fn hil_designed_runs_follow_the_same_planned_move_as_virtual_time() {
+    // `platform-ctl run --gains designed` builds the in-process controller itself, so the
+    // figures differ only by the real-time link, not by the trajectory's form.
+    let (_, _, setup) = rig();
+    hil_matches_virtual(setup.designed().expect("design"), 0.3, 0.2);
 }

@@ -1,16 +1,13 @@
 //! The report folder of `bench paper`: every file is there, the page references them, the
-//! tables carry the figures; and the HIL edge's pure parts (config copy, trajectory CSV,
-//! missing binaries).
+//! tables carry the figures; and the HIL edge's pure parts (config copy, missing binaries).
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use bench::hil::{config_with_gains, locate_binaries, trajectory_csv, HilErrorKind};
+use bench::hil::{config_with_gains, locate_binaries, HilErrorKind};
 use bench::paper::{run_paper, PaperArgs};
 use bench::report::plots::{render, Chart, Series};
-use bench::scenario::{Scenario, Setup, DURATION_S};
-use platform_ctl::trajectory::CsvTrajectory;
-use platform_ctl::Trajectory;
+use bench::scenario::Setup;
 
 fn config_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/platform.toml")
@@ -146,32 +143,15 @@ fn charts_with_text_render_with_the_embedded_font() {
 fn hil_config_copy_carries_the_controllers_gains_and_keeps_the_rest() {
     let text = fs::read_to_string(config_path()).expect("config");
     let setup = Setup::from_toml_str(&text).expect("setup");
-    let designed = setup.designed().expect("design");
-    let copy = config_with_gains(&text, &designed).expect("copy");
+    let paper_fit = setup.paper_fit();
+    let copy = config_with_gains(&text, &paper_fit).expect("copy");
     let reread = Setup::from_toml_str(&copy).expect("the copy is a valid config");
-    let g = designed.gains();
+    let g = paper_fit.gains();
     assert_eq!(reread.config.control.kp, g.kp);
     assert_eq!(reread.config.control.ki, g.ki);
     assert_eq!(reread.config.control.kd, g.kd);
     assert_eq!(reread.config.geometry, setup.config.geometry);
     assert_eq!(reread.emulator, setup.emulator);
-}
-
-#[test]
-fn hil_trajectory_csv_replays_the_planned_move() {
-    let setup = Setup::load(&config_path()).expect("setup");
-    let (planned, _) = setup
-        .plan(Scenario::Dy, &setup.designed().expect("design"), DURATION_S)
-        .expect("plan");
-    let csv = trajectory_csv(planned.as_ref());
-    let replayed = CsvTrajectory::from_reader(csv.as_bytes()).expect("the CLI's CSV format");
-    for k in 0..=40 {
-        let t = k as f64 * 0.025;
-        let (a, b) = (planned.pose_at(t), replayed.pose_at(t));
-        assert!((a.y - b.y).abs() < 1e-3, "t {t}: {} vs {}", a.y, b.y);
-        assert!((a.z - b.z).abs() < 1e-9);
-    }
-    assert_eq!(replayed.pose_at(5.0), planned.pose_at(5.0));
 }
 
 #[test]

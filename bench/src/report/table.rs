@@ -16,9 +16,6 @@ pub enum Source {
     Bound,
     /// In process, in virtual time.
     Virtual,
-    /// In process, in virtual time, following the trajectory exactly as the HIL run's CLI
-    /// gets it (the planned move as a CSV).
-    VirtualCli,
     /// The real binaries over a pty, in real time.
     Hil,
 }
@@ -30,7 +27,6 @@ impl Source {
             Self::Paper => "paper",
             Self::Bound => "bound",
             Self::Virtual => "virtual",
-            Self::VirtualCli => "virtual-csv",
             Self::Hil => "hil",
         }
     }
