@@ -28,7 +28,10 @@ use plant_emulator::{
     Direction, Emulator, EmulatorConfig, FaultConfig, Faults, SimBus, TraceRecord, VirtualTime,
     Wiring,
 };
-use roboclaw_driver::{parse_reply, ClientBuilder, ErrorKind, Reply, Request, Response, MAX_DUTY};
+use roboclaw_driver::{
+    parse_reply, ClientBuilder, ErrorKind, Reply, Request, Response, Transport, TransportError,
+    MAX_DUTY,
+};
 
 /// Reply timeout per attempt (the shipped `[link] timeout_ms`).
 pub const TIMEOUT: Duration = Duration::from_millis(20);
@@ -69,6 +72,10 @@ pub struct SoakArgs {
     /// Length of a stall, ms (longer than the 20 ms timeout: the reply's tail comes late).
     #[arg(long, default_value_t = 25)]
     pub stall_ms: u64,
+    /// Before each attempt, drain the line until quiet for this many µs (0 = off): shows what
+    /// resynchronising before a retry would change.
+    #[arg(long, default_value_t = 0)]
+    pub drain_quiet_us: u64,
     /// Platform config (reads [plant], [actuator], [[controllers]]).
     #[arg(long, default_value = "config/platform.toml")]
     pub config: PathBuf,
@@ -280,6 +287,34 @@ fn pick(rng: &mut Rng, addresses: &[u8]) -> Pick {
     Pick { address, request }
 }
 
+/// A transport that, before each discard of stale input, first waits until the line has been
+/// quiet for `quiet`: bytes of an abandoned reply that are still arriving are drained instead
+/// of being read as the next reply. A diagnostic for the client's resynchronisation (what a
+/// drain before each retry would change), not part of the driver.
+#[derive(Debug)]
+pub struct DrainFirst<T> {
+    inner: T,
+    quiet: Option<Duration>,
+}
+
+impl<T: Transport> Transport for DrainFirst<T> {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.inner.write_all(bytes)
+    }
+
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        self.inner.read(buf, timeout)
+    }
+
+    fn discard_input(&mut self) -> Result<(), TransportError> {
+        if let Some(quiet) = self.quiet {
+            let mut sink = [0u8; 64];
+            while self.inner.read(&mut sink, quiet)? > 0 {}
+        }
+        self.inner.discard_input()
+    }
+}
+
 /// Runs `transactions` transactions against an emulator of `config` with `faults`, mixing
 /// them from `seed`.
 pub fn soak(
@@ -288,17 +323,38 @@ pub fn soak(
     transactions: u64,
     seed: u64,
 ) -> Result<SoakReport, SoakError> {
+    soak_draining(config, faults, transactions, seed, None)
+}
+
+/// [`soak`], with the line drained until quiet for `drain` before each attempt when given (see
+/// [`DrainFirst`]).
+pub fn soak_draining(
+    config: &EmulatorConfig,
+    faults: FaultConfig,
+    transactions: u64,
+    seed: u64,
+    drain: Option<Duration>,
+) -> Result<SoakReport, SoakError> {
     faults.validate().map_err(SoakError::Probability)?;
     let trace = TraceBuffer::default();
     let emulator = Emulator::new(config, Wiring::SharedBus, Faults::new(faults))?
         .with_trace(Box::new(trace.clone()));
     let addresses: Vec<u8> = emulator.devices().addresses().collect();
     let time = VirtualTime::new();
-    let bus = SimBus::new(emulator, time.clone(), BAUD).with_read_timeout(TIMEOUT);
+    let bus = SimBus::new(emulator, time.clone(), BAUD);
+    // A fixed wait per empty read keeps the run deterministic; a drain needs its own, shorter
+    // wait, so then each read waits what it asks for (rounded up to whole milliseconds).
+    let bus = match drain {
+        None => bus.with_read_timeout(TIMEOUT),
+        Some(_) => bus,
+    };
     let mut client = ClientBuilder::new()
         .timeout(TIMEOUT)
         .retries(RETRIES)
-        .build(bus);
+        .build(DrainFirst {
+            inner: bus,
+            quiet: drain,
+        });
     let mut rng = Rng::new(seed ^ MIX_SEED);
     let mut history = History::default();
     let started = Instant::now();
@@ -490,7 +546,8 @@ fn judge_write(
 pub fn run_soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     let config = EmulatorConfig::load(&args.config)
         .with_context(|| format!("config {}", args.config.display()))?;
-    let report = soak(&config, args.faults(), args.transactions, args.seed)?;
+    let drain = (args.drain_quiet_us > 0).then(|| Duration::from_micros(args.drain_quiet_us));
+    let report = soak_draining(&config, args.faults(), args.transactions, args.seed, drain)?;
     print!("{report}");
     std::io::stdout().flush().context("stdout")?;
     if report.silently_wrong > 0 {

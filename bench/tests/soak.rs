@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use bench::soak::{soak, Outcome, SoakReport};
+use bench::soak::{soak, soak_draining, Outcome, SoakReport};
 use plant_emulator::{EmulatorConfig, FaultConfig};
 use roboclaw_driver::ErrorKind;
 
@@ -84,6 +84,22 @@ fn every_fault_kind_ends_correct_or_as_typed_errors_and_none_silently_wrong() {
     let report = soak(&config(), every_fault(11), TRANSACTIONS, 11).expect("soak");
     assert_sound(&report);
     assert!(report.errors() < TRANSACTIONS / 100, "{report}");
+}
+
+#[test]
+fn with_the_line_drained_before_each_attempt_every_fault_kind_ends_correct_or_as_typed_errors() {
+    // What the ignored test above needs from the driver, shown with a draining transport: once
+    // the line has been quiet for 1 ms no abandoned reply is left to be read as the next one.
+    let drain = Some(Duration::from_millis(1));
+    let report = soak_draining(&config(), every_fault(11), TRANSACTIONS, 11, drain).expect("soak");
+    assert_sound(&report);
+    assert!(
+        report.faults.get("delivered").copied().unwrap_or(0) > 400,
+        "{report}"
+    );
+    // Typed errors stay above three independent faults in a row (about 10 here): a stall
+    // longer than the quiet time still ends a drain early.
+    assert!(report.errors() < TRANSACTIONS / 200, "{report}");
 }
 
 #[test]
