@@ -8,7 +8,9 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::time::Instant;
 use tokio_serial::{ClearBuffer, SerialPort, SerialPortBuilderExt, SerialStream};
 
-use crate::client::{serial_timeout_tenths, Stats, DEFAULT_RETRIES, DEFAULT_TIMEOUT};
+use crate::client::{
+    serial_timeout_tenths, Drain, DrainStats, Stats, DEFAULT_RETRIES, DEFAULT_TIMEOUT, DRAIN_CHUNK,
+};
 use crate::command::Command;
 use crate::error::{CodecError, Error};
 use crate::frame::{ReplyReader, MAX_REPLY_LEN};
@@ -22,6 +24,7 @@ use crate::transport::{classify_io, TransportError};
 pub struct AsyncClientBuilder {
     timeout: Duration,
     retries: u32,
+    drain: Drain,
 }
 
 impl Default for AsyncClientBuilder {
@@ -29,12 +32,14 @@ impl Default for AsyncClientBuilder {
         AsyncClientBuilder {
             timeout: DEFAULT_TIMEOUT,
             retries: DEFAULT_RETRIES,
+            drain: Drain::default(),
         }
     }
 }
 
 impl AsyncClientBuilder {
-    /// Default settings: 20 ms per reply, 2 retries.
+    /// Default settings: 20 ms per reply, 2 retries, drains ending after 2 ms of quiet and
+    /// giving up after 100 ms (as the sync client).
     pub fn new() -> Self {
         Self::default()
     }
@@ -51,13 +56,28 @@ impl AsyncClientBuilder {
         self
     }
 
+    /// Silence that ends a drain after a failed attempt (see
+    /// [`DEFAULT_DRAIN_QUIET`](crate::client::DEFAULT_DRAIN_QUIET)).
+    pub fn drain_quiet(mut self, quiet: Duration) -> Self {
+        self.drain.quiet = quiet;
+        self
+    }
+
+    /// Longest a drain may take before the transaction fails with [`Error::Babbling`].
+    pub fn max_drain(mut self, max: Duration) -> Self {
+        self.drain.max = max;
+        self
+    }
+
     /// A client over an already opened stream.
     pub fn build(self, port: SerialStream) -> AsyncClient {
         AsyncClient {
             port,
             timeout: self.timeout,
             retries: self.retries,
+            drain: self.drain,
             stats: Stats::default(),
+            drain_stats: DrainStats::default(),
             tx: Vec::with_capacity(MAX_REQUEST_LEN),
         }
     }
@@ -81,7 +101,9 @@ pub struct AsyncClient {
     port: SerialStream,
     timeout: Duration,
     retries: u32,
+    drain: Drain,
     stats: Stats,
+    drain_stats: DrainStats,
     tx: Vec<u8>,
 }
 
@@ -96,8 +118,13 @@ impl AsyncClient {
         self.stats
     }
 
-    /// Sends `request` to `address` and returns its checked reply, with the same retry rules
-    /// as the sync client.
+    /// Drain counters so far.
+    pub fn drain_stats(&self) -> DrainStats {
+        self.drain_stats
+    }
+
+    /// Sends `request` to `address` and returns its checked reply, with the same retry and
+    /// drain rules as the sync client (see [`crate::client`]).
     pub async fn transact(&mut self, address: u8, request: &Request) -> Result<Response, Error> {
         request.validate().map_err(Error::InvalidArgument)?;
         self.tx.clear();
@@ -107,18 +134,56 @@ impl AsyncClient {
         let mut attempt = 0;
         loop {
             self.stats.attempts += 1;
-            match self.attempt(address, command).await {
+            let result = self.attempt(address, command).await;
+            let retryable = matches!(&result, Err(e) if e.is_retryable());
+            if retryable || (result.is_ok() && attempt > 0) {
+                if let Err(e) = self.drain(address, command).await {
+                    return Err(self.fail(address, command, e));
+                }
+            }
+            match result {
                 Ok(response) => return Ok(response),
-                Err(e) if e.is_retryable() && attempt < self.retries => {
+                Err(e) if retryable && attempt < self.retries => {
                     tracing::debug!(address, %command, error = %e, "retrying");
                     attempt += 1;
                     self.stats.retries += 1;
                 }
-                Err(e) => {
-                    self.stats.failures += 1;
-                    tracing::warn!(address, %command, error = %e, "transaction failed");
-                    return Err(e);
-                }
+                Err(e) => return Err(self.fail(address, command, e)),
+            }
+        }
+    }
+
+    fn fail(&mut self, address: u8, command: Command, e: Error) -> Error {
+        self.stats.failures += 1;
+        tracing::warn!(address, %command, error = %e, "transaction failed");
+        e
+    }
+
+    /// Reads and throws away until nothing arrives for the quiet interval; a line still busy
+    /// after the longest drain is [`Error::Babbling`].
+    async fn drain(&mut self, address: u8, command: Command) -> Result<(), Error> {
+        self.drain_stats.drains += 1;
+        let started = Instant::now();
+        let mut drained = 0u64;
+        let mut sink = [0u8; DRAIN_CHUNK];
+        loop {
+            let n = match tokio::time::timeout(self.drain.quiet, self.port.read(&mut sink)).await {
+                Err(_quiet) => return Ok(()),
+                Ok(Ok(0)) => return Err(Error::Disconnected),
+                Ok(Ok(n)) => n,
+                Ok(Err(e)) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Ok(Err(e)) => return Err(classify_io(e).into()),
+            };
+            drained += n as u64;
+            self.drain_stats.drained_bytes += n as u64;
+            if started.elapsed() >= self.drain.max {
+                self.drain_stats.babbling += 1;
+                return Err(Error::Babbling {
+                    address,
+                    command,
+                    drained,
+                    limit: self.drain.max,
+                });
             }
         }
     }

@@ -1,5 +1,31 @@
 //! Host side: [`Client`], one method per command over any [`Transport`], with stale-input
-//! discarding, retries and counters.
+//! discarding, draining after a failed attempt, retries and counters.
+//!
+//! # Resynchronising after a failed attempt
+//!
+//! Replies carry no sequence number and no length byte: the host knows a reply only by its
+//! length (from the command table) and a CRC over the address and command it sent plus the
+//! data. So a reply to an *earlier* request with the same address and command — a late reply,
+//! or the tail of one — passes every check the protocol has. The defence is timing alone:
+//!
+//! * before every attempt the client discards what has already arrived;
+//! * after a failed attempt (a timeout, a CRC mismatch, a bad ack or an undecodable reply)
+//!   it **drains** the line: it reads and throws away until nothing has arrived for the
+//!   quiet interval ([`ClientBuilder::drain_quiet`]), then discards and resends. After a retry
+//!   that succeeded it drains once more, so that a late answer to an abandoned attempt is not
+//!   left on the wire for the next transaction;
+//! * a line that never goes quiet within [`ClientBuilder::max_drain`] ends the transaction
+//!   with [`Error::Babbling`] instead of hanging the client.
+//!
+//! What this guarantees: no byte of a reply that arrives while the client drains — i.e. whose
+//! bytes follow one another with gaps shorter than the quiet interval — is read as a later
+//! reply. What it cannot guarantee: a controller that stays silent for longer than the reply
+//! timeout plus the quiet interval and then sends the rest of an old reply. Those bytes land in
+//! the next attempt; mixed with the start of a new reply they fail the CRC (and are drained
+//! again), but a *whole* old reply arriving that late is indistinguishable from the new one.
+//! A RoboClaw answers within a few byte times, and the reply timeout is chosen well above
+//! that, so this needs a link that holds a reply back for longer than the timeout and the
+//! quiet interval together.
 
 use core::time::Duration;
 use std::time::Instant;
@@ -21,6 +47,24 @@ pub const DEFAULT_RETRIES: u32 = 2;
 pub const MAX_SERIAL_TIMEOUT: Duration = Duration::from_millis(25_500);
 /// Unit of the serial watchdog value.
 const SERIAL_TIMEOUT_UNIT_MS: u128 = 100;
+/// Default quiet interval that ends a drain after a failed attempt.
+///
+/// Why 2 ms: the bytes of a reply follow one another back to back, one byte time apart (87 µs
+/// at 115200 baud, 1.04 ms at 9600), and a USB CDC link delivers in 1 ms frames; so a reply
+/// still arriving never leaves a 2 ms gap on a link of 9600 baud or faster, and 2 ms of silence
+/// means it is over. It stays well below the RoboClaw's own 10 ms inter-byte rule (after which
+/// the controller drops a partial packet), which the reply timeout already covers: a retry is
+/// never sent sooner than a whole timeout after an unanswered request. A drain costs the quiet
+/// interval once per failed attempt, nothing on a clean transaction.
+pub const DEFAULT_DRAIN_QUIET: Duration = Duration::from_millis(2);
+/// Default longest drain before the line counts as babbling.
+///
+/// Why 100 ms: a transaction's attempts can leave at most three replies of at most 50 bytes
+/// (the version text) on the line: 150 bytes, 13 ms at 115200 baud and 78 ms at 19200. A
+/// line still busy after 100 ms is not finishing a reply.
+pub const DEFAULT_MAX_DRAIN: Duration = Duration::from_millis(100);
+/// Bytes read at a time while draining.
+pub(crate) const DRAIN_CHUNK: usize = 64;
 
 /// Transaction counters of one client.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -35,11 +79,23 @@ pub struct Stats {
     pub failures: u64,
 }
 
+/// Drain counters of one client: what the line still carried after failed attempts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DrainStats {
+    /// Drains run (after failed attempts and after retries that succeeded).
+    pub drains: u64,
+    /// Bytes read and thrown away by them.
+    pub drained_bytes: u64,
+    /// Drains that found the line still busy after the longest drain.
+    pub babbling: u64,
+}
+
 /// Client settings, in the style of `serialport::new(..).timeout(..).open()`.
 #[derive(Debug, Clone, Copy)]
 pub struct ClientBuilder {
     timeout: Duration,
     retries: u32,
+    drain: Drain,
 }
 
 impl Default for ClientBuilder {
@@ -47,12 +103,32 @@ impl Default for ClientBuilder {
         ClientBuilder {
             timeout: DEFAULT_TIMEOUT,
             retries: DEFAULT_RETRIES,
+            drain: Drain::default(),
+        }
+    }
+}
+
+/// Drain settings shared by the sync and async clients.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Drain {
+    /// Silence that ends a drain.
+    pub(crate) quiet: Duration,
+    /// Longest a drain may take.
+    pub(crate) max: Duration,
+}
+
+impl Default for Drain {
+    fn default() -> Self {
+        Drain {
+            quiet: DEFAULT_DRAIN_QUIET,
+            max: DEFAULT_MAX_DRAIN,
         }
     }
 }
 
 impl ClientBuilder {
-    /// Default settings: 20 ms per reply, 2 retries.
+    /// Default settings: 20 ms per reply, 2 retries, drains ending after 2 ms of quiet and
+    /// giving up after 100 ms.
     pub fn new() -> Self {
         Self::default()
     }
@@ -69,13 +145,29 @@ impl ClientBuilder {
         self
     }
 
+    /// Silence that ends a drain after a failed attempt ([`DEFAULT_DRAIN_QUIET`] explains the
+    /// default).
+    pub fn drain_quiet(mut self, quiet: Duration) -> Self {
+        self.drain.quiet = quiet;
+        self
+    }
+
+    /// Longest a drain may take before the transaction fails with [`Error::Babbling`]
+    /// ([`DEFAULT_MAX_DRAIN`] explains the default).
+    pub fn max_drain(mut self, max: Duration) -> Self {
+        self.drain.max = max;
+        self
+    }
+
     /// A client over any transport.
     pub fn build<T: Transport>(self, transport: T) -> Client<T> {
         Client {
             transport,
             timeout: self.timeout,
             retries: self.retries,
+            drain: self.drain,
             stats: Stats::default(),
+            drain_stats: DrainStats::default(),
             tx: Vec::with_capacity(MAX_REQUEST_LEN),
         }
     }
@@ -92,7 +184,9 @@ pub struct Client<T> {
     transport: T,
     timeout: Duration,
     retries: u32,
+    drain: Drain,
     stats: Stats,
+    drain_stats: DrainStats,
     tx: Vec<u8>,
 }
 
@@ -116,6 +210,21 @@ impl<T: Transport> Client<T> {
     /// Counters so far.
     pub fn stats(&self) -> Stats {
         self.stats
+    }
+
+    /// Drain counters so far.
+    pub fn drain_stats(&self) -> DrainStats {
+        self.drain_stats
+    }
+
+    /// Silence that ends a drain.
+    pub fn drain_quiet(&self) -> Duration {
+        self.drain.quiet
+    }
+
+    /// Longest a drain may take.
+    pub fn max_drain(&self) -> Duration {
+        self.drain.max
     }
 
     /// Reply timeout per attempt.
@@ -144,7 +253,9 @@ impl<T: Transport> Client<T> {
     }
 
     /// Sends `request` to `address` and returns its checked reply, retrying lost, late or
-    /// corrupted replies; the error of the last attempt is returned when all fail.
+    /// corrupted replies; the error of the last attempt is returned when all fail. After each
+    /// failed attempt the line is drained until quiet (see the module docs), and once more
+    /// after a retry that succeeded.
     pub fn transact(&mut self, address: u8, request: &Request) -> Result<Response, Error> {
         request.validate().map_err(Error::InvalidArgument)?;
         self.tx.clear();
@@ -154,18 +265,55 @@ impl<T: Transport> Client<T> {
         let mut attempt = 0;
         loop {
             self.stats.attempts += 1;
-            match self.attempt(address, command) {
+            let result = self.attempt(address, command);
+            let retryable = matches!(&result, Err(e) if e.is_retryable());
+            // Whatever of this exchange is still arriving must not meet the next attempt or
+            // the next transaction.
+            if retryable || (result.is_ok() && attempt > 0) {
+                if let Err(e) = self.drain(address, command) {
+                    return Err(self.fail(address, command, e));
+                }
+            }
+            match result {
                 Ok(response) => return Ok(response),
-                Err(e) if e.is_retryable() && attempt < self.retries => {
+                Err(e) if retryable && attempt < self.retries => {
                     tracing::debug!(address, %command, error = %e, "retrying");
                     attempt += 1;
                     self.stats.retries += 1;
                 }
-                Err(e) => {
-                    self.stats.failures += 1;
-                    tracing::warn!(address, %command, error = %e, "transaction failed");
-                    return Err(e);
-                }
+                Err(e) => return Err(self.fail(address, command, e)),
+            }
+        }
+    }
+
+    fn fail(&mut self, address: u8, command: Command, e: Error) -> Error {
+        self.stats.failures += 1;
+        tracing::warn!(address, %command, error = %e, "transaction failed");
+        e
+    }
+
+    /// Reads and throws away until nothing arrives for the quiet interval; a line still busy
+    /// after the longest drain is [`Error::Babbling`].
+    fn drain(&mut self, address: u8, command: Command) -> Result<(), Error> {
+        self.drain_stats.drains += 1;
+        let started = Instant::now();
+        let mut drained = 0u64;
+        let mut sink = [0u8; DRAIN_CHUNK];
+        loop {
+            let n = self.transport.read(&mut sink, self.drain.quiet)?;
+            if n == 0 {
+                return Ok(());
+            }
+            drained += n as u64;
+            self.drain_stats.drained_bytes += n as u64;
+            if started.elapsed() >= self.drain.max {
+                self.drain_stats.babbling += 1;
+                return Err(Error::Babbling {
+                    address,
+                    command,
+                    drained,
+                    limit: self.drain.max,
+                });
             }
         }
     }
@@ -573,6 +721,126 @@ mod tests {
             once.read_encoder_m1(0x80).unwrap_err().kind(),
             ErrorKind::Crc
         );
+    }
+
+    const MS: Duration = Duration::from_millis(1);
+    const US: Duration = Duration::from_micros(1);
+
+    #[test]
+    fn garbage_before_a_reply_still_arriving_is_drained_and_the_retry_gets_the_right_value() {
+        // Two stray bytes push the reply's last four bytes past the seven the client reads;
+        // they are still on their way when the CRC fails.
+        let mut head = vec![0x13, 0x37];
+        head.extend_from_slice(&ENC_M1_123456[..3]);
+        let mut c = client(1);
+        c.transport_mut()
+            .reply_in_pieces(vec![
+                (Duration::ZERO, head),
+                (300 * US, ENC_M1_123456[3..5].to_vec()),
+                (600 * US, ENC_M1_123456[5..].to_vec()),
+            ])
+            .reply_after(MS, ENC_M1_7);
+        assert_eq!(c.read_encoder_m1(0x80).unwrap().0, 7);
+        assert_eq!(c.stats().retries, 1);
+        assert_eq!(c.drain_stats().drained_bytes, 2, "the reply's tail");
+        assert_eq!(c.transport().pending(), 0);
+    }
+
+    #[test]
+    fn a_reply_stalled_past_the_timeout_is_never_taken_as_the_retrys_answer() {
+        // Attempt 1: half a reply, then its tail 25 ms later, after the 20 ms timeout and the
+        // 2 ms drain, so it lands in front of attempt 2's (streaming) reply.
+        let mut c = client(2);
+        c.transport_mut()
+            .reply_in_pieces(vec![
+                (Duration::ZERO, ENC_M1_123456[..3].to_vec()),
+                (25 * MS, ENC_M1_123456[3..].to_vec()),
+            ])
+            .reply_in_pieces(vec![
+                (5 * MS, ENC_M1_7[..3].to_vec()),
+                (5 * MS + 500 * US, ENC_M1_7[3..].to_vec()),
+            ])
+            .reply_after(MS, ENC_M1_7);
+        assert_eq!(c.read_encoder_m1(0x80).unwrap().0, 7);
+        // Attempt 2 read the old tail plus the start of its own reply: a CRC failure, then
+        // the rest of its reply was drained before attempt 3.
+        assert_eq!(c.stats().attempts, 3);
+        assert_eq!(c.drain_stats().drained_bytes, 4);
+        assert_eq!(c.transport().pending(), 0);
+    }
+
+    #[test]
+    fn a_stale_whole_reply_of_the_same_command_arriving_during_the_drain_is_not_taken() {
+        let mut c = client(1);
+        c.transport_mut()
+            .reply_after(21 * MS, ENC_M1_123456)
+            .reply_after(MS, ENC_M1_7);
+        assert_eq!(c.read_encoder_m1(0x80).unwrap().0, 7);
+        assert_eq!(c.drain_stats().drained_bytes, 7);
+    }
+
+    #[test]
+    fn a_whole_reply_later_than_timeout_and_quiet_is_beyond_what_timing_can_tell() {
+        // Without a sequence number a reply 23 ms late (20 ms timeout + 2 ms quiet + 1 ms)
+        // looks exactly like the retry's answer; this is the documented limit.
+        let mut c = client(1);
+        c.transport_mut()
+            .reply_after(23 * MS, ENC_M1_123456)
+            .reply_after(3 * MS, ENC_M1_7);
+        assert_eq!(c.read_encoder_m1(0x80).unwrap().0, 123_456);
+        // A longer quiet interval moves the limit out.
+        let mut patient = ClientBuilder::new()
+            .retries(1)
+            .drain_quiet(5 * MS)
+            .build(MockTransport::new());
+        patient
+            .transport_mut()
+            .reply_after(23 * MS, ENC_M1_123456)
+            .reply_after(3 * MS, ENC_M1_7);
+        assert_eq!(patient.read_encoder_m1(0x80).unwrap().0, 7);
+    }
+
+    #[test]
+    fn after_a_retry_succeeds_its_own_late_answer_is_drained_before_the_next_transaction() {
+        let mut c = client(1);
+        // Attempt 1's ack comes 25 ms late, during attempt 2, and is taken as the (identical)
+        // write's ack; attempt 2's own ack follows and must not be the next read's first byte.
+        c.transport_mut()
+            .reply_after(25 * MS, [0xFF])
+            .reply_after(4 * MS, [0xFF])
+            .reply_after(500 * US, ENC_M1_7);
+        c.duty_m1(0x80, 100).unwrap();
+        assert_eq!(c.drain_stats().drained_bytes, 1);
+        let mut once = c;
+        once.retries = 0;
+        assert_eq!(once.read_encoder_m1(0x80).unwrap().0, 7);
+    }
+
+    #[test]
+    fn a_line_that_never_goes_quiet_ends_the_transaction_as_babbling_without_resending() {
+        let mut c = ClientBuilder::new()
+            .retries(2)
+            .max_drain(5 * MS)
+            .build(MockTransport::new());
+        c.transport_mut().babble(0x55);
+        let err = c.read_encoders(0x80).unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::Babbling);
+        assert!(!err.is_retryable());
+        assert!(
+            matches!(err, Error::Babbling { address: 0x80, command: Command::ReadEncoders, drained, .. } if drained > 0)
+        );
+        assert_eq!(c.transport().writes().len(), 1);
+        assert_eq!(c.stats().failures, 1);
+        assert_eq!(c.drain_stats().babbling, 1);
+    }
+
+    #[test]
+    fn a_clean_transaction_does_not_drain() {
+        let mut c = client(2);
+        c.transport_mut().reply(ENC_M1_7);
+        c.read_encoder_m1(0x80).unwrap();
+        assert_eq!(c.drain_stats(), DrainStats::default());
+        assert_eq!(c.transport().now(), Duration::ZERO);
     }
 
     #[test]

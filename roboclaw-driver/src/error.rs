@@ -84,6 +84,8 @@ pub enum ErrorKind {
     Io,
     /// The port went away.
     Disconnected,
+    /// The line never went quiet while draining after a failed attempt.
+    Babbling,
 }
 
 /// How a host transaction failed (after its retries).
@@ -145,6 +147,21 @@ pub enum Error {
     /// The port went away.
     #[error("serial port disconnected")]
     Disconnected,
+    /// After a failed attempt the line kept carrying bytes for the whole longest drain, so no
+    /// reply on it can be told from noise.
+    #[error(
+        "line to address {address:#04X} never went quiet after {command}: {drained} bytes drained in {limit:?}"
+    )]
+    Babbling {
+        /// Controller address.
+        address: u8,
+        /// Command sent.
+        command: Command,
+        /// Bytes read and thrown away.
+        drained: u64,
+        /// The longest drain allowed.
+        limit: core::time::Duration,
+    },
 }
 
 impl Error {
@@ -158,6 +175,7 @@ impl Error {
             Error::InvalidArgument(_) => ErrorKind::InvalidArgument,
             Error::Io(_) => ErrorKind::Io,
             Error::Disconnected => ErrorKind::Disconnected,
+            Error::Babbling { .. } => ErrorKind::Babbling,
         }
     }
 

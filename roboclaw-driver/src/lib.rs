@@ -23,7 +23,7 @@ pub mod transport;
 mod wire;
 
 pub use async_client::{AsyncClient, AsyncClientBuilder};
-pub use client::{Client, ClientBuilder, Stats};
+pub use client::{Client, ClientBuilder, DrainStats, Stats};
 pub use command::{Access, Command, CommandSpec, ReplyLen, ACK, NVM_KEY};
 pub use device::{encode_response, DeviceSide, Frame, FrameDecoder, Handler};
 pub use error::{CodecError, Error, ErrorKind};

@@ -51,7 +51,7 @@ impl Transport for SerialTransport {
         }
         self.port
             .set_timeout(timeout)
-            .map_err(|e| TransportError::Io(io::Error::from(e)))?;
+            .map_err(|e| classify_io(io::Error::from(e)))?;
         loop {
             return match self.port.read(buf) {
                 // A tty read that returns nothing after poll said "readable" is a hang-up.

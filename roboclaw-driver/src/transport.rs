@@ -84,16 +84,59 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
 }
 
 /// Maps an I/O error of a serial port: hang-ups become [`TransportError::Disconnected`].
+///
+/// A port whose other end has gone (a pty whose master was closed because the emulator was
+/// killed, an unplugged USB adapter) fails with EIO or ENXIO, or poll reports a hang-up
+/// (`BrokenPipe`). `serialport` passes some of these on without their errno, as an
+/// `ErrorKind::Other` carrying only the errno's text (its `tcflush` and `poll` paths), so that
+/// text is recognised as well.
 pub(crate) fn classify_io(e: io::Error) -> TransportError {
-    /// EIO: what a tty read returns once the other side of a pty is gone.
-    const EIO: i32 = 5;
-    /// ENXIO: the device no longer exists.
-    const ENXIO: i32 = 6;
+    if is_hang_up(&e) {
+        TransportError::Disconnected
+    } else {
+        TransportError::Io(e)
+    }
+}
+
+/// EIO: what a tty read or flush returns once the other side of a pty is gone.
+const EIO: i32 = 5;
+/// ENXIO: the device no longer exists.
+const ENXIO: i32 = 6;
+/// The texts of EIO and ENXIO (`strerror`, as `serialport` reports them without the errno).
+const HANG_UP_TEXTS: [&str; 2] = ["I/O error", "No such device or address"];
+
+fn is_hang_up(e: &io::Error) -> bool {
     match e.kind() {
         io::ErrorKind::BrokenPipe | io::ErrorKind::NotConnected | io::ErrorKind::UnexpectedEof => {
-            TransportError::Disconnected
+            true
         }
-        _ if matches!(e.raw_os_error(), Some(EIO | ENXIO)) => TransportError::Disconnected,
-        _ => TransportError::Io(e),
+        _ if matches!(e.raw_os_error(), Some(EIO | ENXIO)) => true,
+        io::ErrorKind::Other if e.raw_os_error().is_none() => e
+            .get_ref()
+            .is_some_and(|inner| HANG_UP_TEXTS.contains(&inner.to_string().as_str())),
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hang_up_errors_are_disconnections_and_others_stay_io_errors() {
+        for gone in [
+            io::Error::from_raw_os_error(EIO),
+            io::Error::from_raw_os_error(ENXIO),
+            io::Error::from(io::ErrorKind::BrokenPipe),
+            io::Error::other("I/O error"),
+        ] {
+            assert_eq!(classify_io(gone).kind(), TransportErrorKind::Disconnected);
+        }
+        for other in [
+            io::Error::from(io::ErrorKind::PermissionDenied),
+            io::Error::other("Invalid argument"),
+        ] {
+            assert_eq!(classify_io(other).kind(), TransportErrorKind::Io);
+        }
     }
 }

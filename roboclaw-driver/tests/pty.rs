@@ -5,7 +5,9 @@ mod common;
 use std::time::Duration;
 
 use common::{raw_pty, Device};
-use roboclaw_driver::{AsyncClient, Client, ErrorKind, Status};
+use roboclaw_driver::{
+    AsyncClient, Client, ErrorKind, SerialTransport, Status, Transport, TransportErrorKind,
+};
 
 const TIMEOUT: Duration = Duration::from_millis(100);
 
@@ -70,4 +72,39 @@ fn async_client_talks_to_the_device_side_over_a_pty() {
     });
     let model = device.stop();
     assert_eq!(model.duties[0], (-100, 100));
+}
+
+#[test]
+fn a_closed_pty_master_reads_as_disconnected_not_as_an_io_error() {
+    let pty = raw_pty();
+    let mut transport = SerialTransport::open(&pty.path, 115_200).expect("open pty slave");
+    // The emulator's end of the line goes away (it was killed).
+    drop(pty.master);
+    let mut buf = [0u8; 8];
+    let err = transport.read(&mut buf, TIMEOUT).unwrap_err();
+    assert_eq!(err.kind(), TransportErrorKind::Disconnected, "{err:?}");
+    let mut client = Client::builder().retries(2).build(transport);
+    let err = client.read_encoders(0x80).unwrap_err();
+    assert_eq!(err.kind(), ErrorKind::Disconnected, "{err}");
+    assert_eq!(client.stats().retries, 0, "a gone port is not retried");
+}
+
+#[test]
+fn a_closed_pty_master_reads_as_disconnected_in_the_async_client() {
+    let pty = raw_pty();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let mut client = AsyncClient::builder()
+            .timeout(TIMEOUT)
+            .retries(2)
+            .open(&pty.path, 115_200)
+            .expect("open pty slave");
+        drop(pty.master);
+        let err = client.read_encoders(0x80).await.unwrap_err();
+        assert_eq!(err.kind(), ErrorKind::Disconnected, "{err}");
+        assert_eq!(client.stats().retries, 0);
+    });
 }
