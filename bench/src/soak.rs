@@ -14,6 +14,10 @@
 //! still on the wire when a retry or the next transaction began), or *never sent* otherwise.
 //! Both are silently wrong. The transaction mix and the faults come from the seed, so a soak is
 //! repeatable.
+//!
+//! The client resynchronises by itself: after a failed attempt it drains the line until quiet
+//! before it resends (see [`roboclaw_driver::client`]), so stray bytes before a reply and stalls
+//! past the reply timeout end as retries or typed errors, never as a stale value.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -28,6 +32,7 @@ use plant_emulator::{
     Direction, Emulator, EmulatorConfig, FaultConfig, Faults, SimBus, TraceRecord, VirtualTime,
     Wiring,
 };
+use roboclaw_driver::client::DEFAULT_DRAIN_QUIET;
 use roboclaw_driver::{
     parse_reply, ClientBuilder, ErrorKind, Reply, Request, Response, Transport, TransportError,
     MAX_DUTY,
@@ -72,10 +77,6 @@ pub struct SoakArgs {
     /// Length of a stall, ms (longer than the 20 ms timeout: the reply's tail comes late).
     #[arg(long, default_value_t = 25)]
     pub stall_ms: u64,
-    /// Before each attempt, drain the line until quiet for this many µs (0 = off): shows what
-    /// resynchronising before a retry would change.
-    #[arg(long, default_value_t = 0)]
-    pub drain_quiet_us: u64,
     /// Platform config (reads [plant], [actuator], [[controllers]]).
     #[arg(long, default_value = "config/platform.toml")]
     pub config: PathBuf,
@@ -124,6 +125,7 @@ impl Outcome {
                 ErrorKind::InvalidArgument => "error: invalid argument",
                 ErrorKind::Io => "error: io",
                 ErrorKind::Disconnected => "error: disconnected",
+                ErrorKind::Babbling => "error: babbling line",
                 _ => "error: other",
             },
         }
@@ -152,6 +154,10 @@ pub struct SoakReport {
     pub attempts: u64,
     /// Retries.
     pub retries: u64,
+    /// Drains of the line after failed attempts (and after retries that succeeded).
+    pub drains: u64,
+    /// Bytes those drains threw away (tails of abandoned replies, stray bytes).
+    pub drained_bytes: u64,
     /// Replies by what the fault injector did to them (`none`, `dropped`, ...).
     pub faults: BTreeMap<String, u64>,
     /// Emulated time the soak covered.
@@ -194,9 +200,11 @@ impl fmt::Display for SoakReport {
         }
         writeln!(
             f,
-            "attempts {}, retries {}; replies by fault: {}",
+            "attempts {}, retries {}, drains {} ({} bytes drained); replies by fault: {}",
             self.attempts,
             self.retries,
+            self.drains,
+            self.drained_bytes,
             self.faults
                 .iter()
                 .map(|(k, v)| format!("{k} {v}"))
@@ -287,30 +295,31 @@ fn pick(rng: &mut Rng, addresses: &[u8]) -> Pick {
     Pick { address, request }
 }
 
-/// A transport that, before each discard of stale input, first waits until the line has been
-/// quiet for `quiet`: bytes of an abandoned reply that are still arriving are drained instead
-/// of being read as the next reply. A diagnostic for the client's resynchronisation (what a
-/// drain before each retry would change), not part of the driver.
+/// The bus with waits that do not depend on the wall clock: the client asks each reply read
+/// to wait what is left of its timeout, computed from the wall clock (it jitters by
+/// microseconds, by milliseconds when the thread is descheduled), so each reply read here waits
+/// the whole reply timeout in virtual time, and a drain's read (which asks for exactly the
+/// quiet interval) waits exactly that. Same seed, same soak.
 #[derive(Debug)]
-pub struct DrainFirst<T> {
+struct FixedWaits<T> {
     inner: T,
-    quiet: Option<Duration>,
 }
 
-impl<T: Transport> Transport for DrainFirst<T> {
+impl<T: Transport> Transport for FixedWaits<T> {
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         self.inner.write_all(bytes)
     }
 
     fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
-        self.inner.read(buf, timeout)
+        let wait = if timeout == DEFAULT_DRAIN_QUIET {
+            DEFAULT_DRAIN_QUIET
+        } else {
+            TIMEOUT
+        };
+        self.inner.read(buf, wait)
     }
 
     fn discard_input(&mut self) -> Result<(), TransportError> {
-        if let Some(quiet) = self.quiet {
-            let mut sink = [0u8; 64];
-            while self.inner.read(&mut sink, quiet)? > 0 {}
-        }
         self.inner.discard_input()
     }
 }
@@ -323,18 +332,6 @@ pub fn soak(
     transactions: u64,
     seed: u64,
 ) -> Result<SoakReport, SoakError> {
-    soak_draining(config, faults, transactions, seed, None)
-}
-
-/// [`soak`], with the line drained until quiet for `drain` before each attempt when given (see
-/// [`DrainFirst`]).
-pub fn soak_draining(
-    config: &EmulatorConfig,
-    faults: FaultConfig,
-    transactions: u64,
-    seed: u64,
-    drain: Option<Duration>,
-) -> Result<SoakReport, SoakError> {
     faults.validate().map_err(SoakError::Probability)?;
     let trace = TraceBuffer::default();
     let emulator = Emulator::new(config, Wiring::SharedBus, Faults::new(faults))?
@@ -342,19 +339,11 @@ pub fn soak_draining(
     let addresses: Vec<u8> = emulator.devices().addresses().collect();
     let time = VirtualTime::new();
     let bus = SimBus::new(emulator, time.clone(), BAUD);
-    // A fixed wait per empty read keeps the run deterministic; a drain needs its own, shorter
-    // wait, so then each read waits what it asks for (rounded up to whole milliseconds).
-    let bus = match drain {
-        None => bus.with_read_timeout(TIMEOUT),
-        Some(_) => bus,
-    };
     let mut client = ClientBuilder::new()
         .timeout(TIMEOUT)
         .retries(RETRIES)
-        .build(DrainFirst {
-            inner: bus,
-            quiet: drain,
-        });
+        .drain_quiet(DEFAULT_DRAIN_QUIET)
+        .build(FixedWaits { inner: bus });
     let mut rng = Rng::new(seed ^ MIX_SEED);
     let mut history = History::default();
     let started = Instant::now();
@@ -368,6 +357,8 @@ pub fn soak_draining(
         wrong_examples: Vec::new(),
         attempts: 0,
         retries: 0,
+        drains: 0,
+        drained_bytes: 0,
         faults: BTreeMap::new(),
         virtual_time: Duration::ZERO,
         wall_time: Duration::ZERO,
@@ -403,6 +394,9 @@ pub fn soak_draining(
     let stats = client.stats();
     report.attempts = stats.attempts;
     report.retries = stats.retries;
+    let drains = client.drain_stats();
+    report.drains = drains.drains;
+    report.drained_bytes = drains.drained_bytes;
     report.virtual_time = time.now();
     report.wall_time = started.elapsed();
     Ok(report)
@@ -546,8 +540,7 @@ fn judge_write(
 pub fn run_soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     let config = EmulatorConfig::load(&args.config)
         .with_context(|| format!("config {}", args.config.display()))?;
-    let drain = (args.drain_quiet_us > 0).then(|| Duration::from_micros(args.drain_quiet_us));
-    let report = soak_draining(&config, args.faults(), args.transactions, args.seed, drain)?;
+    let report = soak(&config, args.faults(), args.transactions, args.seed)?;
     print!("{report}");
     std::io::stdout().flush().context("stdout")?;
     if report.silently_wrong > 0 {
@@ -574,6 +567,7 @@ mod tests {
             ErrorKind::InvalidArgument,
             ErrorKind::Io,
             ErrorKind::Disconnected,
+            ErrorKind::Babbling,
         ];
         let mut names: Vec<&str> = kinds.iter().map(|&k| Outcome::Error(k).name()).collect();
         names.push(Outcome::Correct.name());

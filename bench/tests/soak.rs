@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use bench::soak::{soak, soak_draining, Outcome, SoakReport};
+use bench::soak::{soak, Outcome, SoakReport};
 use plant_emulator::{EmulatorConfig, FaultConfig};
 use roboclaw_driver::ErrorKind;
 
@@ -77,28 +77,18 @@ fn lost_corrupted_and_delayed_replies_end_correct_or_as_typed_errors_and_none_si
 }
 
 #[test]
-#[ignore = "fails today: after stray bytes or a stall past the timeout the client retries while \
-            the old reply is still arriving, reads it as the new one (stale values accepted) and \
-            stays one reply behind; needs the driver to drain the line before a retry"]
 fn every_fault_kind_ends_correct_or_as_typed_errors_and_none_silently_wrong() {
+    // Stray bytes before a reply and stalls past the timeout leave bytes arriving after the
+    // client gave up on a reply; it drains them before it resends.
     let report = soak(&config(), every_fault(11), TRANSACTIONS, 11).expect("soak");
-    assert_sound(&report);
-    assert!(report.errors() < TRANSACTIONS / 100, "{report}");
-}
-
-#[test]
-fn with_the_line_drained_before_each_attempt_every_fault_kind_ends_correct_or_as_typed_errors() {
-    // What the ignored test above needs from the driver, shown with a draining transport: once
-    // the line has been quiet for 1 ms no abandoned reply is left to be read as the next one.
-    let drain = Some(Duration::from_millis(1));
-    let report = soak_draining(&config(), every_fault(11), TRANSACTIONS, 11, drain).expect("soak");
     assert_sound(&report);
     assert!(
         report.faults.get("delivered").copied().unwrap_or(0) > 400,
         "{report}"
     );
-    // Typed errors stay above three independent faults in a row (about 10 here): a stall
-    // longer than the quiet time still ends a drain early.
+    assert!(report.drained_bytes > 0, "{report}");
+    // A stall longer than the timeout plus the drain's quiet costs two attempts (the tail
+    // spoils the retry too), so errors stay above three independent faults in a row.
     assert!(report.errors() < TRANSACTIONS / 200, "{report}");
 }
 
