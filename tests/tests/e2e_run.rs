@@ -1,14 +1,17 @@
 //! `platform-ctl run` against `plant-emulator` on a pty, both the real binaries: a 50 mm heave
 //! step converges with a telemetry row per cycle, and with 2 % of the replies dropped and 2 %
 //! corrupted it still completes, counts its retries, and never takes a corrupted reply for a
-//! measurement (the telemetry is checked count for count against the emulator's own trace).
+//! measurement (the telemetry is checked count for count against the emulator's own trace);
+//! with stray bytes before replies and replies stalled past the reply timeout (whose tails
+//! arrive while the host retries) it still completes, converges and takes no stale or
+//! corrupted value.
 
 use std::time::Duration;
 
 use plant_emulator::TraceRecord;
 use platform_ctl::TelemetryRow;
 use roboclaw_driver::{Command, Request};
-use stewart_hil_tests::trace::{self, FAULT_CORRUPTED, FAULT_DROPPED};
+use stewart_hil_tests::trace::{self, FAULT_CORRUPTED, FAULT_DELIVERED, FAULT_DROPPED};
 use stewart_hil_tests::{as_strs, Counters, LegMap, PlatformCtl, Rig};
 
 /// Run length: the step settles in about 1.5 s, so 3 s shows it settled and stays short.
@@ -179,6 +182,64 @@ fn with_2_percent_dropped_and_2_percent_corrupted_replies_the_run_completes_coun
     let last = rows.last().expect("rows");
     assert!(last.retries > 0 && last.retries <= counters.retries);
 
+    let checked = assert_measurements_are_intact_replies(&rows, &records, &rig.legs().unwrap());
+    assert_eq!(checked as u64, counters.cycles - counters.failed_cycles);
+    eprintln!(
+        "faults {faults:?}; {counters:?}; {checked} measured cycles traced to intact replies"
+    );
+}
+
+#[test]
+fn with_stray_bytes_before_replies_and_replies_stalled_past_the_timeout_the_run_completes_converges_and_accepts_no_stale_or_corrupted_value(
+) {
+    let rig = Rig::new("garbage-stall", &[]).expect("rig");
+    // 30 ms stalls: longer than the 20 ms reply timeout, so the rest of the reply arrives
+    // after the host gave up on it, while it drains or retries.
+    let emulator = rig
+        .emulator(&[
+            "--seed",
+            "11",
+            "--garbage",
+            "0.02",
+            "--stall-ms",
+            "30",
+            "--stall",
+            "0.01",
+        ])
+        .expect("emulator ready");
+    let args = rig.run_args(&emulator.port(), "dz=50", DURATION_S);
+    let done = PlatformCtl::run(rig.scratch.dir(), &as_strs(&args), RUN_LIMIT).expect("run ends");
+    emulator.terminate().expect("emulator stops");
+    assert!(done.status.success(), "{}", done.output());
+    assert!(done.stdout.contains("run completed"), "{}", done.output());
+    let counters = Counters::parse(&done.stdout).expect("summary");
+    let rows = rig.rows().expect("telemetry");
+    assert_row_per_cycle(&rows, &counters);
+    assert_converged(&rows);
+
+    let records = rig.trace().expect("trace");
+    let faults = trace::fault_counts(&records);
+    let delivered = faults.get(FAULT_DELIVERED).copied().unwrap_or(0);
+    assert!(delivered > 20, "faults injected: {faults:?}");
+    let disturbed_reads = records
+        .iter()
+        .filter(|r| {
+            r.cmd == Command::ReadEncoders.number() && r.fault.as_deref() == Some(FAULT_DELIVERED)
+        })
+        .count();
+    assert!(
+        disturbed_reads > 0,
+        "some encoder replies came late or after stray bytes"
+    );
+    assert!(counters.retries > 0, "{counters:?} for {faults:?}");
+    assert_eq!(
+        resends_in_loop(&records),
+        counters.retries,
+        "the summary counts every resend the emulator saw"
+    );
+
+    // Every measurement is an intact cmd 78 reply, later than the previous cycle's: neither
+    // a reply spoilt by stray bytes or a late tail, nor an older reply taken for a newer one.
     let checked = assert_measurements_are_intact_replies(&rows, &records, &rig.legs().unwrap());
     assert_eq!(checked as u64, counters.cycles - counters.failed_cycles);
     eprintln!(
