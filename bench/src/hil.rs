@@ -273,6 +273,15 @@ fn run_one(
         .stderr(Stdio::piped())
         .spawn()
         .map_err(io(format!("spawning {}", bins.controller.display())))?;
+    // Drained while it runs: a full pipe would block its logging, and so its control loop.
+    let stderr_pipe = child.stderr.take().ok_or_else(|| HilError::Io {
+        what: "reading platform-ctl's stderr".to_owned(),
+        source: std::io::Error::other("no stderr pipe"),
+    })?;
+    let stderr_reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut BufReader::new(stderr_pipe), &mut text).map(|_| text)
+    });
     let deadline = Instant::now() + Duration::from_secs_f64(DURATION_S) + RUN_GRACE;
     let status = loop {
         if let Some(status) = child.try_wait().map_err(io("waiting for platform-ctl"))? {
@@ -288,12 +297,14 @@ fn run_one(
         std::thread::sleep(Duration::from_millis(50));
     };
     drop(emulator);
+    let stderr = stderr_reader
+        .join()
+        .map_err(|_| HilError::Io {
+            what: "reading platform-ctl's stderr".to_owned(),
+            source: std::io::Error::other("the reader thread panicked"),
+        })?
+        .map_err(io("reading platform-ctl's stderr"))?;
     if !status.success() {
-        let mut stderr = String::new();
-        if let Some(mut s) = child.stderr.take() {
-            std::io::Read::read_to_string(&mut s, &mut stderr)
-                .map_err(io("reading platform-ctl's stderr"))?;
-        }
         return Err(HilError::RunFailed {
             run: name,
             status: status.to_string(),
