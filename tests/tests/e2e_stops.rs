@@ -1,12 +1,13 @@
 //! How a run ends when something dies or is stopped, the real binaries on a pty: the emulator
-//! killed mid-run, Ctrl-C (SIGINT) to `platform-ctl`, and `platform-ctl` killed outright.
+//! killed mid-run, Ctrl-C (SIGINT) to `platform-ctl`, and `platform-ctl` killed outright; and
+//! a killed emulator reads as a disconnected port in the driver.
 
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use nix::sys::signal::Signal;
 use plant_emulator::Direction;
-use roboclaw_driver::{Client, Request, SerialTransport, Status};
+use roboclaw_driver::{Client, ErrorKind, Request, SerialTransport, Status};
 use stewart_hil_tests::trace::{self, drives_motor, FAULT_NONE};
 use stewart_hil_tests::{as_strs, Counters, PlatformCtl, Rig};
 
@@ -230,5 +231,21 @@ fn platform_ctl_killed_leaves_the_serial_timeout_to_stop_the_motors_within_its_a
     assert!(
         asked >= timeout_us && asked < timeout_us + 300_000,
         "first asked {asked} µs after the host's last frame"
+    );
+}
+
+#[test]
+fn a_killed_emulator_reads_as_a_disconnected_port_not_as_an_io_error() {
+    let rig = Rig::new("emu-gone", &[]).expect("rig");
+    let emulator = rig.emulator(&[]).expect("emulator ready");
+    let mut port = client(&rig);
+    port.read_status(0x80).expect("the emulator answers");
+    emulator.kill().expect("emulator killed");
+    let err = port.read_encoders(0x80).unwrap_err();
+    assert_eq!(err.kind(), ErrorKind::Disconnected, "{err}");
+    assert_eq!(
+        port.stats().retries,
+        0,
+        "a port that is gone is not retried"
     );
 }
