@@ -15,6 +15,7 @@
 use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -340,7 +341,10 @@ pub fn run_hil(
 ) -> Result<Vec<RunRecord>, HilError> {
     let config_text = std::fs::read_to_string(config_path)
         .map_err(io(format!("reading {}", config_path.display())))?;
-    let work = std::env::temp_dir().join(format!("bench-hil-{}", std::process::id()));
+    // One folder (and so one pty link) per call, so two HIL runs in one process do not meet.
+    static CALLS: AtomicUsize = AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed);
+    let work = std::env::temp_dir().join(format!("bench-hil-{}-{call}", std::process::id()));
     std::fs::create_dir_all(&work).map_err(io(format!("creating {}", work.display())))?;
     let mut records = Vec::new();
     let mut result = Ok(());

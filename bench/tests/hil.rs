@@ -4,9 +4,11 @@
 //! Ignored by default because it needs the two binaries built and takes real time:
 //!
 //!     cargo build -p plant-emulator -p platform-ctl
-//!     cargo test -p bench --test hil -- --ignored
+//!     cargo test -p bench --test hil -- --ignored --test-threads=1
 //!
-//! `BENCH_BIN_DIR` names another folder holding them (e.g. target/release).
+//! One test at a time: two real-time runs side by side share the cores and miss deadlines.
+//! `BENCH_BIN_DIR` names another folder holding them (an absolute path, e.g.
+//! `$PWD/target/release`).
 
 use std::path::PathBuf;
 
