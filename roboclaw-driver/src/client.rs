@@ -26,9 +26,16 @@
 //! A RoboClaw answers within a few byte times, and the reply timeout is chosen well above
 //! that, so this needs a link that holds a reply back for longer than the timeout and the
 //! quiet interval together.
+//!
+//! # Time
+//!
+//! Every reply deadline, quiet interval and longest drain is measured on the transport's
+//! clock ([`Transport::now`]): the wall clock for a serial port, the virtual time of a
+//! simulated bus or of the mock. Over a transport in virtual time a client therefore waits
+//! exactly what it was configured to (a failed attempt costs its timeout plus the quiet
+//! interval, to the nanosecond), and a run is the same every time.
 
 use core::time::Duration;
-use std::time::Instant;
 
 use crate::command::Command;
 use crate::error::{CodecError, Error};
@@ -77,6 +84,19 @@ pub struct Stats {
     pub retries: u64,
     /// Transactions that failed after all their attempts.
     pub failures: u64,
+}
+
+impl Stats {
+    /// The counts from `earlier` (an earlier snapshot of the same client's counters) to these.
+    // Every field is named here, so a counter added later cannot be left out of a difference.
+    pub fn since(self, earlier: Stats) -> Stats {
+        Stats {
+            transactions: self.transactions.saturating_sub(earlier.transactions),
+            attempts: self.attempts.saturating_sub(earlier.attempts),
+            retries: self.retries.saturating_sub(earlier.retries),
+            failures: self.failures.saturating_sub(earlier.failures),
+        }
+    }
 }
 
 /// Drain counters of one client: what the line still carried after failed attempts.
@@ -296,7 +316,7 @@ impl<T: Transport> Client<T> {
     /// after the longest drain is [`Error::Babbling`].
     fn drain(&mut self, address: u8, command: Command) -> Result<(), Error> {
         self.drain_stats.drains += 1;
-        let started = Instant::now();
+        let started = self.transport.now();
         let mut drained = 0u64;
         let mut sink = [0u8; DRAIN_CHUNK];
         loop {
@@ -306,7 +326,7 @@ impl<T: Transport> Client<T> {
             }
             drained += n as u64;
             self.drain_stats.drained_bytes += n as u64;
-            if started.elapsed() >= self.drain.max {
+            if self.transport.now().saturating_sub(started) >= self.drain.max {
                 self.drain_stats.babbling += 1;
                 return Err(Error::Babbling {
                     address,
@@ -322,11 +342,11 @@ impl<T: Transport> Client<T> {
         // Stale bytes (a late reply to an earlier attempt) must never be read as this reply.
         self.transport.discard_input()?;
         self.transport.write_all(&self.tx)?;
-        let deadline = Instant::now() + self.timeout;
+        let deadline = self.transport.now().saturating_add(self.timeout);
         let mut reader = ReplyReader::new(address, command);
         let mut buf = [0u8; MAX_REPLY_LEN];
         loop {
-            let remaining = deadline.saturating_duration_since(Instant::now());
+            let remaining = deadline.saturating_sub(self.transport.now());
             let n = if remaining.is_zero() {
                 0
             } else {
@@ -658,6 +678,30 @@ mod tests {
     }
 
     #[test]
+    fn stats_since_an_earlier_snapshot_count_only_the_transactions_in_between() {
+        let mut c = client(1);
+        c.transport_mut().reply(ENC_M1_7);
+        c.read_encoder_m1(0x80).unwrap();
+        let before = c.stats();
+        c.transport_mut()
+            .silence()
+            .reply(ENC_M1_7)
+            .silence()
+            .silence();
+        c.read_encoder_m1(0x80).unwrap();
+        c.read_encoder_m1(0x80).unwrap_err();
+        assert_eq!(
+            c.stats().since(before),
+            Stats {
+                transactions: 2,
+                attempts: 4,
+                retries: 2,
+                failures: 1
+            }
+        );
+    }
+
+    #[test]
     fn crc_mismatch_surfaces_as_a_crc_error_with_both_values() {
         let mut c = client(1);
         c.transport_mut()
@@ -832,6 +876,43 @@ mod tests {
         assert_eq!(c.transport().writes().len(), 1);
         assert_eq!(c.stats().failures, 1);
         assert_eq!(c.drain_stats().babbling, 1);
+    }
+
+    #[test]
+    fn a_lost_reply_costs_exactly_the_timeout_and_one_quiet_interval_on_the_transports_clock() {
+        let mut c = client(1);
+        c.transport_mut().silence().reply(ENC_M1_7);
+        c.read_encoder_m1(0x80).unwrap();
+        // Attempt 1 waits the whole timeout and its drain one quiet interval; the retry's
+        // answer is there at once, and the drain after a successful retry waits one more.
+        assert_eq!(
+            c.transport().now(),
+            DEFAULT_TIMEOUT + DEFAULT_DRAIN_QUIET + DEFAULT_DRAIN_QUIET
+        );
+    }
+
+    #[test]
+    fn the_reply_deadline_counts_the_time_the_transport_spent_delivering_the_first_bytes() {
+        // The reply's pieces come at 0, 15 ms and 22 ms of the transport's time: the whole
+        // reply is 2 ms past the 20 ms deadline, however little wall time the reads took.
+        let mut c = client(0);
+        c.transport_mut().reply_in_pieces(vec![
+            (Duration::ZERO, ENC_M1_123456[..3].to_vec()),
+            (15 * MS, ENC_M1_123456[3..5].to_vec()),
+            (22 * MS, ENC_M1_123456[5..].to_vec()),
+        ]);
+        let err = c.read_encoder_m1(0x80).unwrap_err();
+        assert!(matches!(
+            err,
+            Error::Timeout {
+                received: 5,
+                expected: 7,
+                ..
+            }
+        ));
+        // The drain takes the tail at 22 ms and ends a quiet interval later.
+        assert_eq!(c.drain_stats().drained_bytes, 2);
+        assert_eq!(c.transport().now(), 22 * MS + DEFAULT_DRAIN_QUIET);
     }
 
     #[test]

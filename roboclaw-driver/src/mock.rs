@@ -4,7 +4,8 @@
 //!
 //! Time is virtual: the mock keeps its own clock, which a read advances by the time it waits
 //! (to the next byte's arrival, or by its whole timeout when nothing arrives). No read blocks
-//! on the wall clock, so tests stay fast and repeatable.
+//! on the wall clock, so tests stay fast and repeatable; the mock's [`Transport::now`] is that
+//! clock, so a client over it measures its deadlines in the same time.
 
 use core::time::Duration;
 use std::collections::VecDeque;
@@ -210,6 +211,10 @@ impl Transport for MockTransport {
         }
         self.discards += 1;
         Ok(())
+    }
+
+    fn now(&self) -> Duration {
+        self.now
     }
 }
 

@@ -1,7 +1,10 @@
-//! The byte transport under the host client: write, read with a deadline, discard input.
+//! The byte transport under the host client: write, read with a deadline, discard input, and
+//! the clock its reads wait on.
 
 use core::time::Duration;
 use std::io;
+use std::sync::OnceLock;
+use std::time::Instant;
 
 /// What a transport failure was; callers branch on this.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,6 +60,25 @@ pub trait Transport {
     fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError>;
     /// Drops every byte received and not yet read.
     fn discard_input(&mut self) -> Result<(), TransportError>;
+
+    /// The current time on the clock this transport's reads wait on, since an arbitrary epoch.
+    ///
+    /// The client measures every reply deadline and drain interval on it, so a transport in
+    /// virtual time (a simulated bus, a scripted mock) overrides it with that time, and a
+    /// client over it is exactly deterministic: its timeouts are what it asked for, not the
+    /// wall clock's jitter. The default is the monotonic wall clock (see [`wall_clock_now`]),
+    /// right for a real port whose reads block in real time. A transport that wraps another
+    /// must forward this, or its client would time out on the wrong clock.
+    fn now(&self) -> Duration {
+        wall_clock_now()
+    }
+}
+
+/// Monotonic wall-clock time since a process-wide epoch (the first call): the default
+/// [`Transport::now`].
+pub fn wall_clock_now() -> Duration {
+    static EPOCH: OnceLock<Instant> = OnceLock::new();
+    EPOCH.get_or_init(Instant::now).elapsed()
 }
 
 impl<T: Transport + ?Sized> Transport for &mut T {
@@ -69,6 +91,9 @@ impl<T: Transport + ?Sized> Transport for &mut T {
     fn discard_input(&mut self) -> Result<(), TransportError> {
         (**self).discard_input()
     }
+    fn now(&self) -> Duration {
+        (**self).now()
+    }
 }
 
 impl<T: Transport + ?Sized> Transport for Box<T> {
@@ -80,6 +105,9 @@ impl<T: Transport + ?Sized> Transport for Box<T> {
     }
     fn discard_input(&mut self) -> Result<(), TransportError> {
         (**self).discard_input()
+    }
+    fn now(&self) -> Duration {
+        (**self).now()
     }
 }
 
@@ -121,6 +149,60 @@ fn is_hang_up(e: &io::Error) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A transport whose clock stands still at a given time.
+    struct StoppedClock(Duration);
+
+    impl Transport for StoppedClock {
+        fn write_all(&mut self, _bytes: &[u8]) -> Result<(), TransportError> {
+            Ok(())
+        }
+        fn read(&mut self, _buf: &mut [u8], _timeout: Duration) -> Result<usize, TransportError> {
+            Ok(0)
+        }
+        fn discard_input(&mut self) -> Result<(), TransportError> {
+            Ok(())
+        }
+        fn now(&self) -> Duration {
+            self.0
+        }
+    }
+
+    #[test]
+    fn a_borrowed_or_boxed_transport_keeps_the_clock_of_the_one_inside() {
+        let at = Duration::from_millis(1234);
+        let mut inner = StoppedClock(at);
+        assert_eq!(Transport::now(&&mut inner), at);
+        let boxed: Box<dyn Transport> = Box::new(StoppedClock(at));
+        assert_eq!(Transport::now(&boxed), at);
+    }
+
+    #[test]
+    fn the_default_clock_is_the_monotonic_wall_clock() {
+        struct Wall;
+        impl Transport for Wall {
+            fn write_all(&mut self, _bytes: &[u8]) -> Result<(), TransportError> {
+                Ok(())
+            }
+            fn read(
+                &mut self,
+                _buf: &mut [u8],
+                _timeout: Duration,
+            ) -> Result<usize, TransportError> {
+                Ok(0)
+            }
+            fn discard_input(&mut self) -> Result<(), TransportError> {
+                Ok(())
+            }
+        }
+        let before = Wall.now();
+        std::thread::sleep(Duration::from_millis(2));
+        let after = Wall.now();
+        assert!(
+            after >= before + Duration::from_millis(2),
+            "{before:?} then {after:?}"
+        );
+    }
 
     #[test]
     fn hang_up_errors_are_disconnections_and_others_stay_io_errors() {
