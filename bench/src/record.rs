@@ -104,6 +104,11 @@ impl<T: Transport, C: Clock> Transport for Stamped<T, C> {
     fn discard_input(&mut self) -> Result<(), TransportError> {
         self.inner.discard_input()
     }
+
+    // The client times its replies on the wrapped transport's clock, not on the stamps'.
+    fn now(&self) -> Duration {
+        self.inner.now()
+    }
 }
 
 /// One step to record: where the leg is, the step, and how long.
@@ -405,12 +410,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
             failed_reads: self.failed_reads,
             record,
             travel_limited,
-            stats: Stats {
-                transactions: after.transactions - before.transactions,
-                attempts: after.attempts - before.attempts,
-                retries: after.retries - before.retries,
-                failures: after.failures - before.failures,
-            },
+            stats: after.since(before),
         })
     }
 

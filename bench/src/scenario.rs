@@ -383,7 +383,7 @@ pub fn run_virtual_with(
     let time = VirtualTime::new();
     let link = &setup.config.link;
     let reply_timeout = Duration::from_millis(link.timeout_ms);
-    let transport = SimBus::new(emulator, time.clone(), link.baud).with_read_timeout(reply_timeout);
+    let transport = SimBus::new(emulator, time.clone(), link.baud);
     let client = ClientBuilder::new()
         .timeout(reply_timeout)
         .retries(link.retries)

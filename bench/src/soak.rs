@@ -12,8 +12,10 @@
 //! exact frame reached the emulator. A wrong value is told apart as *stale* when it is a reply
 //! the controller did send, to an earlier request with the same address and command (bytes
 //! still on the wire when a retry or the next transaction began), or *never sent* otherwise.
-//! Both are silently wrong. The transaction mix and the faults come from the seed, so a soak is
-//! repeatable.
+//! Both are silently wrong. The transaction mix and the faults come from the seed, and the
+//! client measures its reply deadlines and drains on the bus's virtual clock
+//! ([`Transport::now`](roboclaw_driver::Transport::now)), so a soak is repeatable, timing and
+//! all.
 //!
 //! The client resynchronises by itself: after a failed attempt it drains the line until quiet
 //! before it resends (see [`roboclaw_driver::client`]), so stray bytes before a reply and stalls
@@ -33,10 +35,7 @@ use plant_emulator::{
     Wiring,
 };
 use roboclaw_driver::client::DEFAULT_DRAIN_QUIET;
-use roboclaw_driver::{
-    parse_reply, ClientBuilder, ErrorKind, Reply, Request, Response, Transport, TransportError,
-    MAX_DUTY,
-};
+use roboclaw_driver::{parse_reply, ClientBuilder, ErrorKind, Reply, Request, Response, MAX_DUTY};
 
 /// Reply timeout per attempt (the shipped `[link] timeout_ms`).
 pub const TIMEOUT: Duration = Duration::from_millis(20);
@@ -295,35 +294,6 @@ fn pick(rng: &mut Rng, addresses: &[u8]) -> Pick {
     Pick { address, request }
 }
 
-/// The bus with waits that do not depend on the wall clock: the client asks each reply read
-/// to wait what is left of its timeout, computed from the wall clock (it jitters by
-/// microseconds, by milliseconds when the thread is descheduled), so each reply read here waits
-/// the whole reply timeout in virtual time, and a drain's read (which asks for exactly the
-/// quiet interval) waits exactly that. Same seed, same soak.
-#[derive(Debug)]
-struct FixedWaits<T> {
-    inner: T,
-}
-
-impl<T: Transport> Transport for FixedWaits<T> {
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.inner.write_all(bytes)
-    }
-
-    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
-        let wait = if timeout == DEFAULT_DRAIN_QUIET {
-            DEFAULT_DRAIN_QUIET
-        } else {
-            TIMEOUT
-        };
-        self.inner.read(buf, wait)
-    }
-
-    fn discard_input(&mut self) -> Result<(), TransportError> {
-        self.inner.discard_input()
-    }
-}
-
 /// Runs `transactions` transactions against an emulator of `config` with `faults`, mixing
 /// them from `seed`.
 pub fn soak(
@@ -343,7 +313,7 @@ pub fn soak(
         .timeout(TIMEOUT)
         .retries(RETRIES)
         .drain_quiet(DEFAULT_DRAIN_QUIET)
-        .build(FixedWaits { inner: bus });
+        .build(bus);
     let mut rng = Rng::new(seed ^ MIX_SEED);
     let mut history = History::default();
     let started = Instant::now();

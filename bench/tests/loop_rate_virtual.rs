@@ -20,9 +20,7 @@ fn bus(latency: Duration, faults: Faults) -> (ClientBus<SimBus>, VirtualClock) {
     let emulator_config = EmulatorConfig::load(SHIPPED).expect("shipped config");
     let emulator = Emulator::new(&emulator_config, Wiring::SharedBus, faults).expect("emulator");
     let time = VirtualTime::new();
-    let sim = SimBus::new(emulator, time.clone(), BAUD)
-        .with_latency(latency)
-        .with_read_timeout(REPLY_TIMEOUT);
+    let sim = SimBus::new(emulator, time.clone(), BAUD).with_latency(latency);
     let client = ClientBuilder::new()
         .timeout(REPLY_TIMEOUT)
         .retries(2)

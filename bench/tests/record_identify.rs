@@ -16,6 +16,7 @@ use plant_emulator::{
     VirtualTime, Wiring,
 };
 use platform_ctl::Config;
+use roboclaw_driver::client::DEFAULT_DRAIN_QUIET;
 use roboclaw_driver::{ClientBuilder, Command, Transport, TransportError};
 
 const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
@@ -23,6 +24,13 @@ const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.t
 const BAUD: u32 = 115_200;
 /// The client's reply timeout of the shipped config.
 const REPLY_TIMEOUT: Duration = Duration::from_millis(20);
+/// The client's extra attempts after the first (the shipped config's).
+const RETRIES: u32 = 2;
+/// The silence that ends the client's drain after a failed attempt (the driver's default).
+const DRAIN_QUIET: Duration = DEFAULT_DRAIN_QUIET;
+/// What one failed attempt costs on the bus's clock: the whole reply timeout, then the drain
+/// that waits one quiet interval on a line that stays silent.
+const FAILED_ATTEMPT: Duration = REPLY_TIMEOUT.saturating_add(DRAIN_QUIET);
 /// Mid-stroke of the assumed 200 mm stroke: the legs start here, far from both end stops.
 const MID_STROKE_MM: f64 = 100.0;
 /// Measurement noise on the stroke, mm (about 2.5 encoder counts of eq. 8).
@@ -62,11 +70,14 @@ fn disturbed_config(seed: u64) -> EmulatorConfig {
 
 fn bus(config: &EmulatorConfig, faults: Faults) -> SimBus {
     let emulator = Emulator::new(config, Wiring::SharedBus, faults).expect("emulator");
-    SimBus::new(emulator, VirtualTime::new(), BAUD).with_read_timeout(REPLY_TIMEOUT)
+    SimBus::new(emulator, VirtualTime::new(), BAUD)
 }
 
 fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, VirtualClock> {
-    let builder = ClientBuilder::new().timeout(REPLY_TIMEOUT).retries(2);
+    let builder = ClientBuilder::new()
+        .timeout(REPLY_TIMEOUT)
+        .retries(RETRIES)
+        .drain_quiet(DRAIN_QUIET);
     Recorder::new(builder, transport, VirtualClock::new(time))
 }
 
@@ -244,12 +255,19 @@ impl Transport for ReadsCut {
     fn discard_input(&mut self) -> Result<(), TransportError> {
         self.bus.discard_input()
     }
+    fn now(&self) -> Duration {
+        self.bus.now()
+    }
 }
 
 #[test]
 fn one_lost_reading_leaves_a_gap_in_the_rows_and_the_record_goes_on() {
-    // 50 ms without replies: one read's three attempts (20 ms each) fail, the next succeeds.
-    let cut = ReadsCut::new(Duration::from_millis(200), Duration::from_millis(250));
+    // The cut swallows every attempt of the first read sent after 200 ms (each attempt starts
+    // one failed attempt after the one before) and ends half an attempt after the last one
+    // started, before the next read goes out.
+    let cut_from = Duration::from_millis(200);
+    let cut_until = cut_from + FAILED_ATTEMPT * RETRIES + FAILED_ATTEMPT / 2;
+    let cut = ReadsCut::new(cut_from, cut_until);
     let time = cut.bus.time().clone();
     let mut recorder = recorder(cut, time);
     let recording = recorder.record(&plan(10.0, 0.5)).expect("recording");
@@ -260,7 +278,14 @@ fn one_lost_reading_leaves_a_gap_in_the_rows_and_the_record_goes_on() {
         .windows(2)
         .map(|w| w[1].t_s - w[0].t_s)
         .fold(0.0, f64::max);
-    assert!((0.06..0.062).contains(&widest), "widest gap {widest} s");
+    // The row before the cut is one read's wire time before the lost read went out; the row
+    // after it, that read's attempts later.
+    let expected = FAILED_ATTEMPT * (RETRIES + 1) + READ_ENCODER_WIRE;
+    let off = Duration::from_secs_f64(widest).abs_diff(expected);
+    assert!(
+        off < Duration::from_nanos(10),
+        "widest gap {widest} s, expected {expected:?}"
+    );
     assert!(recording.record.step().is_ok());
     assert_eq!(leg_1_voltage(&recorder.transport().bus), 0.0);
 }

@@ -23,8 +23,7 @@ fn ten_seconds() -> i64 {
     let config = EmulatorConfig::three_controllers(Config::default());
     let emulator = Emulator::new(&config, Wiring::SharedBus, Faults::none()).expect("valid");
     let time = VirtualTime::new();
-    let bus =
-        SimBus::new(emulator, time.clone(), 115_200).with_read_timeout(Duration::from_millis(20));
+    let bus = SimBus::new(emulator, time.clone(), 115_200);
     let mut client = ClientBuilder::new()
         .timeout(Duration::from_millis(20))
         .retries(2)

@@ -8,9 +8,9 @@
 //! (a stall adds its pause mid-reply). A read waits in virtual time: it returns the bytes that
 //! arrive back to back from the first one on (advancing the time to the last of them), or,
 //! when nothing arrives within the timeout, advances the time by the whole timeout and returns
-//! 0 bytes. The driver's client computes that timeout from the wall clock, so it jitters by
-//! microseconds; the bus rounds it up to whole milliseconds (or uses the fixed timeout of
-//! [`SimBus::with_read_timeout`]) so that a run stays deterministic.
+//! 0 bytes. The bus's [`Transport::now`] is the virtual time, so the driver's client measures
+//! its reply deadlines and drain intervals in it and asks each read for exactly what is left:
+//! the bus waits exactly that, and a run is the same, to the nanosecond, for a given seed.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -64,7 +64,6 @@ pub struct SimBus {
     time: VirtualTime,
     baud: u32,
     latency: Duration,
-    read_timeout: Option<Duration>,
     /// Reply bytes not yet read, each with the virtual time it has fully arrived.
     pending: VecDeque<(Duration, u8)>,
     /// Replies that came back so far, and of those the ones dropped.
@@ -80,7 +79,6 @@ impl SimBus {
             time,
             baud,
             latency: Duration::ZERO,
-            read_timeout: None,
             pending: VecDeque::new(),
             replies: 0,
             dropped: 0,
@@ -90,13 +88,6 @@ impl SimBus {
     /// Adds a fixed delay before every reply (the controller's turnaround).
     pub fn with_latency(mut self, latency: Duration) -> Self {
         self.latency = latency;
-        self
-    }
-
-    /// Waits exactly `timeout` of virtual time in every read that gets nothing, whatever
-    /// timeout the caller passes (the client's own reply timeout is the usual choice).
-    pub fn with_read_timeout(mut self, timeout: Duration) -> Self {
-        self.read_timeout = Some(timeout);
         self
     }
 
@@ -166,8 +157,7 @@ impl Transport for SimBus {
 
     fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
         let start = self.time.now();
-        let timeout = self.read_timeout.unwrap_or_else(|| ceil_ms(timeout));
-        let deadline = start + timeout;
+        let deadline = start.saturating_add(timeout);
         match self.pending.front() {
             Some(&(first, _)) if first <= deadline && !buf.is_empty() => {
                 let byte_time = self.byte_time();
@@ -203,10 +193,8 @@ impl Transport for SimBus {
         }
         Ok(())
     }
-}
 
-/// `d` rounded up to whole milliseconds.
-fn ceil_ms(d: Duration) -> Duration {
-    let ms = d.as_nanos().div_ceil(1_000_000);
-    Duration::from_millis(u64::try_from(ms).unwrap_or(u64::MAX))
+    fn now(&self) -> Duration {
+        self.time.now()
+    }
 }

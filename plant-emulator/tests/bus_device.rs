@@ -6,10 +6,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use plant_emulator::{
-    Config, Direction, Emulator, EmulatorConfig, Fault, FaultConfig, Faults, LegId, SimBus,
-    TraceRecord, VirtualTime, Wiring,
+    wire_time, Config, Direction, Emulator, EmulatorConfig, Fault, FaultConfig, Faults, LegId,
+    SimBus, TraceRecord, VirtualTime, Wiring,
 };
-use roboclaw_driver::{Client, ClientBuilder, ErrorKind, Request, Status};
+use roboclaw_driver::{Client, ClientBuilder, DrainStats, ErrorKind, Request, Stats, Status};
 
 const TIMEOUT: Duration = Duration::from_millis(20);
 
@@ -20,7 +20,7 @@ fn config() -> EmulatorConfig {
 fn client_with(faults: FaultConfig) -> (Client<SimBus>, VirtualTime) {
     let emulator = Emulator::new(&config(), Wiring::SharedBus, Faults::new(faults)).expect("ok");
     let time = VirtualTime::new();
-    let bus = SimBus::new(emulator, time.clone(), 115_200).with_read_timeout(TIMEOUT);
+    let bus = SimBus::new(emulator, time.clone(), 115_200);
     let client = ClientBuilder::new().timeout(TIMEOUT).retries(0).build(bus);
     (client, time)
 }
@@ -175,8 +175,12 @@ fn dropped_replies_time_out_after_the_read_timeout() {
     let before = time.now();
     let err = c.read_encoders(0x80).expect_err("dropped");
     assert_eq!(err.kind(), ErrorKind::Timeout);
-    // Request wire time (2 bytes) + the whole timeout.
-    assert!(time.now() - before >= TIMEOUT);
+    // Exactly the request's wire time (2 bytes), the whole timeout and the drain's quiet
+    // interval after the failed attempt: the bus waits what the client asks, unrounded.
+    assert_eq!(
+        time.now() - before,
+        wire_time(2, 115_200) + TIMEOUT + c.drain_quiet()
+    );
     assert_eq!(c.transport().reply_counts(), (1, 1));
 }
 
@@ -287,7 +291,7 @@ fn faulty_run(seed: u64) -> Vec<u8> {
         .expect("ok")
         .with_trace(Box::new(sink.clone()));
     let time = VirtualTime::new();
-    let bus = SimBus::new(emulator, time.clone(), 115_200).with_read_timeout(TIMEOUT);
+    let bus = SimBus::new(emulator, time.clone(), 115_200);
     let mut c = ClientBuilder::new().timeout(TIMEOUT).retries(2).build(bus);
     for cycle in 0..200u32 {
         for a in [0x80, 0x81, 0x82] {
@@ -298,6 +302,52 @@ fn faulty_run(seed: u64) -> Vec<u8> {
     }
     let bytes = sink.0.lock().expect("not poisoned").clone();
     bytes
+}
+
+/// What the client saw of one transaction: its outcome, when it ended on the virtual clock,
+/// and the client's counters after it.
+type Step = (Result<(i32, i32), ErrorKind>, Duration, DrainStats, Stats);
+
+/// 300 encoder reads of every controller with every fault on, each step as the client saw it.
+fn faulty_client_run(seed: u64) -> Vec<Step> {
+    let faults = FaultConfig {
+        seed,
+        drop: 0.1,
+        corrupt: 0.1,
+        garbage: 0.1,
+        stall: Duration::from_millis(2),
+        stall_p: 0.1,
+    };
+    let emulator = Emulator::new(&config(), Wiring::SharedBus, Faults::new(faults)).expect("ok");
+    let time = VirtualTime::new();
+    let bus = SimBus::new(emulator, time.clone(), 115_200);
+    let mut c = ClientBuilder::new().timeout(TIMEOUT).retries(2).build(bus);
+    let mut steps = Vec::new();
+    for _ in 0..100 {
+        for a in [0x80, 0x81, 0x82] {
+            let result = c.read_encoders(a).map_err(|e| e.kind());
+            steps.push((result, time.now(), c.drain_stats(), c.stats()));
+        }
+    }
+    steps
+}
+
+#[test]
+fn a_client_over_the_bus_with_faults_repeats_its_retries_drains_and_timing_exactly() {
+    let a = faulty_client_run(42);
+    let b = faulty_client_run(42);
+    assert_eq!(a, b);
+    let (_, _, drains, stats) = a.last().copied().expect("steps");
+    assert!(stats.retries > 0, "faults made the client retry");
+    assert!(
+        drains.drained_bytes > 0,
+        "drains found late bytes: {drains:?}"
+    );
+    assert!(
+        a.iter().any(|s| s.0.is_err()),
+        "some reads failed all their attempts"
+    );
+    assert_ne!(a, faulty_client_run(43));
 }
 
 #[test]

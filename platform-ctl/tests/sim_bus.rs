@@ -34,7 +34,7 @@ fn heave_run() -> (Vec<u8>, platform_ctl::RunReport) {
     let emulator = Emulator::new(&emulator_config, Wiring::SharedBus, Faults::none()).unwrap();
     let time = VirtualTime::new();
     let timeout = Duration::from_millis(config.link.timeout_ms);
-    let sim = SimBus::new(emulator, time.clone(), config.link.baud).with_read_timeout(timeout);
+    let sim = SimBus::new(emulator, time.clone(), config.link.baud);
     let client = Client::builder()
         .timeout(timeout)
         .retries(config.link.retries)
