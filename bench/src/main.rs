@@ -38,7 +38,10 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("bench: error: {e:#}");
+            eprintln!(
+                "bench: error: {}",
+                roboclaw_driver::report::one_line(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }

@@ -110,12 +110,24 @@ fn open_pty(link: &Path) -> Result<Pty> {
     })
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .with_writer(std::io::stderr)
         .init();
-    let args = Args::parse();
+    match run(Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!(
+                "plant-emulator: error: {}",
+                roboclaw_driver::report::one_line(e.as_ref())
+            );
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
     let config = EmulatorConfig::load(&args.config)?;
     let faults = FaultConfig {
         seed: args.seed,

@@ -37,7 +37,10 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("platform-ctl: error: {e:#}");
+            eprintln!(
+                "platform-ctl: error: {}",
+                roboclaw_driver::report::one_line(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }

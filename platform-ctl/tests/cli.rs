@@ -143,6 +143,26 @@ fn a_malformed_config_is_reported_by_its_key() {
 }
 
 #[test]
+fn a_config_of_the_wrong_type_is_reported_once_with_its_line() {
+    let text = std::fs::read_to_string(SHIPPED)
+        .unwrap()
+        .replace("kp = 2.0", "kp = \"fast\"");
+    let path = scratch("wrong-type.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = platform_ctl(&[
+        "ik",
+        "--config",
+        path.to_str().unwrap(),
+        "--pose",
+        "0,0,350,0,0,0",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("kp = \"fast\""), "{err}");
+    assert_eq!(err.matches("invalid type").count(), 1, "{err}");
+}
+
+#[test]
 fn a_port_that_does_not_exist_fails_with_one_line_naming_it() {
     let telemetry = scratch("no-port.csv");
     let out = platform_ctl(&[

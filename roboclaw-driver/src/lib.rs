@@ -16,6 +16,7 @@ pub mod frame;
 #[cfg(any(test, feature = "mock"))]
 pub mod mock;
 pub mod reply;
+pub mod report;
 pub mod request;
 pub mod serial;
 pub mod status;

@@ -234,7 +234,10 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("roboclaw: {e:#}");
+            eprintln!(
+                "roboclaw: {}",
+                roboclaw_driver::report::one_line(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }
