@@ -8,6 +8,7 @@
 //! - [`controller`] / [`devices`]: emulated RoboClaws answering the driver's typed requests.
 //! - [`faults`], [`trace`], [`emulator`]: timestamped bytes in, one buffer per reply out.
 //! - [`bus`]: the in-memory bus in virtual time, a driver `Transport`.
+//! - `process` (feature `process`): the binary as a child process that printed `ready`.
 
 pub mod bus;
 pub mod config;
@@ -17,6 +18,8 @@ pub mod devices;
 pub mod emulator;
 pub mod faults;
 pub mod plant;
+#[cfg(feature = "process")]
+pub mod process;
 pub mod trace;
 
 pub use bus::{wire_time, SimBus, VirtualTime};

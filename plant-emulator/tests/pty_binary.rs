@@ -6,7 +6,7 @@ mod common;
 use std::thread::sleep;
 use std::time::{Duration, Instant};
 
-use common::{open, request, scratch_dir, write_config, Emu};
+use common::{open, request, scratch_dir, write_config};
 use plant_emulator::{Direction, TraceRecord};
 use roboclaw_driver::{ClientBuilder, Request, SerialTransport, Status};
 
@@ -19,13 +19,13 @@ fn ready_line_then_link_removed_on_sigterm_and_stale_link_replaced() {
     let _ = std::fs::remove_file(&link);
     std::os::unix::fs::symlink("/nonexistent/pty", &link).expect("stale link");
     let link_s = link.to_str().expect("utf-8");
-    let emu = Emu::spawn(&[
+    let emu = common::spawn(&[
         "--config",
         config.to_str().expect("utf-8"),
         "--link",
         link_s,
     ]);
-    assert_eq!(emu.ready_line, format!("ready {link_s}\n"));
+    assert_eq!(emu.ready_line(), format!("ready {link_s}\n"));
     let target = std::fs::read_link(&link).expect("a link");
     assert!(target.starts_with("/dev/pts"), "link points at {target:?}");
     // Clients may open and close the pty; the emulator keeps answering.
@@ -33,7 +33,7 @@ fn ready_line_then_link_removed_on_sigterm_and_stale_link_replaced() {
         let mut port = open(&link);
         assert_eq!(request(&mut port, 0x80, Request::DutyM1(0)), [0xFF]);
     }
-    assert!(emu.terminate(), "clean exit on SIGTERM");
+    assert!(common::terminate(emu), "clean exit on SIGTERM");
     assert!(std::fs::symlink_metadata(&link).is_err(), "link removed");
 }
 
@@ -46,13 +46,13 @@ fn links_give_each_controller_its_own_pty() {
         .map(|n| dir.join(n).to_str().expect("utf-8").to_owned())
         .collect();
     let joined = paths.join(",");
-    let emu = Emu::spawn(&[
+    let emu = common::spawn(&[
         "--config",
         config.to_str().expect("utf-8"),
         "--links",
         &joined,
     ]);
-    assert_eq!(emu.ready_line.trim(), format!("ready {joined}"));
+    assert_eq!(emu.ready_line().trim(), format!("ready {joined}"));
     for (i, path) in paths.iter().enumerate() {
         let mut port = open(std::path::Path::new(path));
         let mine = 0x80 + i as u8;
@@ -67,7 +67,7 @@ fn links_give_each_controller_its_own_pty() {
             "{path} answers {other:#x}"
         );
     }
-    assert!(emu.terminate());
+    assert!(common::terminate(emu));
     for path in &paths {
         assert!(std::fs::symlink_metadata(path).is_err(), "{path} removed");
     }
@@ -79,7 +79,7 @@ fn serial_timeout_stops_the_motors_over_the_pty() {
     let config = write_config(&dir, &[]);
     let link = dir.join("tty");
     let trace = dir.join("trace.txt");
-    let emu = Emu::spawn(&[
+    let emu = common::spawn(&[
         "--config",
         config.to_str().expect("utf-8"),
         "--link",
@@ -108,7 +108,7 @@ fn serial_timeout_stops_the_motors_over_the_pty() {
     c.duty_m1(0x80, 5000).expect("resumes");
     assert_eq!(c.read_pwms(0x80).expect("pwms"), (5000, 0));
     drop(c);
-    assert!(emu.terminate());
+    assert!(common::terminate(emu));
     // The trace has every frame, in and out, in order of time.
     let text = std::fs::read_to_string(&trace).expect("trace written");
     let records: Vec<TraceRecord> = text
@@ -131,7 +131,7 @@ fn baud_delays_each_reply_by_its_wire_time() {
     let dir = scratch_dir("baud");
     let config = write_config(&dir, &[]);
     let link = dir.join("tty");
-    let emu = Emu::spawn(&[
+    let emu = common::spawn(&[
         "--config",
         config.to_str().expect("utf-8"),
         "--link",
@@ -152,5 +152,5 @@ fn baud_delays_each_reply_by_its_wire_time() {
         took >= Duration::from_micros(135_300),
         "reply came after {took:?}"
     );
-    assert!(emu.terminate());
+    assert!(common::terminate(emu));
 }

@@ -17,19 +17,24 @@ mod common;
 use std::thread::sleep;
 use std::time::Duration;
 
-use common::{exchange, h, open, request, scratch_dir, write_config, Emu};
+use common::{exchange, h, open, request, scratch_dir, write_config};
+use plant_emulator::process::EmulatorProcess;
 use roboclaw_driver::{Request, SerialTransport, Transport};
 
 const ACK: &[u8] = &[0xFF];
 
-fn start(name: &str, config: &std::path::Path, extra: &[&str]) -> (Emu, std::path::PathBuf) {
+fn start(
+    name: &str,
+    config: &std::path::Path,
+    extra: &[&str],
+) -> (EmulatorProcess, std::path::PathBuf) {
     let link = scratch_dir(name).join("roboclaw");
     let config = config.to_str().expect("utf-8");
     let link_s = link.to_str().expect("utf-8").to_owned();
     let mut args = vec!["--config", config, "--link", &link_s];
     args.extend_from_slice(extra);
-    let emu = Emu::spawn(&args);
-    assert_eq!(emu.ready_line.trim(), format!("ready {link_s}"));
+    let emu = common::spawn(&args);
+    assert_eq!(emu.ready_line().trim(), format!("ready {link_s}"));
     (emu, link)
 }
 

@@ -2,13 +2,10 @@
 
 #![allow(dead_code)] // each test file uses its own part
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use nix::sys::signal::{kill, Signal};
-use nix::unistd::Pid;
+use plant_emulator::process::{EmulatorProcess, StderrTo, READY_LIMIT};
 use roboclaw_driver::{Request, SerialTransport, Transport};
 
 /// The repository's platform config.
@@ -35,48 +32,22 @@ pub fn write_config(dir: &Path, replacements: &[(&str, &str)]) -> PathBuf {
     path
 }
 
-/// A running emulator binary.
-pub struct Emu {
-    pub child: Child,
-    pub ready_line: String,
+/// Starts the binary with `args` (its stderr on the test's) and waits for its `ready` line.
+pub fn spawn(args: &[&str]) -> EmulatorProcess {
+    EmulatorProcess::spawn(
+        Path::new(env!("CARGO_BIN_EXE_plant-emulator")),
+        args,
+        StderrTo::Inherit,
+        READY_LIMIT,
+    )
+    .expect("plant-emulator prints `ready`")
 }
 
-impl Emu {
-    /// Starts the binary with `args` and waits for its `ready` line.
-    pub fn spawn(args: &[&str]) -> Self {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_plant-emulator"))
-            .args(args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("spawn plant-emulator");
-        let stdout = child.stdout.take().expect("piped stdout");
-        let mut line = String::new();
-        BufReader::new(stdout)
-            .read_line(&mut line)
-            .expect("read the ready line");
-        Self {
-            child,
-            ready_line: line,
-        }
-    }
-
-    /// Sends SIGTERM and waits for the exit; true when it exited successfully.
-    pub fn terminate(mut self) -> bool {
-        let pid = Pid::from_raw(i32::try_from(self.child.id()).expect("pid fits"));
-        kill(pid, Signal::SIGTERM).expect("send SIGTERM");
-        let status = self.child.wait().expect("wait for the emulator");
-        std::mem::forget(self);
-        status.success()
-    }
-}
-
-impl Drop for Emu {
-    fn drop(&mut self) {
-        let pid = Pid::from_raw(self.child.id() as i32);
-        let _ = kill(pid, Signal::SIGTERM);
-        let _ = self.child.wait();
-    }
+/// Sends SIGTERM and waits for the exit; true when it exited successfully.
+pub fn terminate(emu: EmulatorProcess) -> bool {
+    emu.terminate(Duration::from_secs(10))
+        .expect("plant-emulator exits on SIGTERM")
+        .success()
 }
 
 /// Opens the pty at `path` raw.

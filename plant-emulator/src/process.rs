@@ -1,0 +1,260 @@
+//! The emulator binary as a child process (feature `process`): spawned with its arguments,
+//! returned once it printed its `ready` line, killed when dropped so none outlives its user.
+//!
+//! The tests of every crate that talk to the binary over a pty, and `bench paper --hil`, start
+//! it through here; where the binary lives is the caller's business.
+
+use std::ffi::OsStr;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+
+/// The start of the line the binary prints on stdout once it answers (`ready <PATH>`).
+pub const READY_PREFIX: &str = "ready ";
+/// How long a caller usually lets the binary take to print `ready`.
+pub const READY_LIMIT: Duration = Duration::from_secs(20);
+/// How often a wait for the exit looks at the child.
+const POLL: Duration = Duration::from_millis(5);
+
+/// Where the child's standard error goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StderrTo {
+    /// Discarded.
+    Null,
+    /// The caller's own standard error.
+    Inherit,
+    /// A file (created afresh); its text is part of a [`ProcessError::NotReady`].
+    File(PathBuf),
+}
+
+/// What kind of process failure happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ProcessErrorKind {
+    /// Spawning, signalling or waiting failed.
+    Io,
+    /// The binary did not get where it should in time (or exited first).
+    Timeout,
+}
+
+/// Why the emulator process could not be started or stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// A process or file operation failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The binary did not print its `ready` line within the limit (it was killed).
+    #[error("plant-emulator did not print `ready` within {limit:?} (said {said:?})")]
+    NotReady {
+        /// What it printed instead on stdout, then its stderr file, if any.
+        said: String,
+        /// How long was waited.
+        limit: Duration,
+    },
+    /// The binary did not exit within the limit after SIGTERM (it was killed).
+    #[error("plant-emulator still running {limit:?} after SIGTERM; killed")]
+    Hung {
+        /// How long was waited.
+        limit: Duration,
+    },
+}
+
+impl ProcessError {
+    /// The kind of failure.
+    pub fn kind(&self) -> ProcessErrorKind {
+        match self {
+            Self::Io { .. } => ProcessErrorKind::Io,
+            Self::NotReady { .. } | Self::Hung { .. } => ProcessErrorKind::Timeout,
+        }
+    }
+
+    fn io(what: impl Into<String>, source: std::io::Error) -> Self {
+        Self::Io {
+            what: what.into(),
+            source,
+        }
+    }
+}
+
+/// A running emulator binary that has printed its `ready` line; killed on drop.
+#[derive(Debug)]
+pub struct EmulatorProcess {
+    child: Option<Child>,
+    ready_line: String,
+}
+
+impl EmulatorProcess {
+    /// Starts `bin` with `args`, its stderr going to `stderr`, and waits up to `ready_limit`
+    /// for a first stdout line starting with [`READY_PREFIX`]; kills it when none comes.
+    pub fn spawn<I, S>(
+        bin: &Path,
+        args: I,
+        stderr: StderrTo,
+        ready_limit: Duration,
+    ) -> Result<Self, ProcessError>
+    where
+        I: IntoIterator<Item = S>,
+        S: AsRef<OsStr>,
+    {
+        let mut command = Command::new(bin);
+        command.args(args);
+        Self::spawn_command(command, stderr, ready_limit)
+    }
+
+    /// [`spawn`](Self::spawn) for a command the caller prepared further (its environment);
+    /// its stdin, stdout and stderr are set here.
+    pub fn spawn_command(
+        mut command: Command,
+        stderr: StderrTo,
+        ready_limit: Duration,
+    ) -> Result<Self, ProcessError> {
+        let (stderr_stdio, stderr_file) = match stderr {
+            StderrTo::Null => (Stdio::null(), None),
+            StderrTo::Inherit => (Stdio::inherit(), None),
+            StderrTo::File(path) => {
+                let file = File::create(&path)
+                    .map_err(|e| ProcessError::io(format!("create {}", path.display()), e))?;
+                (Stdio::from(file), Some(path))
+            }
+        };
+        let mut child = command
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(stderr_stdio)
+            .spawn()
+            .map_err(|e| {
+                let bin = command.get_program().to_string_lossy().into_owned();
+                ProcessError::io(format!("spawn {bin}"), e)
+            })?;
+        let Some(stdout) = child.stdout.take() else {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(ProcessError::io(
+                "plant-emulator stdout",
+                std::io::Error::from(std::io::ErrorKind::BrokenPipe),
+            ));
+        };
+        let mut emulator = Self {
+            child: Some(child),
+            ready_line: String::new(),
+        };
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut reader = BufReader::new(stdout);
+            let mut line = String::new();
+            let read = reader.read_line(&mut line).map(|_| line);
+            // The receiver is gone only when the wait below gave up already.
+            let _ = tx.send(read);
+            // Drained to its end, so a later line never meets a closed pipe.
+            let mut rest = String::new();
+            while matches!(reader.read_line(&mut rest), Ok(n) if n > 0) {
+                rest.clear();
+            }
+        });
+        let stderr_text = |file: &Option<PathBuf>| match file {
+            Some(path) => std::fs::read_to_string(path)
+                .unwrap_or_else(|e| format!("(its stderr is unreadable: {e})")),
+            None => String::new(),
+        };
+        match rx.recv_timeout(ready_limit) {
+            Ok(Ok(line)) if line.starts_with(READY_PREFIX) => {
+                emulator.ready_line = line;
+                Ok(emulator)
+            }
+            Ok(Ok(line)) => {
+                emulator.kill_now();
+                Err(ProcessError::NotReady {
+                    said: format!("{line}{}", stderr_text(&stderr_file)),
+                    limit: ready_limit,
+                })
+            }
+            Ok(Err(e)) => {
+                emulator.kill_now();
+                Err(ProcessError::io("read the ready line", e))
+            }
+            Err(_) => {
+                emulator.kill_now();
+                Err(ProcessError::NotReady {
+                    said: stderr_text(&stderr_file),
+                    limit: ready_limit,
+                })
+            }
+        }
+    }
+
+    /// The `ready` line as printed, newline included.
+    pub fn ready_line(&self) -> &str {
+        &self.ready_line
+    }
+
+    /// Kills the emulator with SIGKILL and reaps it (no clean-up: the pty goes away under
+    /// its clients and the link stays behind).
+    pub fn kill(mut self) -> Result<(), ProcessError> {
+        if let Some(mut child) = self.child.take() {
+            child
+                .kill()
+                .map_err(|e| ProcessError::io("kill plant-emulator", e))?;
+            child
+                .wait()
+                .map_err(|e| ProcessError::io("wait for plant-emulator", e))?;
+        }
+        Ok(())
+    }
+
+    /// Stops the emulator with SIGTERM (it flushes its trace and removes its links) and waits
+    /// up to `limit` for its exit; kills it when it does not exit.
+    pub fn terminate(mut self, limit: Duration) -> Result<ExitStatus, ProcessError> {
+        let Some(mut child) = self.child.take() else {
+            return Err(ProcessError::io(
+                "plant-emulator already stopped",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ));
+        };
+        // Linux pids fit an i32 (pid_max is at most 2^22).
+        let pid = Pid::from_raw(child.id() as i32);
+        if let Err(e) = kill(pid, Signal::SIGTERM) {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(ProcessError::io("send SIGTERM", e.into()));
+        }
+        let start = Instant::now();
+        loop {
+            match child.try_wait() {
+                Ok(Some(status)) => return Ok(status),
+                Ok(None) if start.elapsed() < limit => std::thread::sleep(POLL),
+                Ok(None) => {
+                    // Past its limit: killed so the caller does not hang.
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Err(ProcessError::Hung { limit });
+                }
+                Err(e) => return Err(ProcessError::io("wait for plant-emulator", e)),
+            }
+        }
+    }
+
+    fn kill_now(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            // Best effort on a failure path or in drop: the error that got us here matters.
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Drop for EmulatorProcess {
+    fn drop(&mut self) {
+        self.kill_now();
+    }
+}
