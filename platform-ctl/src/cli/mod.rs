@@ -84,7 +84,7 @@ pub struct PortArgs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Gains {
     /// Pole placement on the config's [plant] model; --step and --move become a planned move
-    /// (1.35 times the full-voltage leg speed and acceleration) with velocity and acceleration
+    /// (1.45 times the full-voltage leg speed and acceleration) with velocity and acceleration
     /// feed-forward.
     Designed,
     /// [control] kp, ki, kd: plain eq. 17, a --step stays a raw step.
