@@ -12,13 +12,14 @@
 //! takes plain eq. 17 gains only from `[control]`, so paper-fit runs get a copy of the config
 //! with its gains and `--gains config`.
 
-use std::io::{BufRead as _, BufReader};
+use std::ffi::OsStr;
+use std::io::BufReader;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use plant_emulator::process::{EmulatorProcess, ProcessError, StderrTo};
 use platform_ctl::telemetry::read_all;
 use platform_ctl::Summary;
 use thiserror::Error;
@@ -173,61 +174,28 @@ pub fn config_with_gains(text: &str, controller: &Controller) -> Result<String, 
     toml::to_string(&table).map_err(|e| HilError::Config(e.to_string()))
 }
 
-/// A child process killed when dropped, so no emulator outlives its run.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            if let Err(e) = self.0.kill() {
-                eprintln!("bench: could not stop plant-emulator: {e}");
-            }
-            // Reap it; its exit status after a kill says nothing new.
-            if let Err(e) = self.0.wait() {
-                eprintln!("bench: could not reap plant-emulator: {e}");
-            }
+/// A fresh emulator on `link`, once it printed `ready`; killed when dropped, so no emulator
+/// outlives its run.
+fn start_emulator(
+    bins: &HilBinaries,
+    config: &Path,
+    link: &Path,
+) -> Result<EmulatorProcess, HilError> {
+    let baud = HIL_BAUD.to_string();
+    let args: [&OsStr; 6] = [
+        "--config".as_ref(),
+        config.as_os_str(),
+        "--link".as_ref(),
+        link.as_os_str(),
+        "--baud".as_ref(),
+        baud.as_ref(),
+    ];
+    EmulatorProcess::spawn(&bins.emulator, args, StderrTo::Inherit, READY_TIMEOUT).map_err(|e| {
+        match e {
+            ProcessError::Io { what, source } => HilError::Io { what, source },
+            other => HilError::NotReady(other.to_string()),
         }
-    }
-}
-
-fn start_emulator(bins: &HilBinaries, config: &Path, link: &Path) -> Result<Reaped, HilError> {
-    let mut child = Command::new(&bins.emulator)
-        .arg("--config")
-        .arg(config)
-        .arg("--link")
-        .arg(link)
-        .arg("--baud")
-        .arg(HIL_BAUD.to_string())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .map_err(io(format!("spawning {}", bins.emulator.display())))?;
-    let stdout = child
-        .stdout
-        .take()
-        .ok_or_else(|| HilError::NotReady("no stdout".to_owned()))?;
-    let child = Reaped(child);
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines() {
-            let Ok(line) = line else { break };
-            if line.starts_with("ready") {
-                // The receiver may have given up already; nothing else waits for this.
-                tx.send(line).ok();
-            }
-        }
-    });
-    match rx.recv_timeout(READY_TIMEOUT) {
-        Ok(_) => Ok(child),
-        Err(mpsc::RecvTimeoutError::Timeout) => Err(HilError::NotReady(format!(
-            "no `ready` within {} s",
-            READY_TIMEOUT.as_secs()
-        ))),
-        Err(mpsc::RecvTimeoutError::Disconnected) => {
-            Err(HilError::NotReady("it exited before `ready`".to_owned()))
-        }
-    }
+    })
 }
 
 /// One scenario × controller through the binaries; `work` is a scratch folder.
@@ -297,7 +265,9 @@ fn run_one(
         }
         std::thread::sleep(Duration::from_millis(50));
     };
-    drop(emulator);
+    if let Err(e) = emulator.kill() {
+        eprintln!("bench: could not stop plant-emulator: {e}");
+    }
     let stderr = stderr_reader
         .join()
         .map_err(|_| HilError::Io {

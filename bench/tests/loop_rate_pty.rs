@@ -5,68 +5,20 @@
 //! The emulator binary is found in this test's target directory: `cargo build -p
 //! plant-emulator` (or a workspace build) puts it there.
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+mod common;
+
+use std::path::PathBuf;
+use std::process::Command;
 
 use bench::loop_rate::{run_loop_rate, LoopRateArgs};
 
-const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
-
-fn emulator_binary() -> PathBuf {
-    // target/<profile>/deps/<this test> -> target/<profile>/plant-emulator
-    let exe = std::env::current_exe().expect("test path");
-    let dir = exe.parent().and_then(Path::parent).expect("target dir");
-    let bin = dir.join("plant-emulator");
-    assert!(
-        bin.exists(),
-        "{} is missing: build it with `cargo build -p plant-emulator`",
-        bin.display()
-    );
-    bin
-}
-
-/// The emulator on a pty linked at `link`, after it printed `ready`; killed on drop.
-struct Emulator(Child);
-
-impl Emulator {
-    fn start(link: &Path) -> Self {
-        let mut child = Command::new(emulator_binary())
-            .args(["--config", SHIPPED])
-            .args(["--link", link.to_str().expect("utf-8 path")])
-            .args(["--baud", "115200"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("emulator starts");
-        let stdout = child.stdout.take().expect("stdout");
-        let mut line = String::new();
-        BufReader::new(stdout)
-            .read_line(&mut line)
-            .expect("ready line");
-        assert!(line.starts_with("ready"), "emulator said {line:?}");
-        Self(child)
-    }
-}
-
-impl Drop for Emulator {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bench-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
+use common::{scratch, start_emulator, SHIPPED};
 
 #[test]
 fn a_second_against_the_emulator_counts_cycles_and_gives_ordered_finite_figures() {
     let dir = scratch("loop-rate");
     let link = dir.join("bus");
-    let _emulator = Emulator::start(&link);
+    let _emulator = start_emulator(&link);
     let report = run_loop_rate(&LoopRateArgs {
         port: link.to_str().expect("utf-8 path").to_owned(),
         duration: 1.0,

@@ -15,6 +15,8 @@ use std::time::{Duration, Instant};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 
+/// The binary's file name in cargo's target directory.
+pub const BINARY_NAME: &str = "plant-emulator";
 /// The start of the line the binary prints on stdout once it answers (`ready <PATH>`).
 pub const READY_PREFIX: &str = "ready ";
 /// How long a caller usually lets the binary take to print `ready`.
@@ -257,4 +259,29 @@ impl Drop for EmulatorProcess {
     fn drop(&mut self) {
         self.kill_now();
     }
+}
+
+/// The binary cargo built beside the running test executable: a test in
+/// `target/<profile>/deps/` finds it in `target/<profile>/` after `cargo build -p
+/// plant-emulator` (or a workspace build).
+pub fn beside_test_executable() -> Result<PathBuf, ProcessError> {
+    let exe = std::env::current_exe()
+        .map_err(|e| ProcessError::io("locate the running test executable", e))?;
+    let Some(dir) = exe.parent().and_then(Path::parent) else {
+        return Err(ProcessError::io(
+            format!("{} has no target directory", exe.display()),
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        ));
+    };
+    let bin = dir.join(BINARY_NAME);
+    if !bin.exists() {
+        return Err(ProcessError::io(
+            format!(
+                "{} is missing: build it with `cargo build -p plant-emulator`",
+                bin.display()
+            ),
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        ));
+    }
+    Ok(bin)
 }
