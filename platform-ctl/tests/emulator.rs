@@ -4,11 +4,11 @@
 //! The emulator binary is found next to this test's own target directory (a workspace build
 //! or `cargo build -p plant-emulator` puts it there).
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use plant_emulator::process::{beside_test_executable, EmulatorProcess, StderrTo, READY_LIMIT};
 use platform_ctl::telemetry::read_all;
 use platform_ctl::TelemetryRow;
 
@@ -16,19 +16,6 @@ const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.t
 
 /// Wire time of the emulated link (as the real controllers at the config's baud).
 const BAUD: &str = "115200";
-
-fn emulator_binary() -> PathBuf {
-    // target/<profile>/deps/<this test> -> target/<profile>/plant-emulator
-    let exe = std::env::current_exe().expect("test path");
-    let dir = exe.parent().and_then(Path::parent).expect("target dir");
-    let bin = dir.join("plant-emulator");
-    assert!(
-        bin.exists(),
-        "{} is missing: build it with `cargo build -p plant-emulator`",
-        bin.display()
-    );
-    bin
-}
 
 /// A scratch directory, the shipped config with a relaxed deadline rule (these tests pin
 /// control and safety behaviour on a shared machine, not timing), and the pty path.
@@ -53,24 +40,16 @@ impl Bench {
         Self { dir, config, link }
     }
 
-    fn start_emulator(&self) -> Child {
+    fn start_emulator(&self) -> EmulatorProcess {
         self.spawn_emulator(&["--link", self.link.to_str().unwrap()])
     }
 
-    fn spawn_emulator(&self, wiring: &[&str]) -> Child {
-        let mut child = Command::new(emulator_binary())
-            .args(["--config", self.config.to_str().unwrap()])
-            .args(wiring)
-            .args(["--baud", BAUD])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("emulator starts");
-        let stdout = child.stdout.take().unwrap();
-        let mut line = String::new();
-        BufReader::new(stdout).read_line(&mut line).unwrap();
-        assert!(line.starts_with("ready"), "emulator said {line:?}");
-        child
+    fn spawn_emulator(&self, wiring: &[&str]) -> EmulatorProcess {
+        let bin = beside_test_executable().expect("the plant-emulator binary");
+        let config = self.config.to_str().unwrap();
+        let args = [&["--config", config], wiring, &["--baud", BAUD]].concat();
+        EmulatorProcess::spawn(&bin, args, StderrTo::Null, READY_LIMIT)
+            .expect("emulator prints `ready`")
     }
 
     fn run(&self, duration_s: &str) -> Child {
@@ -83,7 +62,7 @@ impl Bench {
             .join(",")
     }
 
-    fn start_emulator_per_controller(&self) -> Child {
+    fn start_emulator_per_controller(&self) -> EmulatorProcess {
         self.spawn_emulator(&["--links", &self.links()])
     }
 
@@ -114,9 +93,8 @@ impl Bench {
     }
 }
 
-fn stop(mut child: Child) {
-    let _ = child.kill();
-    let _ = child.wait();
+fn stop(emulator: EmulatorProcess) {
+    emulator.kill().expect("emulator killed");
 }
 
 #[test]
