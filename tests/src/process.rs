@@ -1,20 +1,18 @@
 //! The two processes of an end-to-end run: the emulator on its pty and `platform-ctl`.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
+use plant_emulator::process::{self as emulator, ProcessError, StderrTo};
 
 use crate::bins::{binary, EMULATOR, PLATFORM_CTL};
 use crate::error::Error;
 
-/// How long the emulator may take to print `ready`.
-pub const READY_LIMIT: Duration = Duration::from_secs(20);
+pub use plant_emulator::process::READY_LIMIT;
 /// How often a waiting test looks at a child.
 const POLL: Duration = Duration::from_millis(5);
 
@@ -51,7 +49,7 @@ fn wait_limited(child: &mut Child, what: &str, limit: Duration) -> Result<ExitSt
 /// A running `plant-emulator` serving every controller on one pty.
 #[derive(Debug)]
 pub struct EmulatorProcess {
-    child: Option<Child>,
+    process: emulator::EmulatorProcess,
     link: PathBuf,
     trace: Option<PathBuf>,
 }
@@ -66,9 +64,6 @@ impl EmulatorProcess {
         trace: Option<&Path>,
         extra: &[&str],
     ) -> Result<Self, Error> {
-        let stderr_path = link.with_extension("stderr");
-        let stderr = File::create(&stderr_path)
-            .map_err(|e| Error::io(format!("create {}", stderr_path.display()), e))?;
         let mut command = Command::new(binary(EMULATOR)?);
         command
             .arg("--config")
@@ -76,58 +71,18 @@ impl EmulatorProcess {
             .arg("--link")
             .arg(link)
             .args(extra)
-            .env_remove("RUST_LOG")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(stderr);
+            .env_remove("RUST_LOG");
         if let Some(trace) = trace {
             command.arg("--trace").arg(trace);
         }
-        let mut child = command
-            .spawn()
-            .map_err(|e| Error::io("spawn plant-emulator", e))?;
-        let Some(stdout) = child.stdout.take() else {
-            return Err(Error::io(
-                "plant-emulator stdout",
-                std::io::Error::from(std::io::ErrorKind::BrokenPipe),
-            ));
-        };
-        let (tx, rx) = mpsc::channel();
-        std::thread::spawn(move || {
-            let mut line = String::new();
-            let read = BufReader::new(stdout).read_line(&mut line).map(|_| line);
-            // The receiver is gone only when the wait below gave up already.
-            let _ = tx.send(read);
-        });
-        let mut emulator = Self {
-            child: Some(child),
+        let stderr = StderrTo::File(link.with_extension("stderr"));
+        let process = emulator::EmulatorProcess::spawn_command(command, stderr, READY_LIMIT)
+            .map_err(from_process)?;
+        Ok(Self {
+            process,
             link: link.to_path_buf(),
             trace: trace.map(Path::to_path_buf),
-        };
-        match rx.recv_timeout(READY_LIMIT) {
-            Ok(Ok(line)) if line.starts_with("ready ") => Ok(emulator),
-            Ok(Ok(line)) => {
-                let stderr = std::fs::read_to_string(&stderr_path)
-                    .unwrap_or_else(|e| format!("(its stderr is unreadable: {e})"));
-                let said = format!("{line}{stderr}");
-                emulator.kill_now();
-                Err(Error::NotReady {
-                    said,
-                    limit: READY_LIMIT,
-                })
-            }
-            Ok(Err(e)) => {
-                emulator.kill_now();
-                Err(Error::io("read the ready line", e))
-            }
-            Err(_) => {
-                emulator.kill_now();
-                Err(Error::NotReady {
-                    said: String::new(),
-                    limit: READY_LIMIT,
-                })
-            }
-        }
+        })
     }
 
     /// The pty path clients open.
@@ -146,40 +101,27 @@ impl EmulatorProcess {
     }
 
     /// Kills the emulator with SIGKILL (no clean-up: the pty goes away under its clients).
-    pub fn kill(mut self) -> Result<(), Error> {
-        if let Some(mut child) = self.child.take() {
-            signal(&child, Signal::SIGKILL)?;
-            child
-                .wait()
-                .map_err(|e| Error::io("wait for plant-emulator", e))?;
-        }
-        Ok(())
+    pub fn kill(self) -> Result<(), Error> {
+        self.process.kill().map_err(from_process)
     }
 
     /// Stops the emulator with SIGTERM (it flushes its trace and removes its link) and waits.
-    pub fn terminate(mut self) -> Result<ExitStatus, Error> {
-        let Some(mut child) = self.child.take() else {
-            return Err(Error::io(
-                "plant-emulator already stopped",
-                std::io::Error::from(std::io::ErrorKind::NotFound),
-            ));
-        };
-        signal(&child, Signal::SIGTERM)?;
-        wait_limited(&mut child, EMULATOR, Duration::from_secs(10))
-    }
-
-    fn kill_now(&mut self) {
-        if let Some(mut child) = self.child.take() {
-            // Best effort on a failure path or in drop: the error that got us here matters.
-            let _ = child.kill();
-            let _ = child.wait();
-        }
+    pub fn terminate(self) -> Result<ExitStatus, Error> {
+        self.process
+            .terminate(Duration::from_secs(10))
+            .map_err(from_process)
     }
 }
 
-impl Drop for EmulatorProcess {
-    fn drop(&mut self) {
-        self.kill_now();
+/// The support error for a failure of the shared emulator process code.
+fn from_process(e: ProcessError) -> Error {
+    match e {
+        ProcessError::Io { what, source } => Error::Io { what, source },
+        ProcessError::NotReady { said, limit } => Error::NotReady { said, limit },
+        ProcessError::Hung { limit } => Error::Hung {
+            what: EMULATOR.to_owned(),
+            limit,
+        },
     }
 }
 
