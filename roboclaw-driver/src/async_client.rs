@@ -9,76 +9,25 @@ use tokio::time::Instant;
 use tokio_serial::{ClearBuffer, SerialPort, SerialPortBuilderExt, SerialStream};
 
 use crate::client::{
-    serial_timeout_tenths, Drain, DrainStats, Stats, DEFAULT_RETRIES, DEFAULT_TIMEOUT, DRAIN_CHUNK,
+    mismatch, serial_timeout_tenths, AsyncKind, Builder, Core, DrainStats, Stats, DRAIN_CHUNK,
 };
 use crate::command::Command;
-use crate::error::{CodecError, Error};
+use crate::error::Error;
 use crate::frame::{ReplyReader, MAX_REPLY_LEN};
 use crate::reply::{Reply, Response};
-use crate::request::{Request, MAX_REQUEST_LEN};
+use crate::request::Request;
 use crate::status::Status;
 use crate::transport::{classify_io, TransportError};
 
-/// Async client settings.
-#[derive(Debug, Clone, Copy)]
-pub struct AsyncClientBuilder {
-    timeout: Duration,
-    retries: u32,
-    drain: Drain,
-}
-
-impl Default for AsyncClientBuilder {
-    fn default() -> Self {
-        AsyncClientBuilder {
-            timeout: DEFAULT_TIMEOUT,
-            retries: DEFAULT_RETRIES,
-            drain: Drain::default(),
-        }
-    }
-}
+/// Settings of an [`AsyncClient`] (the same as the sync client's).
+pub type AsyncClientBuilder = Builder<AsyncKind>;
 
 impl AsyncClientBuilder {
-    /// Default settings: 20 ms per reply, 2 retries, drains ending after 2 ms of quiet and
-    /// giving up after 100 ms (as the sync client).
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Time allowed for a whole reply, per attempt.
-    pub fn timeout(mut self, timeout: Duration) -> Self {
-        self.timeout = timeout;
-        self
-    }
-
-    /// Extra attempts after the first.
-    pub fn retries(mut self, retries: u32) -> Self {
-        self.retries = retries;
-        self
-    }
-
-    /// Silence that ends a drain after a failed attempt (see
-    /// [`DEFAULT_DRAIN_QUIET`](crate::client::DEFAULT_DRAIN_QUIET)).
-    pub fn drain_quiet(mut self, quiet: Duration) -> Self {
-        self.drain.quiet = quiet;
-        self
-    }
-
-    /// Longest a drain may take before the transaction fails with [`Error::Babbling`].
-    pub fn max_drain(mut self, max: Duration) -> Self {
-        self.drain.max = max;
-        self
-    }
-
     /// A client over an already opened stream.
     pub fn build(self, port: SerialStream) -> AsyncClient {
         AsyncClient {
             port,
-            timeout: self.timeout,
-            retries: self.retries,
-            drain: self.drain,
-            stats: Stats::default(),
-            drain_stats: DrainStats::default(),
-            tx: Vec::with_capacity(MAX_REQUEST_LEN),
+            core: self.core(),
         }
     }
 
@@ -99,12 +48,7 @@ impl AsyncClientBuilder {
 #[derive(Debug)]
 pub struct AsyncClient {
     port: SerialStream,
-    timeout: Duration,
-    retries: u32,
-    drain: Drain,
-    stats: Stats,
-    drain_stats: DrainStats,
-    tx: Vec<u8>,
+    core: Core,
 }
 
 impl AsyncClient {
@@ -115,76 +59,51 @@ impl AsyncClient {
 
     /// Counters so far.
     pub fn stats(&self) -> Stats {
-        self.stats
+        self.core.stats
     }
 
     /// Drain counters so far.
     pub fn drain_stats(&self) -> DrainStats {
-        self.drain_stats
+        self.core.drain_stats
     }
 
     /// Sends `request` to `address` and returns its checked reply, with the same retry and
     /// drain rules as the sync client (see [`crate::client`]).
     pub async fn transact(&mut self, address: u8, request: &Request) -> Result<Response, Error> {
-        request.validate().map_err(Error::InvalidArgument)?;
-        self.tx.clear();
-        request.encode(address, &mut self.tx);
-        self.stats.transactions += 1;
-        let command = request.command();
+        let command = self.core.start(address, request)?;
         let mut attempt = 0;
         loop {
-            self.stats.attempts += 1;
+            self.core.count_attempt();
             let result = self.attempt(address, command).await;
-            let retryable = matches!(&result, Err(e) if e.is_retryable());
-            if retryable || (result.is_ok() && attempt > 0) {
+            if Core::must_drain(attempt, &result) {
                 if let Err(e) = self.drain(address, command).await {
-                    return Err(self.fail(address, command, e));
+                    return Err(self.core.fail(address, command, e));
                 }
             }
-            match result {
-                Ok(response) => return Ok(response),
-                Err(e) if retryable && attempt < self.retries => {
-                    tracing::debug!(address, %command, error = %e, "retrying");
-                    attempt += 1;
-                    self.stats.retries += 1;
-                }
-                Err(e) => return Err(self.fail(address, command, e)),
+            if let Some(response) = self.core.settle(address, command, &mut attempt, result)? {
+                return Ok(response);
             }
         }
-    }
-
-    fn fail(&mut self, address: u8, command: Command, e: Error) -> Error {
-        self.stats.failures += 1;
-        tracing::warn!(address, %command, error = %e, "transaction failed");
-        e
     }
 
     /// Reads and throws away until nothing arrives for the quiet interval; a line still busy
     /// after the longest drain is [`Error::Babbling`].
     async fn drain(&mut self, address: u8, command: Command) -> Result<(), Error> {
-        self.drain_stats.drains += 1;
+        self.core.count_drain();
         let started = Instant::now();
         let mut drained = 0u64;
         let mut sink = [0u8; DRAIN_CHUNK];
+        let quiet = self.core.settings.drain_quiet;
         loop {
-            let n = match tokio::time::timeout(self.drain.quiet, self.port.read(&mut sink)).await {
+            let n = match tokio::time::timeout(quiet, self.port.read(&mut sink)).await {
                 Err(_quiet) => return Ok(()),
                 Ok(Ok(0)) => return Err(Error::Disconnected),
                 Ok(Ok(n)) => n,
                 Ok(Err(e)) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Ok(Err(e)) => return Err(classify_io(e).into()),
             };
-            drained += n as u64;
-            self.drain_stats.drained_bytes += n as u64;
-            if started.elapsed() >= self.drain.max {
-                self.drain_stats.babbling += 1;
-                return Err(Error::Babbling {
-                    address,
-                    command,
-                    drained,
-                    limit: self.drain.max,
-                });
-            }
+            self.core
+                .drained(address, command, &mut drained, n, started.elapsed())?;
         }
     }
 
@@ -193,9 +112,12 @@ impl AsyncClient {
         self.port
             .clear(ClearBuffer::Input)
             .map_err(|e| classify_io(io::Error::from(e)))?;
-        self.port.write_all(&self.tx).await.map_err(classify_io)?;
+        self.port
+            .write_all(&self.core.tx)
+            .await
+            .map_err(classify_io)?;
         self.port.flush().await.map_err(classify_io)?;
-        let deadline = Instant::now() + self.timeout;
+        let deadline = Instant::now() + self.core.settings.timeout;
         let mut reader = ReplyReader::new(address, command);
         let mut buf = [0u8; MAX_REPLY_LEN];
         loop {
@@ -292,13 +214,5 @@ impl AsyncClient {
         let tenths = serial_timeout_tenths(timeout).map_err(Error::InvalidArgument)?;
         self.write(address, &Request::SetSerialTimeout { tenths })
             .await
-    }
-}
-
-fn mismatch(address: u8, command: Command, reply: &'static str) -> Error {
-    Error::Protocol {
-        address,
-        command,
-        source: CodecError::Mismatch { command, reply },
     }
 }

@@ -35,6 +35,7 @@
 //! exactly what it was configured to (a failed attempt costs its timeout plus the quiet
 //! interval, to the nanosecond), and a run is the same every time.
 
+use core::marker::PhantomData;
 use core::time::Duration;
 
 use crate::command::Command;
@@ -110,43 +111,61 @@ pub struct DrainStats {
     pub babbling: u64,
 }
 
-/// Client settings, in the style of `serialport::new(..).timeout(..).open()`.
+/// Client settings, in the style of `serialport::new(..).timeout(..).open()`, for a client of
+/// kind `K`: [`ClientBuilder`] builds the sync [`Client`],
+/// [`AsyncClientBuilder`](crate::AsyncClientBuilder) the [`AsyncClient`](crate::AsyncClient);
+/// both take the same settings.
 #[derive(Debug, Clone, Copy)]
-pub struct ClientBuilder {
-    timeout: Duration,
-    retries: u32,
-    drain: Drain,
+pub struct Builder<K> {
+    settings: Settings,
+    kind: PhantomData<K>,
 }
 
-impl Default for ClientBuilder {
+/// Builder kind of the sync [`Client`].
+#[derive(Debug, Clone, Copy)]
+pub enum SyncKind {}
+
+/// Builder kind of the [`AsyncClient`](crate::AsyncClient).
+#[derive(Debug, Clone, Copy)]
+pub enum AsyncKind {}
+
+/// Settings of a sync [`Client`].
+pub type ClientBuilder = Builder<SyncKind>;
+
+impl<K> Default for Builder<K> {
     fn default() -> Self {
-        ClientBuilder {
+        Builder {
+            settings: Settings::default(),
+            kind: PhantomData,
+        }
+    }
+}
+
+/// The settings of one client, sync or async.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Settings {
+    /// Time allowed for a whole reply, per attempt.
+    pub(crate) timeout: Duration,
+    /// Extra attempts after the first.
+    pub(crate) retries: u32,
+    /// Silence that ends a drain.
+    pub(crate) drain_quiet: Duration,
+    /// Longest a drain may take.
+    pub(crate) max_drain: Duration,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
             timeout: DEFAULT_TIMEOUT,
             retries: DEFAULT_RETRIES,
-            drain: Drain::default(),
+            drain_quiet: DEFAULT_DRAIN_QUIET,
+            max_drain: DEFAULT_MAX_DRAIN,
         }
     }
 }
 
-/// Drain settings shared by the sync and async clients.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Drain {
-    /// Silence that ends a drain.
-    pub(crate) quiet: Duration,
-    /// Longest a drain may take.
-    pub(crate) max: Duration,
-}
-
-impl Default for Drain {
-    fn default() -> Self {
-        Drain {
-            quiet: DEFAULT_DRAIN_QUIET,
-            max: DEFAULT_MAX_DRAIN,
-        }
-    }
-}
-
-impl ClientBuilder {
+impl<K> Builder<K> {
     /// Default settings: 20 ms per reply, 2 retries, drains ending after 2 ms of quiet and
     /// giving up after 100 ms.
     pub fn new() -> Self {
@@ -155,40 +174,47 @@ impl ClientBuilder {
 
     /// Time allowed for a whole reply to arrive, per attempt.
     pub fn timeout(mut self, timeout: Duration) -> Self {
-        self.timeout = timeout;
+        self.settings.timeout = timeout;
         self
     }
 
     /// Extra attempts after the first (0 = try once).
     pub fn retries(mut self, retries: u32) -> Self {
-        self.retries = retries;
+        self.settings.retries = retries;
         self
     }
 
     /// Silence that ends a drain after a failed attempt ([`DEFAULT_DRAIN_QUIET`] explains the
     /// default).
     pub fn drain_quiet(mut self, quiet: Duration) -> Self {
-        self.drain.quiet = quiet;
+        self.settings.drain_quiet = quiet;
         self
     }
 
     /// Longest a drain may take before the transaction fails with [`Error::Babbling`]
     /// ([`DEFAULT_MAX_DRAIN`] explains the default).
     pub fn max_drain(mut self, max: Duration) -> Self {
-        self.drain.max = max;
+        self.settings.max_drain = max;
         self
     }
 
+    /// The retry and drain bookkeeping of a client on these settings.
+    pub(crate) fn core(self) -> Core {
+        Core {
+            settings: self.settings,
+            stats: Stats::default(),
+            drain_stats: DrainStats::default(),
+            tx: Vec::with_capacity(MAX_REQUEST_LEN),
+        }
+    }
+}
+
+impl ClientBuilder {
     /// A client over any transport.
     pub fn build<T: Transport>(self, transport: T) -> Client<T> {
         Client {
             transport,
-            timeout: self.timeout,
-            retries: self.retries,
-            drain: self.drain,
-            stats: Stats::default(),
-            drain_stats: DrainStats::default(),
-            tx: Vec::with_capacity(MAX_REQUEST_LEN),
+            core: self.core(),
         }
     }
 
@@ -198,16 +224,118 @@ impl ClientBuilder {
     }
 }
 
+/// What the sync and async clients share of a transaction beside their I/O: the settings,
+/// the request buffer, the counters and the retry rule (see the module docs).
+#[derive(Debug)]
+pub(crate) struct Core {
+    /// The client's settings.
+    pub(crate) settings: Settings,
+    /// Transaction counters.
+    pub(crate) stats: Stats,
+    /// Drain counters.
+    pub(crate) drain_stats: DrainStats,
+    /// The framed request of the current transaction.
+    pub(crate) tx: Vec<u8>,
+}
+
+impl Core {
+    /// Validates `request`, frames it for `address` into [`Core::tx`] and counts the
+    /// transaction; gives its command.
+    pub(crate) fn start(&mut self, address: u8, request: &Request) -> Result<Command, Error> {
+        request.validate().map_err(Error::InvalidArgument)?;
+        self.tx.clear();
+        request.encode(address, &mut self.tx);
+        self.stats.transactions += 1;
+        Ok(request.command())
+    }
+
+    /// Counts a request put on the wire.
+    pub(crate) fn count_attempt(&mut self) {
+        self.stats.attempts += 1;
+    }
+
+    /// Whether the line must be drained after attempt number `attempt` (0 = the first) gave
+    /// `result`: whatever of this exchange is still arriving must not meet the next attempt
+    /// or the next transaction.
+    pub(crate) fn must_drain(attempt: u32, result: &Result<Response, Error>) -> bool {
+        match result {
+            Ok(_) => attempt > 0,
+            Err(e) => e.is_retryable(),
+        }
+    }
+
+    /// After the attempt's drain: the response, `Ok(None)` when another attempt follows
+    /// (`attempt` counts it), or the transaction's error (counted as a failure).
+    pub(crate) fn settle(
+        &mut self,
+        address: u8,
+        command: Command,
+        attempt: &mut u32,
+        result: Result<Response, Error>,
+    ) -> Result<Option<Response>, Error> {
+        match result {
+            Ok(response) => Ok(Some(response)),
+            Err(e) if e.is_retryable() && *attempt < self.settings.retries => {
+                tracing::debug!(address, %command, error = %e, "retrying");
+                *attempt += 1;
+                self.stats.retries += 1;
+                Ok(None)
+            }
+            Err(e) => Err(self.fail(address, command, e)),
+        }
+    }
+
+    /// Counts a failed transaction and logs it; gives back its error.
+    pub(crate) fn fail(&mut self, address: u8, command: Command, e: Error) -> Error {
+        self.stats.failures += 1;
+        tracing::warn!(address, %command, error = %e, "transaction failed");
+        e
+    }
+
+    /// Counts a drain starting.
+    pub(crate) fn count_drain(&mut self) {
+        self.drain_stats.drains += 1;
+    }
+
+    /// Counts `n` more bytes thrown away by the drain that has run for `elapsed` and thrown
+    /// away `drained` bytes so far; a drain past its longest is [`Error::Babbling`].
+    pub(crate) fn drained(
+        &mut self,
+        address: u8,
+        command: Command,
+        drained: &mut u64,
+        n: usize,
+        elapsed: Duration,
+    ) -> Result<(), Error> {
+        *drained += n as u64;
+        self.drain_stats.drained_bytes += n as u64;
+        if elapsed >= self.settings.max_drain {
+            self.drain_stats.babbling += 1;
+            return Err(Error::Babbling {
+                address,
+                command,
+                drained: *drained,
+                limit: self.settings.max_drain,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A reply of another kind than `command` asks for.
+pub(crate) fn mismatch(address: u8, command: Command, reply: &'static str) -> Error {
+    Error::Protocol {
+        address,
+        command,
+        source: CodecError::Mismatch { command, reply },
+    }
+}
+
 /// Packet-serial host: talks to any number of controller addresses over one transport.
 #[derive(Debug)]
 pub struct Client<T> {
     transport: T,
-    timeout: Duration,
-    retries: u32,
-    drain: Drain,
-    stats: Stats,
-    drain_stats: DrainStats,
-    tx: Vec<u8>,
+    core: Core,
 }
 
 impl Client<SerialTransport> {
@@ -229,32 +357,32 @@ pub fn serial_timeout_tenths(timeout: Duration) -> Result<u8, CodecError> {
 impl<T: Transport> Client<T> {
     /// Counters so far.
     pub fn stats(&self) -> Stats {
-        self.stats
+        self.core.stats
     }
 
     /// Drain counters so far.
     pub fn drain_stats(&self) -> DrainStats {
-        self.drain_stats
+        self.core.drain_stats
     }
 
     /// Silence that ends a drain.
     pub fn drain_quiet(&self) -> Duration {
-        self.drain.quiet
+        self.core.settings.drain_quiet
     }
 
     /// Longest a drain may take.
     pub fn max_drain(&self) -> Duration {
-        self.drain.max
+        self.core.settings.max_drain
     }
 
     /// Reply timeout per attempt.
     pub fn timeout(&self) -> Duration {
-        self.timeout
+        self.core.settings.timeout
     }
 
     /// Extra attempts after the first.
     pub fn retries(&self) -> u32 {
-        self.retries
+        self.core.settings.retries
     }
 
     /// The transport.
@@ -277,72 +405,50 @@ impl<T: Transport> Client<T> {
     /// failed attempt the line is drained until quiet (see the module docs), and once more
     /// after a retry that succeeded.
     pub fn transact(&mut self, address: u8, request: &Request) -> Result<Response, Error> {
-        request.validate().map_err(Error::InvalidArgument)?;
-        self.tx.clear();
-        request.encode(address, &mut self.tx);
-        self.stats.transactions += 1;
-        let command = request.command();
+        let command = self.core.start(address, request)?;
         let mut attempt = 0;
         loop {
-            self.stats.attempts += 1;
+            self.core.count_attempt();
             let result = self.attempt(address, command);
-            let retryable = matches!(&result, Err(e) if e.is_retryable());
-            // Whatever of this exchange is still arriving must not meet the next attempt or
-            // the next transaction.
-            if retryable || (result.is_ok() && attempt > 0) {
+            if Core::must_drain(attempt, &result) {
                 if let Err(e) = self.drain(address, command) {
-                    return Err(self.fail(address, command, e));
+                    return Err(self.core.fail(address, command, e));
                 }
             }
-            match result {
-                Ok(response) => return Ok(response),
-                Err(e) if retryable && attempt < self.retries => {
-                    tracing::debug!(address, %command, error = %e, "retrying");
-                    attempt += 1;
-                    self.stats.retries += 1;
-                }
-                Err(e) => return Err(self.fail(address, command, e)),
+            if let Some(response) = self.core.settle(address, command, &mut attempt, result)? {
+                return Ok(response);
             }
         }
-    }
-
-    fn fail(&mut self, address: u8, command: Command, e: Error) -> Error {
-        self.stats.failures += 1;
-        tracing::warn!(address, %command, error = %e, "transaction failed");
-        e
     }
 
     /// Reads and throws away until nothing arrives for the quiet interval; a line still busy
     /// after the longest drain is [`Error::Babbling`].
     fn drain(&mut self, address: u8, command: Command) -> Result<(), Error> {
-        self.drain_stats.drains += 1;
+        self.core.count_drain();
         let started = self.transport.now();
         let mut drained = 0u64;
         let mut sink = [0u8; DRAIN_CHUNK];
         loop {
-            let n = self.transport.read(&mut sink, self.drain.quiet)?;
+            let n = self
+                .transport
+                .read(&mut sink, self.core.settings.drain_quiet)?;
             if n == 0 {
                 return Ok(());
             }
-            drained += n as u64;
-            self.drain_stats.drained_bytes += n as u64;
-            if self.transport.now().saturating_sub(started) >= self.drain.max {
-                self.drain_stats.babbling += 1;
-                return Err(Error::Babbling {
-                    address,
-                    command,
-                    drained,
-                    limit: self.drain.max,
-                });
-            }
+            let elapsed = self.transport.now().saturating_sub(started);
+            self.core
+                .drained(address, command, &mut drained, n, elapsed)?;
         }
     }
 
     fn attempt(&mut self, address: u8, command: Command) -> Result<Response, Error> {
         // Stale bytes (a late reply to an earlier attempt) must never be read as this reply.
         self.transport.discard_input()?;
-        self.transport.write_all(&self.tx)?;
-        let deadline = self.transport.now().saturating_add(self.timeout);
+        self.transport.write_all(&self.core.tx)?;
+        let deadline = self
+            .transport
+            .now()
+            .saturating_add(self.core.settings.timeout);
         let mut reader = ReplyReader::new(address, command);
         let mut buf = [0u8; MAX_REPLY_LEN];
         loop {
@@ -373,14 +479,7 @@ impl<T: Transport> Client<T> {
     pub fn write(&mut self, address: u8, request: &Request) -> Result<(), Error> {
         match self.transact(address, request)? {
             Response::Ack => Ok(()),
-            Response::Data(reply) => Err(Error::Protocol {
-                address,
-                command: request.command(),
-                source: CodecError::Mismatch {
-                    command: request.command(),
-                    reply: reply.name(),
-                },
-            }),
+            Response::Data(reply) => Err(mismatch(address, request.command(), reply.name())),
         }
     }
 
@@ -388,14 +487,7 @@ impl<T: Transport> Client<T> {
     pub fn read(&mut self, address: u8, request: &Request) -> Result<Reply, Error> {
         match self.transact(address, request)? {
             Response::Data(reply) => Ok(reply),
-            Response::Ack => Err(Error::Protocol {
-                address,
-                command: request.command(),
-                source: CodecError::Mismatch {
-                    command: request.command(),
-                    reply: "Ack",
-                },
-            }),
+            Response::Ack => Err(mismatch(address, request.command(), "Ack")),
         }
     }
 
@@ -407,14 +499,7 @@ impl<T: Transport> Client<T> {
     ) -> Result<R, Error> {
         let reply = self.read(address, &request)?;
         let name = reply.name();
-        pick(reply).ok_or(Error::Protocol {
-            address,
-            command: request.command(),
-            source: CodecError::Mismatch {
-                command: request.command(),
-                reply: name,
-            },
-        })
+        pick(reply).ok_or_else(|| mismatch(address, request.command(), name))
     }
 
     /// Cmd 78: both encoder counts (M1, M2).
@@ -856,7 +941,7 @@ mod tests {
         c.duty_m1(0x80, 100).unwrap();
         assert_eq!(c.drain_stats().drained_bytes, 1);
         let mut once = c;
-        once.retries = 0;
+        once.core.settings.retries = 0;
         assert_eq!(once.read_encoder_m1(0x80).unwrap().0, 7);
     }
 
