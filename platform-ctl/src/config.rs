@@ -632,6 +632,50 @@ impl Config {
     pub fn control_period_s(&self) -> f64 {
         1.0 / self.control.rate_hz
     }
+
+    /// Points the controllers at the ports of a `--port` list: one path for all, or one per
+    /// controller in file order (comma-separated).
+    pub fn set_ports(&mut self, list: &str) -> Result<(), PortListError> {
+        let ports: Vec<&str> = list.split(',').map(str::trim).collect();
+        if ports.iter().any(|p| p.is_empty()) {
+            return Err(PortListError::EmptyEntry(list.to_owned()));
+        }
+        match ports.len() {
+            1 => {
+                for c in &mut self.controllers {
+                    c.port = ports[0].to_owned();
+                }
+            }
+            n if n == self.controllers.len() => {
+                for (c, p) in self.controllers.iter_mut().zip(&ports) {
+                    c.port = (*p).to_owned();
+                }
+            }
+            given => {
+                return Err(PortListError::Count {
+                    given,
+                    controllers: self.controllers.len(),
+                })
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A `--port` list that does not fit the config's controllers.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum PortListError {
+    /// An entry of the list is empty (`a,,b`, a trailing comma).
+    #[error("--port `{0}` has an empty entry")]
+    EmptyEntry(String),
+    /// Neither one port nor one per controller.
+    #[error("--port lists {given} ports but the config has {controllers} controllers")]
+    Count {
+        /// Ports in the list.
+        given: usize,
+        /// Controllers in the config.
+        controllers: usize,
+    },
 }
 
 #[cfg(test)]
@@ -1075,5 +1119,33 @@ mod tests {
         let (key, msg) = invalid_key(&edited("rate_hz = 100.0", "rate_hz = 2.0"));
         assert_eq!(key, "safety.serial_timeout_ms");
         assert!(msg.contains("control period (500.0 ms)"), "{msg}");
+    }
+
+    #[test]
+    fn one_port_serves_every_controller_and_a_list_gives_each_its_own() {
+        let mut config = Config::from_toml_str(&shipped_text()).unwrap();
+        config.set_ports("/dev/ttyA").unwrap();
+        assert!(config.controllers.iter().all(|c| c.port == "/dev/ttyA"));
+        config.set_ports("a, b ,c").unwrap();
+        let ports: Vec<&str> = config.controllers.iter().map(|c| c.port.as_str()).collect();
+        assert_eq!(ports, ["a", "b", "c"]);
+    }
+
+    #[test]
+    fn a_port_list_of_the_wrong_length_or_with_an_empty_entry_is_refused_untouched() {
+        let mut config = Config::from_toml_str(&shipped_text()).unwrap();
+        let before = config.clone();
+        assert_eq!(
+            config.set_ports("a,b"),
+            Err(PortListError::Count {
+                given: 2,
+                controllers: 3
+            })
+        );
+        assert_eq!(
+            config.set_ports("a,,c"),
+            Err(PortListError::EmptyEntry("a,,c".to_owned()))
+        );
+        assert_eq!(config, before);
     }
 }

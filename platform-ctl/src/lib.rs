@@ -22,7 +22,7 @@ pub mod trajectory;
 
 pub use bus::{BusError, BusErrorKind, ClientBus, LegBus, PortsBus};
 pub use clock::{Clock, WallClock};
-pub use config::{Config, ConfigError, ConfigErrorKind, LegChannel, ModelSource};
+pub use config::{Config, ConfigError, ConfigErrorKind, LegChannel, ModelSource, PortListError};
 pub use designed::{DesignError, DesignErrorKind, DesignedController};
 pub use geometry::{Dimensions, Geometry, GeometryError};
 pub use kinematics::{

@@ -220,25 +220,6 @@ pub fn apply_ports(config: &mut Config, port: Option<&str>) -> Result<()> {
         }
         return Ok(());
     };
-    let ports: Vec<&str> = port.split(',').map(str::trim).collect();
-    if ports.iter().any(|p| p.is_empty()) {
-        bail!("--port `{port}` has an empty entry");
-    }
-    match ports.len() {
-        1 => {
-            for c in &mut config.controllers {
-                c.port = ports[0].to_owned();
-            }
-        }
-        n if n == config.controllers.len() => {
-            for (c, p) in config.controllers.iter_mut().zip(&ports) {
-                c.port = (*p).to_owned();
-            }
-        }
-        n => bail!(
-            "--port lists {n} ports but the config has {} controllers",
-            config.controllers.len()
-        ),
-    }
+    config.set_ports(port)?;
     Ok(())
 }
