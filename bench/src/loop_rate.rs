@@ -347,28 +347,6 @@ impl std::fmt::Display for LoopRateReport {
     }
 }
 
-/// Points every controller of `config` at `port`: one path for all, or one per controller.
-pub fn apply_ports(config: &mut Config, port: &str) -> anyhow::Result<()> {
-    let ports: Vec<&str> = port.split(',').map(str::trim).collect();
-    match ports.len() {
-        1 => {
-            for c in &mut config.controllers {
-                c.port = ports[0].to_owned();
-            }
-        }
-        n if n == config.controllers.len() => {
-            for (c, p) in config.controllers.iter_mut().zip(&ports) {
-                c.port = (*p).to_owned();
-            }
-        }
-        n => anyhow::bail!(
-            "--port lists {n} ports but the config has {} controllers",
-            config.controllers.len()
-        ),
-    }
-    Ok(())
-}
-
 /// Controllers on the busiest port of `config`.
 fn busiest_port(config: &Config) -> usize {
     config
@@ -392,7 +370,7 @@ pub fn run_loop_rate(args: &LoopRateArgs) -> anyhow::Result<LoopRateReport> {
     }
     let mut config =
         Config::load(&args.config).with_context(|| format!("loading {}", args.config.display()))?;
-    apply_ports(&mut config, &args.port)?;
+    config.set_ports(&args.port)?;
     let duration = Duration::from_secs_f64(args.duration);
     let clock = WallClock::new();
     let max_failed = config.safety.max_failed_cycles;
