@@ -230,19 +230,10 @@ impl EmulatorProcess {
             let _ = child.wait();
             return Err(ProcessError::io("send SIGTERM", e.into()));
         }
-        let start = Instant::now();
-        loop {
-            match child.try_wait() {
-                Ok(Some(status)) => return Ok(status),
-                Ok(None) if start.elapsed() < limit => std::thread::sleep(POLL),
-                Ok(None) => {
-                    // Past its limit: killed so the caller does not hang.
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    return Err(ProcessError::Hung { limit });
-                }
-                Err(e) => return Err(ProcessError::io("wait for plant-emulator", e)),
-            }
+        match wait_or_kill(&mut child, limit) {
+            Ok(Some(status)) => Ok(status),
+            Ok(None) => Err(ProcessError::Hung { limit }),
+            Err(e) => Err(ProcessError::io("wait for plant-emulator", e)),
         }
     }
 
@@ -258,6 +249,23 @@ impl EmulatorProcess {
 impl Drop for EmulatorProcess {
     fn drop(&mut self) {
         self.kill_now();
+    }
+}
+
+/// Waits up to `limit` for `child` to exit; `Ok(None)` when it did not and was killed and
+/// reaped, so a caller never hangs on it.
+pub fn wait_or_kill(child: &mut Child, limit: Duration) -> std::io::Result<Option<ExitStatus>> {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait()? {
+            return Ok(Some(status));
+        }
+        if start.elapsed() >= limit {
+            child.kill()?;
+            child.wait()?;
+            return Ok(None);
+        }
+        std::thread::sleep(POLL);
     }
 }
 
@@ -284,4 +292,93 @@ pub fn beside_test_executable() -> Result<PathBuf, ProcessError> {
         ));
     }
     Ok(bin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sh(script: &str, stderr: StderrTo) -> Result<EmulatorProcess, ProcessError> {
+        EmulatorProcess::spawn(Path::new("/bin/sh"), ["-c", script], stderr, READY_LIMIT)
+    }
+
+    #[test]
+    fn a_child_that_prints_ready_is_returned_with_its_line_and_killed_on_request() {
+        let process = sh("echo ready /tmp/link; exec sleep 30", StderrTo::Null).unwrap();
+        assert_eq!(process.ready_line(), "ready /tmp/link\n");
+        process.kill().unwrap();
+    }
+
+    #[test]
+    fn a_first_line_other_than_ready_is_not_ready_and_carries_the_stderr_file() {
+        let stderr =
+            std::env::temp_dir().join(format!("process-test-{}.stderr", std::process::id()));
+        let err = sh(
+            "echo oops; echo 'bad config' >&2; exec sleep 30",
+            StderrTo::File(stderr.clone()),
+        )
+        .unwrap_err();
+        // The stderr line may land after the stdout one is read; the stdout line is certain.
+        match &err {
+            ProcessError::NotReady { said, limit } => {
+                assert!(said.starts_with("oops\n"), "{said:?}");
+                assert_eq!(*limit, READY_LIMIT);
+            }
+            other => panic!("{other}"),
+        }
+        assert_eq!(err.kind(), ProcessErrorKind::Timeout);
+        let _ = std::fs::remove_file(stderr);
+    }
+
+    #[test]
+    fn a_child_that_exits_silently_is_not_ready() {
+        let err = sh("exit 3", StderrTo::Null).unwrap_err();
+        assert!(
+            matches!(&err, ProcessError::NotReady { said, .. } if said.is_empty()),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_silent_child_is_not_ready_after_the_limit() {
+        let err = EmulatorProcess::spawn(
+            Path::new("/bin/sh"),
+            ["-c", "exec sleep 30"],
+            StderrTo::Null,
+            Duration::from_millis(50),
+        )
+        .unwrap_err();
+        assert!(matches!(err, ProcessError::NotReady { .. }), "{err}");
+    }
+
+    #[test]
+    fn terminate_gives_the_exit_status_after_sigterm() {
+        let process = sh(
+            "trap 'exit 7' TERM; echo ready x; while :; do sleep 0.01; done",
+            StderrTo::Null,
+        )
+        .unwrap();
+        let status = process.terminate(Duration::from_secs(10)).unwrap();
+        assert_eq!(status.code(), Some(7));
+    }
+
+    #[test]
+    fn wait_or_kill_gives_the_status_of_a_child_that_exits_and_kills_one_that_does_not() {
+        let mut quick = Command::new("/bin/sh")
+            .args(["-c", "exit 0"])
+            .spawn()
+            .unwrap();
+        let status = wait_or_kill(&mut quick, Duration::from_secs(10)).unwrap();
+        assert!(status.is_some_and(|s| s.success()));
+        let mut slow = Command::new("/bin/sh")
+            .args(["-c", "exec sleep 30"])
+            .spawn()
+            .unwrap();
+        assert_eq!(
+            wait_or_kill(&mut slow, Duration::from_millis(20)).unwrap(),
+            None
+        );
+        // Killed and reaped: nothing is left to wait for.
+        assert!(slow.try_wait().unwrap().is_some());
+    }
 }
