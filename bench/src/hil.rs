@@ -17,9 +17,9 @@ use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use plant_emulator::process::{EmulatorProcess, ProcessError, StderrTo};
+use plant_emulator::process::{wait_or_kill, EmulatorProcess, ProcessError, StderrTo};
 use platform_ctl::telemetry::read_all;
 use platform_ctl::Summary;
 use thiserror::Error;
@@ -251,19 +251,10 @@ fn run_one(
         let mut text = String::new();
         std::io::Read::read_to_string(&mut BufReader::new(stderr_pipe), &mut text).map(|_| text)
     });
-    let deadline = Instant::now() + Duration::from_secs_f64(DURATION_S) + RUN_GRACE;
-    let status = loop {
-        if let Some(status) = child.try_wait().map_err(io("waiting for platform-ctl"))? {
-            break status;
-        }
-        if Instant::now() > deadline {
-            if let Err(e) = child.kill() {
-                eprintln!("bench: could not stop platform-ctl: {e}");
-            }
-            child.wait().map_err(io("reaping platform-ctl"))?;
-            return Err(HilError::Timeout(name));
-        }
-        std::thread::sleep(Duration::from_millis(50));
+    let limit = Duration::from_secs_f64(DURATION_S) + RUN_GRACE;
+    let Some(status) = wait_or_kill(&mut child, limit).map_err(io("waiting for platform-ctl"))?
+    else {
+        return Err(HilError::Timeout(name));
     };
     if let Err(e) = emulator.kill() {
         eprintln!("bench: could not stop plant-emulator: {e}");

@@ -13,8 +13,6 @@ use crate::bins::{binary, EMULATOR, PLATFORM_CTL};
 use crate::error::Error;
 
 pub use plant_emulator::process::READY_LIMIT;
-/// How often a waiting test looks at a child.
-const POLL: Duration = Duration::from_millis(5);
 
 fn pid_of(child: &Child) -> Pid {
     // Linux pids fit an i32 (pid_max is at most 2^22).
@@ -27,22 +25,13 @@ fn signal(child: &Child, sig: Signal) -> Result<(), Error> {
 
 /// Waits up to `limit` for `child` to exit; kills it when it does not.
 fn wait_limited(child: &mut Child, what: &str, limit: Duration) -> Result<ExitStatus, Error> {
-    let start = Instant::now();
-    loop {
-        match child.try_wait() {
-            Ok(Some(status)) => return Ok(status),
-            Ok(None) if start.elapsed() < limit => std::thread::sleep(POLL),
-            Ok(None) => {
-                // The child is past its limit; kill it so the test does not hang.
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(Error::Hung {
-                    what: what.to_owned(),
-                    limit,
-                });
-            }
-            Err(e) => return Err(Error::io(format!("wait for {what}"), e)),
-        }
+    match emulator::wait_or_kill(child, limit) {
+        Ok(Some(status)) => Ok(status),
+        Ok(None) => Err(Error::Hung {
+            what: what.to_owned(),
+            limit,
+        }),
+        Err(e) => Err(Error::io(format!("wait for {what}"), e)),
     }
 }
 
