@@ -183,6 +183,14 @@ impl Default for Config {
     }
 }
 
+/// The text of the config file at `path`.
+pub(crate) fn read_config_text(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 impl Config {
     /// Parses and validates the `[plant]` and `[actuator]` sections of a platform config text.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
@@ -193,12 +201,7 @@ impl Config {
 
     /// Reads, parses and validates a platform config file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_toml_str(&text)
+        Self::from_toml_str(&read_config_text(path.as_ref())?)
     }
 
     /// Checks every value against its allowed range; the error names the first bad key.

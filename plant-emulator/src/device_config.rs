@@ -8,7 +8,7 @@ use std::path::Path;
 use roboclaw_driver::command::{FIRST_ADDRESS, LAST_ADDRESS};
 use serde::Deserialize;
 
-use crate::config::{Config, ConfigError};
+use crate::config::{read_config_text, Config, ConfigError};
 use crate::plant::LegId;
 
 /// One `[[controllers]]` entry: a RoboClaw's address and the legs on its two channels.
@@ -79,12 +79,7 @@ impl EmulatorConfig {
 
     /// Reads, parses and validates a platform config file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_toml_str(&text)
+        Self::from_toml_str(&read_config_text(path.as_ref())?)
     }
 
     /// The repository's default layout: 0x80..0x82 driving legs 1-2, 3-4, 5-6, default plant.
