@@ -433,15 +433,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
         // Rest: at least one reading, so the step row has a count.
         let mut rest_count;
         loop {
-            let (t, count) = self.read(plan, origin)?;
-            push(
-                &mut samples,
-                Sample {
-                    t_s: t,
-                    voltage_v: 0.0,
-                    count,
-                },
-            )?;
+            let (t, count) = self.read_sample(plan, origin, 0.0, &mut samples)?;
             rest_count = count;
             if t >= plan.rest_s {
                 break;
@@ -466,15 +458,7 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
         )?;
         let max_travel_counts = plan.max_travel_mm.map(|mm| mm / plan.mm_per_count);
         loop {
-            let (t, count) = self.read(plan, origin)?;
-            push(
-                &mut samples,
-                Sample {
-                    t_s: t,
-                    voltage_v,
-                    count,
-                },
-            )?;
+            let (t, count) = self.read_sample(plan, origin, voltage_v, &mut samples)?;
             let travel = f64::from(count.wrapping_sub(rest_count)).abs();
             if max_travel_counts.is_some_and(|limit| travel >= limit) {
                 return Ok((self.named(plan, samples), true));
@@ -499,6 +483,27 @@ impl<T: Transport, C: Clock> Recorder<T, C> {
             Channel::M2 => self.client.duty_m2(plan.address, duty)?,
         }
         Ok(self.stamp())
+    }
+
+    /// Reads the plan's encoder and appends the reading, at `voltage_v`, to `samples`; gives
+    /// its seconds since `origin` and count.
+    fn read_sample(
+        &mut self,
+        plan: &StepPlan,
+        origin: Duration,
+        voltage_v: f64,
+        samples: &mut Vec<Sample>,
+    ) -> Result<(f64, i32), RecordError> {
+        let (t, count) = self.read(plan, origin)?;
+        push(
+            samples,
+            Sample {
+                t_s: t,
+                voltage_v,
+                count,
+            },
+        )?;
+        Ok((t, count))
     }
 
     /// Reads the plan's encoder: seconds since `origin` and the count.
