@@ -267,7 +267,12 @@ impl Config {
     }
 }
 
-fn invalid(key: &'static str, requirement: &'static str, value: impl ToString) -> ConfigError {
+/// A validation error naming `key`, the rule it breaks and its value.
+pub(crate) fn invalid(
+    key: &'static str,
+    requirement: &'static str,
+    value: impl ToString,
+) -> ConfigError {
     ConfigError::Invalid {
         key,
         requirement,
@@ -275,7 +280,8 @@ fn invalid(key: &'static str, requirement: &'static str, value: impl ToString) -
     }
 }
 
-fn finite(key: &'static str, value: f64) -> Result<(), ConfigError> {
+/// Requires `value` finite, else names `key`.
+pub(crate) fn finite(key: &'static str, value: f64) -> Result<(), ConfigError> {
     if value.is_finite() {
         Ok(())
     } else {
@@ -291,7 +297,8 @@ fn positive(key: &'static str, value: f64) -> Result<(), ConfigError> {
     }
 }
 
-fn non_negative(key: &'static str, value: f64) -> Result<(), ConfigError> {
+/// Requires `value` finite and >= 0, else names `key`.
+pub(crate) fn non_negative(key: &'static str, value: f64) -> Result<(), ConfigError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {

@@ -8,7 +8,7 @@ use std::path::Path;
 use roboclaw_driver::command::{FIRST_ADDRESS, LAST_ADDRESS};
 use serde::Deserialize;
 
-use crate::config::{read_config_text, Config, ConfigError};
+use crate::config::{finite, invalid, non_negative, read_config_text, Config, ConfigError};
 use crate::plant::LegId;
 
 /// One `[[controllers]]` entry: a RoboClaw's address and the legs on its two channels.
@@ -131,24 +131,8 @@ impl EmulatorConfig {
             }
         }
         let s = &self.settings;
-        if !(s.logic_battery_v.is_finite() && s.logic_battery_v >= 0.0) {
-            return Err(invalid(
-                "emulator.logic_battery_v",
-                ">= 0",
-                s.logic_battery_v,
-            ));
-        }
-        if !s.temperature_c.is_finite() {
-            return Err(invalid("emulator.temperature_c", "finite", s.temperature_c));
-        }
+        non_negative("emulator.logic_battery_v", s.logic_battery_v)?;
+        finite("emulator.temperature_c", s.temperature_c)?;
         Ok(())
-    }
-}
-
-fn invalid(key: &'static str, requirement: &'static str, value: impl ToString) -> ConfigError {
-    ConfigError::Invalid {
-        key,
-        requirement,
-        value: value.to_string(),
     }
 }
