@@ -69,8 +69,7 @@ pub struct WireLimit {
 }
 
 impl WireLimit {
-    /// Wire time of the reply bytes alone, s: all that `plant-emulator --baud` delays (a pty
-    /// hands the host's requests over at once), so the floor of a cycle against it.
+    /// Wire time of the reply bytes alone, s: the controllers' share of a cycle's wire time.
     pub fn reply_s(&self) -> f64 {
         (self.reply_bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(self.baud.max(1))
     }
@@ -329,18 +328,18 @@ impl std::fmt::Display for LoopRateReport {
         )?;
         writeln!(
             f,
-            "  replies alone  {:>9.1} Hz  ({} of those bytes = {:.3} ms: what plant-emulator \
-             --baud delays; a pty passes requests at once)",
+            "  replies alone  {:>9.1} Hz  ({} of those bytes = {:.3} ms: the controllers' share; \
+             plant-emulator --baud delays requests and replies by their wire time)",
             1.0 / l.reply_s(),
             l.reply_bytes,
             ms(l.reply_s())
         )?;
         writeln!(
             f,
-            "  achieved / limit {:.1} %; median cycle less the reply wire time: {:.3} ms of \
+            "  achieved / limit {:.1} %; median cycle less the wire time: {:.3} ms of \
              turnaround (host, pty, emulator); the config's {} Hz loop leaves {:.3} ms at the p99",
             r.rate_hz / l.rate_hz * 100.0,
-            ms(r.median_s - l.reply_s()),
+            ms(r.median_s - l.cycle_s),
             self.control_rate_hz,
             ms(1.0 / self.control_rate_hz - r.p99_s)
         )
