@@ -38,5 +38,8 @@ fn the_vendors_python_library_reads_and_drives_the_emulated_controllers() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stdout}{stderr}");
-    assert!(stdout.contains("basicmicro: all calls answered"), "{stdout}");
+    assert!(
+        stdout.contains("basicmicro: all calls answered"),
+        "{stdout}"
+    );
 }
