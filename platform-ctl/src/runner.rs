@@ -60,24 +60,26 @@ impl RunOptions {
     /// Options for a run of `duration_s` with gains from `source`, feed-forward from the
     /// config's actuator model ([`Config::actuator_model`]), and the encoders set at start.
     pub fn new(config: &Config, duration_s: f64, source: GainSource) -> Result<Self, RunError> {
-        let model = config.actuator_model();
         if config.model_source() == ModelSource::PaperFallback {
             tracing::warn!("the config has no [plant] section: the feed-forward and the designed gains use eq. 16's constants");
         }
-        let gains = match source {
-            GainSource::Config => Gains {
-                kp: config.control.kp,
-                ki: config.control.ki,
-                kd: config.control.kd,
-            },
-            GainSource::Designed => DesignedController::for_config(config)?.gains,
-        };
-        Ok(Self {
-            duration_s,
-            homed: false,
-            gains,
-            feed_forward: Some(model.feed_forward()?),
-        })
+        match source {
+            GainSource::Config => Ok(Self {
+                duration_s,
+                homed: false,
+                gains: Gains {
+                    kp: config.control.kp,
+                    ki: config.control.ki,
+                    kd: config.control.kd,
+                },
+                feed_forward: Some(config.actuator_model().feed_forward()?),
+            }),
+            // The designed controller owns its options, so a designed run is the same here,
+            // in the CLI and in the bench.
+            GainSource::Designed => {
+                Ok(DesignedController::for_config(config)?.run_options(duration_s)?)
+            }
+        }
     }
 }
 
