@@ -152,7 +152,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     if args.hil {
         intro.push("HIL: each run spawns a fresh plant-emulator on a pty (--baud 115200) and runs platform-ctl run --step against it in real time. Designed runs use --gains designed, which builds the same controller as the in-process runs from the same config (planned move, gains, velocity and acceleration feed-forward); paper-fit runs use --gains config on a config copy carrying the fitted gains in [control].".to_owned());
     }
-    intro.push("bound: the fastest any controller could make the move, the leg with the largest length change driven open loop at full supply voltage from rest (plant of eqs. 9, 14-16).".to_owned());
+    intro.push("bound: the fastest any controller could make the move (the leg with the largest length change shown): full supply voltage toward the target, then full reverse, through the board's duty ramp at the duty acceleration platform-ctl sets, the reversal timed so the leg comes to rest exactly on the target; the time is when it enters the 2 % band (plant of eqs. 9, 14-16 as emulated).".to_owned());
     let verdicts: Vec<String> = lines
         .iter()
         .filter(|l| {

@@ -355,8 +355,9 @@ impl Channel {
     }
 }
 
-/// Moves `now` toward `goal` by at most `accel`·dt (accel 0 = step).
-fn ramp(now: f64, goal: f64, accel: u32, dt: f64) -> f64 {
+/// Moves `now` toward `goal` by at most `accel`·dt (accel 0 = step): one tick of the board's
+/// duty and speed ramps.
+pub fn ramp(now: f64, goal: f64, accel: u32, dt: f64) -> f64 {
     if accel == 0 {
         return goal;
     }

@@ -12,7 +12,7 @@ use crate::scenario::{ControllerKind, Scenario};
 pub enum Source {
     /// The paper's published figures.
     Paper,
-    /// The plant at full voltage, open loop.
+    /// The plant driven bang-bang at full voltage with braking (the physical limit).
     Bound,
     /// In process, in virtual time.
     Virtual,
@@ -154,20 +154,21 @@ pub fn summary_lines(
     lines
 }
 
-/// The physical bound as a line: the farthest leg's time at full voltage.
+/// The physical limit as a line: the farthest leg's bang-bang time with braking.
 pub fn bound_line(bound: &Bound) -> Line {
+    let leg = bound.farthest();
     Line {
         scenario: bound.scenario,
-        controller: "full voltage".to_owned(),
+        controller: "bang-bang".to_owned(),
         source: Source::Bound,
-        signal: Signal::Leg(bound.leg),
-        settling_s: Some(bound.time_s),
+        signal: Signal::Leg(leg.leg),
+        settling_s: Some(leg.time_s),
         overshoot_mm: None,
         steady_state_error_mm: None,
-        peak_v: Some(bound.voltage_v.abs()),
+        peak_v: Some(leg.voltage_v.abs()),
         note: format!(
-            "fastest possible: {:+.2} mm at {:+.0} V open loop",
-            bound.change_mm, bound.voltage_v
+            "fastest possible: {:+.2} mm at {:+.0} V, reversed at {:.3} s, at rest on the target (duty ramp {}/s)",
+            leg.change_mm, leg.voltage_v, leg.switch_s, bound.duty_accel
         ),
     }
 }
