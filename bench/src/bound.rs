@@ -154,7 +154,10 @@ pub fn leg_limit(
     }
     let (_, path) = run(hi)?;
     let edge = change_mm.abs() * (1.0 - DEFAULT_BAND_FRACTION);
-    let entered = path.windows(2).find(|w| w[1].1.abs() >= edge).ok_or(unreached)?;
+    let entered = path
+        .windows(2)
+        .find(|w| w[1].1.abs() >= edge)
+        .ok_or(unreached)?;
     let [(t_a, x_a), (t_b, x_b)] = [entered[0], entered[1]];
     // Interpolate inside the last tick so the limit does not depend on its size.
     let f = (edge - x_a.abs()) / (x_b.abs() - x_a.abs()).max(f64::MIN_POSITIVE);
@@ -253,7 +256,10 @@ mod tests {
         let mut weak = s.emulator.plant.clone();
         weak.plant.k2 *= 0.85;
         let weaker = leg_limit(&weak, accel, 1, 30.0).unwrap();
-        assert!(slow_ramp.time_s > base.time_s + 0.02, "{slow_ramp:?} {base:?}");
+        assert!(
+            slow_ramp.time_s > base.time_s + 0.02,
+            "{slow_ramp:?} {base:?}"
+        );
         assert!(weaker.time_s > base.time_s + 0.02, "{weaker:?} {base:?}");
     }
 

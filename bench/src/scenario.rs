@@ -311,6 +311,83 @@ impl Setup {
     }
 }
 
+/// How the emulated plant differs from the config's model (which the controllers are made
+/// from): scales on eq. 9's constants and a widening of eq. 14's dead zone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantMismatch {
+    /// Short name for tables and file names.
+    pub name: &'static str,
+    /// Factor on the pole a.
+    pub a: f64,
+    /// Factor on the gain k2.
+    pub k2: f64,
+    /// Factor on ω.
+    pub omega: f64,
+    /// Factor on k1.
+    pub k1: f64,
+    /// Volts added outside each dead-zone edge (both edges move away from 0).
+    pub dead_zone_wider_v: f64,
+}
+
+impl PlantMismatch {
+    /// The plant exactly as modelled.
+    pub const NONE: Self = Self {
+        name: "nominal",
+        a: 1.0,
+        k2: 1.0,
+        omega: 1.0,
+        k1: 1.0,
+        dead_zone_wider_v: 0.0,
+    };
+
+    /// The cases a real actuator and payload differ by: k2 ±15 %, a ±25 %, the dead zone 0.4 V
+    /// wider, and the nominal plant first.
+    pub const CASES: [Self; 6] = [
+        Self::NONE,
+        Self {
+            name: "k2-15%",
+            k2: 0.85,
+            ..Self::NONE
+        },
+        Self {
+            name: "k2+15%",
+            k2: 1.15,
+            ..Self::NONE
+        },
+        Self {
+            name: "a-25%",
+            a: 0.75,
+            ..Self::NONE
+        },
+        Self {
+            name: "a+25%",
+            a: 1.25,
+            ..Self::NONE
+        },
+        Self {
+            name: "dz+0.4V",
+            dead_zone_wider_v: 0.4,
+            ..Self::NONE
+        },
+    ];
+}
+
+impl Setup {
+    /// The same config for the controllers with the emulated plant changed by `mismatch`.
+    pub fn with_mismatch(&self, mismatch: &PlantMismatch) -> Self {
+        let mut out = self.clone();
+        let plant = &mut out.emulator.plant.plant;
+        plant.a *= mismatch.a;
+        plant.k2 *= mismatch.k2;
+        plant.omega *= mismatch.omega;
+        plant.k1 *= mismatch.k1;
+        let actuator = &mut out.emulator.plant.actuator;
+        actuator.dead_zone_low_v -= mismatch.dead_zone_wider_v;
+        actuator.dead_zone_high_v += mismatch.dead_zone_wider_v;
+        out
+    }
+}
+
 /// The runner's clock in virtual time: reads the bus's [`VirtualTime`], and sleeping moves it.
 #[derive(Debug, Clone)]
 pub struct VirtualClock {
