@@ -265,6 +265,7 @@ pub fn run_one_with(
             (copy, "config")
         }
         Controller::Designed(_) => (config_path.to_path_buf(), "designed"),
+        Controller::NearLimit(_) => (config_path.to_path_buf(), "near-limit"),
     };
     let mut cmd = Command::new(&bins.controller);
     cmd.arg("run")

@@ -8,6 +8,7 @@ pub mod follow;
 pub mod hil;
 pub mod identify;
 pub mod loop_rate;
+pub mod mismatch;
 pub mod paper;
 pub mod record;
 pub mod report;

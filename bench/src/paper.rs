@@ -9,10 +9,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 use platform_ctl::control::designed::DESIGNED_PEAK_SHARE;
 
 use crate::bound::physical_bound;
+use crate::mismatch::{
+    mismatch_rows, JUDGED_SHARE, LIMIT_RATIO_TARGET, MISMATCH_RUN_S, NEAR_LIMIT_OVERSHOOT_MM,
+};
 use crate::hil::{locate_binaries, run_hil};
 use crate::report::table::{bound_line, paper_lines, summary_lines, Line, Signal, Source};
 use crate::report::{write_report, PaperReport, RunRecord, INDEX_HTML};
-use crate::scenario::{run_virtual, Controller, ControllerKind, Scenario, Setup, DURATION_S};
+use crate::scenario::{
+    run_virtual, Controller, ControllerKind, PlantMismatch, Scenario, Setup, DURATION_S,
+};
 
 /// The designed controller's 2 % settling target, s.
 pub const TARGET_SETTLING_S: f64 = 1.0;
@@ -71,13 +76,22 @@ fn describe(controller: &Controller) -> String {
             designed.limits.max_acceleration,
             DESIGNED_PEAK_SHARE
         ),
+        Controller::NearLimit(designed) => format!(
+            "near-limit (platform-ctl run --gains near-limit): each leg of the raw step driven at full supply voltage and braked onto its target, the braking re-planned every cycle from the measured length and speed on the model of {} (eqs. 9, 14) with the board's duty ramp and the cycle's latency, the brake decided at {:.0} % of full reverse to keep a reserve; below {} mm/s the designed gains (kp {:.4}, ki {:.4}, kd {:.4}) hold.",
+            designed.model_source,
+            platform_ctl::control::near_limit::BRAKE_SHARE * 100.0,
+            platform_ctl::control::near_limit::HOLD_SPEED_MM_S,
+            g.kp,
+            g.ki,
+            g.kd
+        ),
     }
 }
 
 /// Runs `bench paper`: prints the table and writes the report folder.
 pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     let setup = Setup::load(&args.config)?;
-    let controllers = [setup.paper_fit(), setup.designed()?];
+    let controllers = [setup.paper_fit(), setup.designed()?, setup.near_limit()?];
     let hil_bins = if args.hil {
         Some(locate_binaries(args.bin_dir.as_deref())?)
     } else {
@@ -162,13 +176,25 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         .collect();
     intro.extend(verdicts.iter().cloned());
 
+    let mismatch = mismatch_rows(&setup, &controllers[1..], &PlantMismatch::CASES)?;
+    let mismatch_text = crate::mismatch::render_text(&mismatch);
+    let mismatch_heading = format!(
+        "Near the limit of the plant actually present: settling of each leg over the bang-bang limit of its own change on that plant (target <= {LIMIT_RATIO_TARGET}, legs moving less than {:.0} % of the farthest in brackets, not judged) and overshoot (target <= {NEAR_LIMIT_OVERSHOOT_MM} mm), {MISMATCH_RUN_S} s virtual runs on emulated plants that differ from the config's model",
+        JUDGED_SHARE * 100.0
+    );
     let table = crate::report::table::render_text(&lines);
     println!("{table}");
+    println!("{mismatch_heading}\n{mismatch_text}");
     for v in &verdicts {
         println!("{v}");
     }
     println!("{speed_line}");
-    let report = PaperReport { intro, lines, runs };
+    let report = PaperReport {
+        intro,
+        lines,
+        runs,
+        sections: vec![(mismatch_heading, mismatch_text)],
+    };
     let written = write_report(&args.out, &report)?;
     println!(
         "report: {} ({} files)",

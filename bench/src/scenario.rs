@@ -100,6 +100,9 @@ pub enum Controller {
     /// platform-ctl's designed controller (`run --gains designed`): pole-placement gains on
     /// the identified model, following a planned move with feed-forward.
     Designed(DesignedController),
+    /// platform-ctl's near-limit step servo (`run --gains near-limit`): each leg at full
+    /// voltage, braked onto the target re-planned every cycle, the designed gains holding.
+    NearLimit(DesignedController),
 }
 
 /// The two controllers' names, as in tables and file names.
@@ -109,17 +112,24 @@ pub enum ControllerKind {
     PaperFit,
     /// [`Controller::Designed`].
     Designed,
+    /// [`Controller::NearLimit`].
+    NearLimit,
 }
 
 impl ControllerKind {
     /// Both controllers, in table order.
-    pub const ALL: [ControllerKind; 2] = [ControllerKind::PaperFit, ControllerKind::Designed];
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::PaperFit,
+        ControllerKind::Designed,
+        ControllerKind::NearLimit,
+    ];
 
     /// Name used in tables and file names.
     pub fn name(self) -> &'static str {
         match self {
             Self::PaperFit => "paper-fit",
             Self::Designed => "designed",
+            Self::NearLimit => "near-limit",
         }
     }
 }
@@ -136,6 +146,7 @@ impl Controller {
         match self {
             Self::PaperFit { .. } => ControllerKind::PaperFit,
             Self::Designed(_) => ControllerKind::Designed,
+            Self::NearLimit(_) => ControllerKind::NearLimit,
         }
     }
 
@@ -143,7 +154,7 @@ impl Controller {
     pub fn gains(&self) -> Gains {
         match self {
             Self::PaperFit { gains } => *gains,
-            Self::Designed(designed) => designed.gains,
+            Self::Designed(designed) | Self::NearLimit(designed) => designed.gains,
         }
     }
 }
@@ -285,6 +296,13 @@ impl Setup {
         )?))
     }
 
+    /// platform-ctl's `near-limit` controller for this config.
+    pub fn near_limit(&self) -> Result<Controller, ScenarioError> {
+        Ok(Controller::NearLimit(DesignedController::for_config(
+            &self.config,
+        )?))
+    }
+
     /// The trajectory and run options of `controller` on `scenario`, lasting `duration_s`,
     /// as platform-ctl's [`plan`] makes them for `platform-ctl run`.
     pub fn plan(
@@ -300,6 +318,7 @@ impl Setup {
             controller: match controller {
                 Controller::PaperFit { gains } => ControllerChoice::Plain(*gains),
                 Controller::Designed(_) => ControllerChoice::Designed,
+                Controller::NearLimit(_) => ControllerChoice::NearLimit,
             },
             max_speed: None,
             max_acceleration: None,

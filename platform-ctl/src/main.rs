@@ -167,6 +167,7 @@ fn request_of(args: &cli::RunArgs) -> Result<RunRequest> {
         controller: match args.gains {
             cli::Gains::Designed => ControllerChoice::Designed,
             cli::Gains::Config => ControllerChoice::ConfigGains,
+            cli::Gains::NearLimit => ControllerChoice::NearLimit,
         },
         max_speed: args.max_speed,
         max_acceleration: args.max_accel,
@@ -434,13 +435,16 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     }
     let mut options = platform_ctl::RunOptions::with_config_gains(&config, duration_s)?;
     options.homed = args.homed;
-    if args.gains == cli::Gains::Designed {
+    if matches!(args.gains, cli::Gains::Designed | cli::Gains::NearLimit) {
         let designed = platform_ctl::DesignedController::for_config(&config)?;
         if designed.model_source == ModelSource::PaperFallback {
             eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
         }
         options.gains = designed.gains;
         options.feed_forward = Some(designed.feed_forward()?);
+    }
+    if args.gains == cli::Gains::NearLimit {
+        options.near_limit = Some(platform_ctl::plan::near_limit_params(&config));
     }
     let kind = match args.input {
         cli::Input::Pose => InputKind::Pose,

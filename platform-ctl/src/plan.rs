@@ -8,7 +8,7 @@ use thiserror::Error;
 
 use crate::config::{Config, ConfigError, ModelSource};
 use crate::control::designed::DesignedController;
-use crate::control::{ControlError, Gains};
+use crate::control::{ControlError, Gains, NearLimitParams};
 use crate::motion::{
     CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory, TrajectoryError, MOVE_LIMITS,
 };
@@ -43,6 +43,9 @@ pub enum ControllerChoice {
     Designed,
     /// Plain eq. 17 with these gains and no feed-forward (the paper's set-up).
     Plain(Gains),
+    /// The near-limit step servo: a step stays a raw step, each leg driven at full voltage and
+    /// braked onto it re-planned every cycle, the designed gains holding.
+    NearLimit,
 }
 
 /// Everything a run is asked for.
@@ -192,7 +195,7 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
     }
 
     let (designed, gains, feed_forward, default_limits) = match request.controller {
-        ControllerChoice::Designed => {
+        ControllerChoice::Designed | ControllerChoice::NearLimit => {
             let d = DesignedController::for_config(config)?;
             (Some(d), d.gains, Some(d.feed_forward()?), d.limits)
         }
@@ -231,11 +234,28 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
             homed: request.homed,
             gains,
             feed_forward,
+            near_limit: (request.controller == ControllerChoice::NearLimit)
+                .then(|| near_limit_params(config)),
         },
         designed,
         planned_move_s,
         limits: planned.then_some(limits),
     })
+}
+
+/// What the near-limit servo is told of `config`'s plant and loop: the model and dead zone,
+/// the duty acceleration start-up sets on the boards, and as the latency from an encoder read
+/// to its duty landing the wire time of a whole cycle on the busiest link (the loop reads every
+/// controller, then writes every duty).
+pub fn near_limit_params(config: &Config) -> NearLimitParams {
+    NearLimitParams {
+        model: config.actuator_model(),
+        dead_zone: config.actuator.dead_zone(),
+        supply_v: config.actuator.supply_v,
+        duty_accel: config.control.duty_accel,
+        latency_s: busiest_link(config).cycle_s,
+        period_s: config.control_period_s(),
+    }
 }
 
 /// Refuses a control rate whose cycle bytes take longer than a period on the busiest link.

@@ -40,6 +40,7 @@ pub fn render(
     title: &str,
     intro: &[String],
     lines: &[Line],
+    sections: &[(String, String)],
     files: &[String],
     figures: &[Figure],
 ) -> String {
@@ -83,7 +84,15 @@ pub fn render(
             escape(&l.note),
         ));
     }
-    w("</table>\n<h2>Files</h2>\n<ul>\n");
+    w("</table>\n");
+    for (heading, text) in sections {
+        w(&format!(
+            "<h2>{}</h2>\n<pre>{}</pre>\n",
+            escape(heading),
+            escape(text)
+        ));
+    }
+    w("<h2>Files</h2>\n<ul>\n");
     for f in files {
         let f = escape(f);
         w(&format!("<li><a href=\"{f}\">{f}</a></li>\n"));

@@ -89,6 +89,8 @@ pub struct PaperReport {
     pub lines: Vec<Line>,
     /// The runs, each with its telemetry.
     pub runs: Vec<RunRecord>,
+    /// Further tables below the step figures: a heading and preformatted text each.
+    pub sections: Vec<(String, String)>,
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
@@ -292,6 +294,7 @@ pub fn write_report(dir: &Path, report: &PaperReport) -> Result<Vec<PathBuf>, Re
         "Stewart platform: the paper's experiments on the emulated platform",
         &report.intro,
         &report.lines,
+        &report.sections,
         &links,
         &figures,
     );

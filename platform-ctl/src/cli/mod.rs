@@ -125,6 +125,10 @@ pub enum Gains {
     Designed,
     /// [control] kp, ki, kd: plain eq. 17, a --step stays a raw step.
     Config,
+    /// Each leg of a --step driven at full voltage and braked onto its target, re-planned every
+    /// cycle from the measured state (model, dead zone, duty ramp); the designed gains hold.
+    /// A trajectory or stream moving by less than 1 mm a cycle is tracked as with designed.
+    NearLimit,
 }
 
 /// `run` arguments.

@@ -123,6 +123,13 @@ impl LegController {
         }
     }
 
+    /// Forget leg `index`'s (0-based) integral and derivative history; other legs keep theirs.
+    pub fn reset_leg(&mut self, index: usize) {
+        if let Some(pid) = self.pids.get_mut(index) {
+            pid.reset();
+        }
+    }
+
     /// One control period of `dt` seconds: setpoints and measured lengths to voltages and duties.
     pub fn update(
         &mut self,

@@ -3,12 +3,16 @@
 pub mod compensation;
 pub mod design;
 pub mod designed;
+pub mod law;
 pub mod legs;
+pub mod near_limit;
 pub mod pid;
 
 pub use compensation::DeadZoneCompensation;
 pub use design::{closed_loop_polynomial, place_poles, ClosedLoopPoles};
+pub use law::LegLaw;
 pub use legs::{LegCommand, LegController, LegControllerConfig, LegSetpoint};
+pub use near_limit::{NearLimitController, NearLimitParams};
 pub use pid::{FeedForward, Gains, Pid, PidInput, PidParams, PidTerms};
 
 /// What went wrong in the control layer, for callers that branch.

@@ -3,7 +3,7 @@
 use thiserror::Error;
 
 use crate::config::Config;
-use crate::control::{ControlError, FeedForward, Gains};
+use crate::control::{ControlError, FeedForward, Gains, NearLimitParams};
 use crate::run::bus::BusError;
 use crate::run::safety::Unreachable;
 
@@ -18,6 +18,8 @@ pub struct RunOptions {
     pub gains: Gains,
     /// Feed-forward from the trajectory's leg velocities, or `None` for pure feedback.
     pub feed_forward: Option<FeedForward>,
+    /// The near-limit step servo over eq. 17, or `None` for eq. 17 alone.
+    pub near_limit: Option<NearLimitParams>,
 }
 
 impl RunOptions {
@@ -33,6 +35,7 @@ impl RunOptions {
                 kd: config.control.kd,
             },
             feed_forward: Some(FeedForward::of(&config.actuator_model())?),
+            near_limit: None,
         })
     }
 }

@@ -15,7 +15,8 @@ use nalgebra::Vector6;
 
 use crate::config::Config;
 use crate::control::{
-    DeadZoneCompensation, LegCommand, LegController, LegControllerConfig, LegSetpoint,
+    DeadZoneCompensation, LegCommand, LegController, LegControllerConfig, LegLaw, LegSetpoint,
+    NearLimitController,
 };
 use crate::geometry::Geometry;
 use crate::kinematics::FkOptions;
@@ -82,8 +83,8 @@ impl PlatformModel {
     }
 }
 
-/// Builds the leg controller of `config` with `options`' gains and feed-forward.
-pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegController, RunError> {
+/// Builds the leg law of `config` with `options`' gains, feed-forward and servo.
+pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegLaw, RunError> {
     let dead_zone = if config.control.dead_zone_compensation {
         Some(DeadZoneCompensation::new(
             config.actuator.dead_zone_low_v,
@@ -93,14 +94,18 @@ pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegContro
     } else {
         None
     };
-    Ok(LegController::new(LegControllerConfig {
+    let pid = LegController::new(LegControllerConfig {
         gains: options.gains,
         derivative_filter_s: config.control.derivative_filter_s,
         integral_limit_v: config.control.integral_limit_v,
         supply_v: config.actuator.supply_v,
         dead_zone,
         feed_forward: options.feed_forward,
-    })?)
+    })?;
+    Ok(match options.near_limit {
+        Some(params) => LegLaw::NearLimit(NearLimitController::new(params, pid)?),
+        None => LegLaw::Pid(pid),
+    })
 }
 
 /// Where each cycle's setpoint comes from: a trajectory known before the run ([`run`]) or a
@@ -415,7 +420,7 @@ impl<'a> Cycle<'a> {
         &mut self,
         bus: &mut B,
         clock: &mut C,
-        controller: &mut LegController,
+        controller: &mut LegLaw,
         telemetry: &mut TelemetryWriter<W>,
         stop: &AtomicBool,
         observer: &mut dyn CycleObserver,

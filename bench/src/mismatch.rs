@@ -1,0 +1,162 @@
+//! Control near the limit of the plant actually present: both experiments on emulated plants
+//! that differ from the config's model ([`PlantMismatch::CASES`]), each leg's settling time
+//! over the bang-bang limit of its own change on that plant, and its overshoot.
+
+use std::fmt::Write as _;
+
+use crate::bound::{limit_ratio, physical_bound, BoundError};
+use crate::scenario::{
+    run_virtual, Controller, ControllerKind, PlantMismatch, Scenario, ScenarioError, Setup,
+};
+
+/// Run length of each mismatch run, s: every model-based controller settles well within it.
+pub const MISMATCH_RUN_S: f64 = 4.0;
+/// Legs whose change is below this share of the farthest leg's are shown but not judged: the
+/// 2 % band of dy's 0.43 mm leg is 9 µm, where settling measures the hold's creep through the
+/// dead zone, not the move.
+pub const JUDGED_SHARE: f64 = 0.1;
+/// Target: every judged leg settles within this multiple of its limit.
+pub const LIMIT_RATIO_TARGET: f64 = 1.10;
+/// Target: no leg overshoots by more than this, mm.
+pub const NEAR_LIMIT_OVERSHOOT_MM: f64 = 0.3;
+
+/// One controller on one scenario on one plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MismatchRow {
+    /// The plant's difference from the model.
+    pub mismatch: PlantMismatch,
+    /// Experiment.
+    pub scenario: Scenario,
+    /// Controller.
+    pub controller: ControllerKind,
+    /// Per leg: settling over the limit (`None`: did not settle), overshoot mm, judged.
+    pub legs: Vec<(Option<f64>, f64, bool)>,
+    /// Limit of the farthest leg on this plant, s.
+    pub limit_s: f64,
+}
+
+impl MismatchRow {
+    /// Largest settling/limit over the judged legs (`None` if one did not settle).
+    pub fn worst_ratio(&self) -> Option<f64> {
+        self.legs
+            .iter()
+            .filter(|l| l.2)
+            .try_fold(0.0_f64, |m, l| l.0.map(|r| m.max(r)))
+    }
+
+    /// Largest overshoot over every leg, mm.
+    pub fn worst_overshoot_mm(&self) -> f64 {
+        self.legs.iter().fold(0.0, |m, l| m.max(l.1))
+    }
+
+    /// Whether the targets are met: every judged leg within [`LIMIT_RATIO_TARGET`], overshoot within
+    /// [`NEAR_LIMIT_OVERSHOOT_MM`].
+    pub fn meets_targets(&self) -> bool {
+        self.worst_ratio().is_some_and(|r| r <= LIMIT_RATIO_TARGET)
+            && self.worst_overshoot_mm() <= NEAR_LIMIT_OVERSHOOT_MM
+    }
+}
+
+/// Why the mismatch table could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum MismatchError {
+    /// A run failed or stopped.
+    #[error("{case}: {source}")]
+    Run {
+        /// The mismatch case.
+        case: &'static str,
+        /// What failed.
+        source: ScenarioError,
+    },
+    /// A limit could not be computed.
+    #[error("{case}: limit: {source}")]
+    Bound {
+        /// The mismatch case.
+        case: &'static str,
+        /// What failed.
+        source: BoundError,
+    },
+}
+
+/// Runs `controllers` on both experiments on every plant of `cases`.
+pub fn mismatch_rows(
+    setup: &Setup,
+    controllers: &[Controller],
+    cases: &[PlantMismatch],
+) -> Result<Vec<MismatchRow>, MismatchError> {
+    let mut rows = Vec::new();
+    for mismatch in cases {
+        let plant = setup.with_mismatch(mismatch);
+        for scenario in Scenario::ALL {
+            let bound = physical_bound(&plant, scenario).map_err(|source| MismatchError::Bound {
+                case: mismatch.name,
+                source,
+            })?;
+            let farthest = bound.farthest().change_mm.abs();
+            for controller in controllers {
+                let run = run_virtual(&plant, scenario, controller, MISMATCH_RUN_S).map_err(
+                    |source| MismatchError::Run {
+                        case: mismatch.name,
+                        source,
+                    },
+                )?;
+                let legs = bound
+                    .legs
+                    .iter()
+                    .zip(&run.report.summary.legs)
+                    .map(|(limit, figures)| {
+                        let judged = limit.change_mm.abs() >= JUDGED_SHARE * farthest;
+                        match figures {
+                            Ok(m) => (limit_ratio(m.settling_time, limit), m.overshoot, judged),
+                            Err(_) => (None, f64::NAN, judged),
+                        }
+                    })
+                    .collect();
+                rows.push(MismatchRow {
+                    mismatch: *mismatch,
+                    scenario,
+                    controller: controller.kind(),
+                    legs,
+                    limit_s: bound.farthest().time_s,
+                });
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// The rows as a text table: per plant, experiment and controller the farthest leg's limit,
+/// every leg's settling/limit (judged legs plain, the others in brackets) and overshoot.
+pub fn render_text(rows: &[MismatchRow]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<9} {:<3} {:<11} {:>7} {:>6} {:>8}  per leg: settling/limit, overshoot mm",
+        "plant", "exp", "controller", "limit s", "worst", "over mm"
+    );
+    for r in rows {
+        let legs: Vec<String> = r
+            .legs
+            .iter()
+            .map(|(ratio, over, judged)| {
+                let q = ratio.map_or_else(|| "n/s".to_owned(), |x| format!("{x:.3}"));
+                let q = if *judged { q } else { format!("({q})") };
+                format!("{q} {over:.3}")
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "{:<9} {:<3} {:<11} {:>7.3} {:>6} {:>8.3}  {}{}",
+            r.mismatch.name,
+            r.scenario.name(),
+            r.controller.name(),
+            r.limit_s,
+            r.worst_ratio()
+                .map_or_else(|| "n/s".to_owned(), |x| format!("{x:.3}")),
+            r.worst_overshoot_mm(),
+            legs.join(" | "),
+            if r.meets_targets() { "" } else { "  (target missed)" }
+        );
+    }
+    out
+}

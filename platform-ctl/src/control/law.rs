@@ -1,0 +1,30 @@
+//! The control law a run uses: eq. 17 per leg, or the near-limit servo with eq. 17 holding.
+
+use super::legs::{LegCommand, LegController, LegSetpoint};
+use super::near_limit::NearLimitController;
+use super::ControlError;
+use crate::pose::PerLeg;
+
+/// One of the two leg laws, chosen before the run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LegLaw {
+    /// Eq. 17 with dead-zone compensation and feed-forward on every leg.
+    Pid(LegController),
+    /// The near-limit step servo, eq. 17 holding.
+    NearLimit(NearLimitController),
+}
+
+impl LegLaw {
+    /// One control period of `dt` seconds: setpoints and measured lengths to voltages and duties.
+    pub fn update(
+        &mut self,
+        setpoint: &LegSetpoint,
+        measured: &PerLeg,
+        dt: f64,
+    ) -> Result<LegCommand, ControlError> {
+        match self {
+            Self::Pid(c) => c.update(setpoint, measured, dt),
+            Self::NearLimit(c) => c.update(setpoint, measured, dt),
+        }
+    }
+}
