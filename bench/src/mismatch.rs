@@ -88,10 +88,11 @@ pub fn mismatch_rows(
     for mismatch in cases {
         let plant = setup.with_mismatch(mismatch);
         for scenario in Scenario::ALL {
-            let bound = physical_bound(&plant, scenario).map_err(|source| MismatchError::Bound {
-                case: mismatch.name,
-                source,
-            })?;
+            let bound =
+                physical_bound(&plant, scenario).map_err(|source| MismatchError::Bound {
+                    case: mismatch.name,
+                    source,
+                })?;
             let farthest = bound.farthest().change_mm.abs();
             for controller in controllers {
                 let run = run_virtual(&plant, scenario, controller, MISMATCH_RUN_S).map_err(
@@ -155,7 +156,11 @@ pub fn render_text(rows: &[MismatchRow]) -> String {
                 .map_or_else(|| "n/s".to_owned(), |x| format!("{x:.3}")),
             r.worst_overshoot_mm(),
             legs.join(" | "),
-            if r.meets_targets() { "" } else { "  (target missed)" }
+            if r.meets_targets() {
+                ""
+            } else {
+                "  (target missed)"
+            }
         );
     }
     out

@@ -9,10 +9,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use platform_ctl::control::designed::DESIGNED_PEAK_SHARE;
 
 use crate::bound::physical_bound;
+use crate::hil::{locate_binaries, run_hil};
 use crate::mismatch::{
     mismatch_rows, JUDGED_SHARE, LIMIT_RATIO_TARGET, MISMATCH_RUN_S, NEAR_LIMIT_OVERSHOOT_MM,
 };
-use crate::hil::{locate_binaries, run_hil};
 use crate::report::table::{bound_line, paper_lines, summary_lines, Line, Signal, Source};
 use crate::report::{write_report, PaperReport, RunRecord, INDEX_HTML};
 use crate::scenario::{

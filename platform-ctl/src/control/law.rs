@@ -6,6 +6,9 @@ use super::ControlError;
 use crate::pose::PerLeg;
 
 /// One of the two leg laws, chosen before the run.
+// Built once before the loop and never moved in it: the size of the larger variant costs
+// nothing per cycle, and a box would put the law behind a pointer for no gain.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum LegLaw {
     /// Eq. 17 with dead-zone compensation and feed-forward on every leg.

@@ -18,8 +18,14 @@ use crate::pose::{PerLeg, LEGS};
 /// with a −25 %). Chosen in virtual time over the mismatch cases of `bench paper`: 0.9 overshoots
 /// on the weak plant, 0.7 costs 10-15 ms of every move.
 pub const BRAKE_SHARE: f64 = 0.8;
-/// Speed toward the target under which a braking leg is handed to eq. 17, mm/s.
+/// Speed toward the target under which a braking leg near its target is handed to eq. 17,
+/// mm/s.
 pub const HOLD_SPEED_MM_S: f64 = 4.0;
+/// Distance from the target within which a slow leg is handed to eq. 17, mm.
+pub const HOLD_DISTANCE_MM: f64 = 0.05;
+/// Cycles a leg may creep slower than [`HOLD_SPEED_MM_S`] short of its target before eq. 17
+/// (whose integral overcomes a dead zone wider than the model's) takes it over.
+pub const MAX_SLOW_CYCLES: u32 = 5;
 /// A setpoint this far from the leg and from the last target starts a move, mm; smaller
 /// changes (a trajectory moving on) are eq. 17's.
 pub const MOVE_THRESHOLD_MM: f64 = 1.0;
@@ -29,6 +35,14 @@ const PREDICT_STEP_S: f64 = 1e-3;
 const PREDICT_HORIZON_S: f64 = 2.0;
 /// Bisection steps on the braking voltage: 24 V / 2¹⁶ ≈ 0.4 mV.
 const BRAKE_ITERATIONS: usize = 16;
+
+/// Weight of the model in the estimate of a and k2, in samples of a full-voltage leg: the
+/// leg's own motion outweighs it after a few cycles, and a leg that barely moves keeps it.
+const PRIOR_SAMPLES: f64 = 4.0;
+/// Speed under which a cycle teaches the estimate nothing, mm/s.
+const ESTIMATE_MIN_SPEED_MM_S: f64 = 5.0;
+/// The estimate stays within these relative corrections of the model.
+const ESTIMATE_RANGE: (f64, f64) = (-0.5, 1.0);
 
 /// What the near-limit servo knows of the plant and the loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,6 +99,49 @@ pub enum Phase {
     Brake,
 }
 
+/// Least squares on eq. 9's first-order part, a' = −a·v + k2·U_E, over the leg's own cycles
+/// of full drive and braking, regularised toward the model: relative corrections (p, q) with
+/// a = a₀(1 + p), k2 = k2₀(1 + q).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Estimate {
+    s11: f64,
+    s12: f64,
+    s22: f64,
+    r1: f64,
+    r2: f64,
+}
+
+impl Estimate {
+    /// Adds one sample: acceleration `accel` at speed `v` under effective voltage `u_e`.
+    fn add(&mut self, model: &ActuatorModel, accel: f64, v: f64, u_e: f64) {
+        let (f1, f2) = (-model.a * v, model.k2 * u_e);
+        let residual = accel - (f1 + f2);
+        self.s11 += f1 * f1;
+        self.s12 += f1 * f2;
+        self.s22 += f2 * f2;
+        self.r1 += f1 * residual;
+        self.r2 += f2 * residual;
+    }
+
+    /// The model corrected by the samples so far.
+    fn model(&self, prior: &ActuatorModel, full_v: f64) -> ActuatorModel {
+        let lambda = PRIOR_SAMPLES * (prior.k2 * full_v).powi(2);
+        let (a11, a12, a22) = (self.s11 + lambda, self.s12, self.s22 + lambda);
+        let det = a11 * a22 - a12 * a12;
+        if det.abs() < f64::MIN_POSITIVE {
+            return *prior;
+        }
+        let (lo, hi) = ESTIMATE_RANGE;
+        let p = ((a22 * self.r1 - a12 * self.r2) / det).clamp(lo, hi);
+        let q = ((a11 * self.r2 - a12 * self.r1) / det).clamp(lo, hi);
+        ActuatorModel {
+            a: prior.a * (1.0 + p),
+            k2: prior.k2 * (1.0 + q),
+            ..*prior
+        }
+    }
+}
+
 /// One leg's servo state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct LegServo {
@@ -99,6 +156,17 @@ struct LegServo {
     goal_v: f64,
     /// Last measured length, mm.
     last_mm: Option<f64>,
+    /// The board's level at the last read, V, and the command in force until the last one
+    /// landed.
+    read_level_v: f64,
+    prev_goal_v: f64,
+    /// Mean speed and mean effective voltage over the last period, and its length, when that
+    /// period was one of full drive or braking.
+    last_interval: Option<(f64, f64, f64)>,
+    /// This leg's estimate of a and k2.
+    estimate: Estimate,
+    /// Cycles in a row the braking leg has been slow.
+    slow_cycles: u32,
 }
 
 /// The plant as the predictions see it: eq. 9's first-order part through eq. 14, the ramp.
@@ -135,9 +203,9 @@ impl Predictor {
         (x + 0.5 * (v + v_next) * PREDICT_STEP_S, v_next, level)
     }
 
-    /// Where the leg stops (its speed toward `direction` reaches 0): `first` is held for
-    /// `first_s`, then `then` until the stop; starts from length `x`, speed `v`, board level
-    /// `level`. Past the horizon, where it is then.
+    /// Where the leg stops (its speed toward `direction` reaches 0, or it coasts out with no
+    /// drive): `first` is held for `first_s`, then `then` until the stop; starts from length
+    /// `x`, speed `v`, board level `level`. Past the horizon, where it is then.
     fn stop_at(
         &self,
         (mut x, mut v, mut level): (f64, f64, f64),
@@ -147,11 +215,18 @@ impl Predictor {
     ) -> f64 {
         let first_steps = (first_s / PREDICT_STEP_S).round() as usize;
         let horizon = (PREDICT_HORIZON_S / PREDICT_STEP_S) as usize;
+        let coasting = |level: f64| self.params.dead_zone.effective(level) == 0.0;
         for k in 0..horizon {
             let goal = if k < first_steps { first } else { then };
             (x, v, level) = self.step(x, v, level, goal);
-            if k >= first_steps && v * direction <= 0.0 {
-                break;
+            if k >= first_steps {
+                if v * direction <= 0.0 {
+                    break;
+                }
+                if coasting(level) && coasting(then) {
+                    // No drive from here on: eq. 9's first-order part coasts v/a further.
+                    return x + v / self.params.model.a;
+                }
             }
         }
         x
@@ -190,6 +265,11 @@ impl NearLimitController {
                 level_v: 0.0,
                 goal_v: 0.0,
                 last_mm: None,
+                read_level_v: 0.0,
+                prev_goal_v: 0.0,
+                last_interval: None,
+                estimate: Estimate::default(),
+                slow_cycles: 0,
             }; LEGS],
         })
     }
@@ -207,26 +287,45 @@ impl NearLimitController {
         dt: f64,
     ) -> Result<LegCommand, ControlError> {
         let mut command = self.hold.update(setpoint, measured, dt)?;
-        let predictor = Predictor::new(self.predictor_params);
         let p = self.predictor_params;
         let supply = p.supply_v;
-        for i in 0..LEGS {
-            let leg = &mut self.legs[i];
+        let nominal = Predictor::new(p);
+        let full_effective = p.dead_zone.max_effective(supply);
+        for (i, leg) in self.legs.iter_mut().enumerate() {
             let x = measured[i];
             let wanted = setpoint.length[i];
             // The board's level now (at the encoder read): the last command has been ramping
             // since it landed, one latency after the previous read.
-            let level_now = predictor.ramped(leg.level_v, leg.goal_v, (dt - p.latency_s).max(0.0));
-            let v = match leg.last_mm {
-                // The mean speed over the last period, carried half a period on by the model.
-                Some(last) => {
-                    let mean = (x - last) / dt;
-                    let u_e = p.dead_zone.effective(level_now);
-                    mean + 0.5 * dt * (-p.model.a * mean + p.model.k2 * u_e)
+            let after_landing = (dt - p.latency_s).max(0.0);
+            let level_now = nominal.ramped(leg.level_v, leg.goal_v, after_landing);
+            let moving = leg.phase != Phase::Hold;
+            let mut v = 0.0;
+            if let Some(last) = leg.last_mm {
+                let mean = (x - last) / dt;
+                let u_mean = nominal.mean_effective(
+                    leg.read_level_v,
+                    (leg.prev_goal_v, dt - after_landing),
+                    (leg.goal_v, after_landing),
+                );
+                if let Some((v0, u0, dt0)) = leg.last_interval.filter(|_| moving) {
+                    let speed = 0.5 * (mean + v0);
+                    if speed.abs() > ESTIMATE_MIN_SPEED_MM_S {
+                        let accel = (mean - v0) / (0.5 * (dt + dt0));
+                        leg.estimate
+                            .add(&p.model, accel, speed, 0.5 * (u_mean + u0));
+                    }
                 }
-                None => 0.0,
-            };
+                leg.last_interval = moving.then_some((mean, u_mean, dt));
+                // The mean speed over the last period, carried half a period on by the model.
+                let u_e = p.dead_zone.effective(level_now);
+                v = mean + 0.5 * dt * (-p.model.a * mean + p.model.k2 * u_e);
+            }
             leg.last_mm = Some(x);
+            leg.read_level_v = level_now;
+            let predictor = Predictor::new(NearLimitParams {
+                model: leg.estimate.model(&p.model, full_effective),
+                ..p
+            });
             let moved_on = leg.target.is_nan() || (leg.target - wanted).abs() > MOVE_THRESHOLD_MM;
             if moved_on && (wanted - x).abs() > MOVE_THRESHOLD_MM {
                 leg.phase = Phase::Drive;
@@ -249,13 +348,21 @@ impl NearLimitController {
                     leg.phase = Phase::Brake;
                 }
             }
-            if leg.phase == Phase::Brake && (v * dir < HOLD_SPEED_MM_S || (wanted - x) * dir <= 0.0)
-            {
-                leg.phase = Phase::Hold;
+            if leg.phase == Phase::Brake {
+                let slow = v * dir < HOLD_SPEED_MM_S;
+                leg.slow_cycles = if slow { leg.slow_cycles + 1 } else { 0 };
+                let close = (wanted - x).abs() < HOLD_DISTANCE_MM;
+                let passed = (wanted - x) * dir <= 0.0;
+                if passed || (slow && close) || leg.slow_cycles > MAX_SLOW_CYCLES {
+                    leg.phase = Phase::Hold;
+                }
+            } else {
+                leg.slow_cycles = 0;
             }
             let out = match leg.phase {
                 Phase::Hold => {
                     leg.level_v = predictor.ramped(leg.level_v, leg.goal_v, dt);
+                    leg.prev_goal_v = leg.goal_v;
                     leg.goal_v = command.applied_v[i];
                     continue;
                 }
@@ -266,7 +373,10 @@ impl NearLimitController {
                     let (mut lo, mut hi) = (-supply, supply);
                     for _ in 0..BRAKE_ITERATIONS {
                         let mid = 0.5 * (lo + hi);
-                        let stop = predictor.stop_at(state, dir, lag, mid);
+                        // This period at `mid`, then released to 0 (into the dead zone), so
+                        // the leg is stopping with the drive off when eq. 17 takes it over.
+                        let next = predictor.stop_state_after(state, lag, (mid, p.period_s));
+                        let stop = predictor.stop_at(next, dir, (0.0, 0.0), 0.0);
                         if stop < wanted {
                             lo = mid;
                         } else {
@@ -280,6 +390,7 @@ impl NearLimitController {
             self.hold.reset_leg(i);
             let applied = saturate(out, supply);
             leg.level_v = predictor.ramped(leg.level_v, leg.goal_v, dt);
+            leg.prev_goal_v = leg.goal_v;
             leg.goal_v = applied;
             command.applied_v[i] = applied;
             command.effective_v[i] = p.dead_zone.effective(applied);
@@ -291,6 +402,25 @@ impl NearLimitController {
 }
 
 impl Predictor {
+    /// Mean effective voltage (eq. 14) over `first.1 + second.1` seconds from board level
+    /// `level`, ramping toward `first.0` and then `second.0`.
+    fn mean_effective(&self, mut level: f64, first: (f64, f64), second: (f64, f64)) -> f64 {
+        let mut sum = 0.0;
+        let mut n = 0_usize;
+        for (goal, span) in [first, second] {
+            for _ in 0..(span / PREDICT_STEP_S).round() as usize {
+                level = self.ramped(level, goal, PREDICT_STEP_S);
+                sum += self.params.dead_zone.effective(level);
+                n += 1;
+            }
+        }
+        if n == 0 {
+            self.params.dead_zone.effective(level)
+        } else {
+            sum / n as f64
+        }
+    }
+
     /// The state after holding `first` for `first_s` and then `second` for `second_s`.
     fn stop_state_after(
         &self,
@@ -305,5 +435,146 @@ impl Predictor {
             (x, v, level) = self.step(x, v, level, goal);
         }
         (x, v, level)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::designed::DESIGNED_POLES;
+    use crate::control::{place_poles, DeadZoneCompensation, LegControllerConfig};
+
+    const DT: f64 = 0.01;
+
+    fn params() -> NearLimitParams {
+        NearLimitParams {
+            model: ActuatorModel::paper(),
+            dead_zone: DeadZone {
+                low_v: -1.365,
+                high_v: 1.9353,
+            },
+            supply_v: 12.0,
+            duty_accel: 655_360,
+            latency_s: 0.005,
+            period_s: DT,
+        }
+    }
+
+    fn controller(params: NearLimitParams) -> NearLimitController {
+        let hold = LegController::new(LegControllerConfig {
+            gains: place_poles(&params.model, &DESIGNED_POLES).unwrap(),
+            derivative_filter_s: 0.01,
+            integral_limit_v: 3.0,
+            supply_v: 12.0,
+            dead_zone: Some(DeadZoneCompensation::paper()),
+            feed_forward: None,
+        })
+        .unwrap();
+        NearLimitController::new(params, hold).unwrap()
+    }
+
+    /// Every leg from `start` toward `target` on a plant of `truth` (eq. 9's first-order part
+    /// through eq. 14 and the board's ramp, 1 ms steps, commands landing 5 ms after the read);
+    /// returns each cycle's leg-1 length and the phases seen.
+    fn simulate(truth: NearLimitParams, target: f64, cycles: usize) -> (Vec<f64>, Vec<Phase>) {
+        let mut c = controller(params());
+        let plant = Predictor::new(truth);
+        let (mut x, mut v, mut level, mut goal) = (0.0, 0.0, 0.0, 0.0);
+        let (mut path, mut phases) = (Vec::new(), Vec::new());
+        for _ in 0..cycles {
+            path.push(x);
+            let cmd = c
+                .update(&LegSetpoint::lengths([target; LEGS]), &[x; LEGS], DT)
+                .unwrap();
+            phases.push(c.phases()[0]);
+            for k in 0..10 {
+                if k == 5 {
+                    goal = cmd.applied_v[0];
+                }
+                (x, v, level) = plant.step(x, v, level, goal);
+            }
+        }
+        (path, phases)
+    }
+
+    #[test]
+    fn a_step_drives_brakes_and_holds_without_overshoot_on_the_model() {
+        let (path, phases) = simulate(params(), 40.0, 150);
+        assert_eq!(phases[0], Phase::Drive);
+        assert!(phases.contains(&Phase::Brake));
+        assert_eq!(*phases.last().unwrap(), Phase::Hold);
+        let peak = path.iter().copied().fold(f64::MIN, f64::max);
+        assert!(peak < 40.0 + 0.1, "overshoot: {peak}");
+        assert!(
+            (path.last().unwrap() - 40.0).abs() < 0.05,
+            "{:?}",
+            path.last()
+        );
+    }
+
+    #[test]
+    fn a_plant_that_brakes_weaker_than_the_model_is_still_stopped_near_the_target() {
+        let mut truth = params();
+        truth.model.a *= 0.75;
+        truth.model.k2 *= 0.85;
+        let (path, _) = simulate(truth, 40.0, 200);
+        let peak = path.iter().copied().fold(f64::MIN, f64::max);
+        assert!(peak < 40.0 + 0.3, "overshoot: {peak}");
+        assert!(
+            (path.last().unwrap() - 40.0).abs() < 0.05,
+            "{:?}",
+            path.last()
+        );
+    }
+
+    #[test]
+    fn the_estimate_recovers_a_and_k2_from_the_legs_own_motion() {
+        let prior = ActuatorModel::paper();
+        let truth = ActuatorModel {
+            a: prior.a * 0.8,
+            k2: prior.k2 * 1.1,
+            ..prior
+        };
+        let mut e = Estimate::default();
+        // Accelerations of eq. 9's first-order part at a spread of speeds and voltages, many
+        // enough that the model's weight no longer pulls the estimate.
+        for (v, u) in [
+            (5.0, 10.0),
+            (20.0, 10.0),
+            (40.0, 10.0),
+            (60.0, -10.6),
+            (30.0, -10.6),
+        ] {
+            for _ in 0..100 {
+                e.add(&prior, -truth.a * v + truth.k2 * u, v, u);
+            }
+        }
+        let got = e.model(&prior, 10.0);
+        assert!((got.a / truth.a - 1.0).abs() < 0.02, "{got:?}");
+        assert!((got.k2 / truth.k2 - 1.0).abs() < 0.02, "{got:?}");
+        // With no samples the model stands.
+        assert_eq!(Estimate::default().model(&prior, 10.0), prior);
+    }
+
+    #[test]
+    fn a_setpoint_moving_by_less_than_the_threshold_stays_with_eq_17() {
+        let mut c = controller(params());
+        for k in 0..50 {
+            let s = 0.05 * f64::from(k);
+            c.update(&LegSetpoint::lengths([s; LEGS]), &[s; LEGS], DT)
+                .unwrap();
+            assert_eq!(c.phases(), [Phase::Hold; LEGS]);
+        }
+    }
+
+    #[test]
+    fn invalid_parameters_are_refused() {
+        let mut p = params();
+        p.model.a = 0.0;
+        let hold = controller(params()).hold;
+        assert!(matches!(
+            NearLimitController::new(p, hold),
+            Err(ControlError::InvalidParameter { name: "a", .. })
+        ));
     }
 }
