@@ -203,35 +203,6 @@ impl Predictor {
         (x + 0.5 * (v + v_next) * PREDICT_STEP_S, v_next, level)
     }
 
-    /// Where the leg stops (its speed toward `direction` reaches 0, or it coasts out with no
-    /// drive): `first` is held for `first_s`, then `then` until the stop; starts from length
-    /// `x`, speed `v`, board level `level`. Past the horizon, where it is then.
-    fn stop_at(
-        &self,
-        (mut x, mut v, mut level): (f64, f64, f64),
-        direction: f64,
-        (first, first_s): (f64, f64),
-        then: f64,
-    ) -> f64 {
-        let first_steps = (first_s / PREDICT_STEP_S).round() as usize;
-        let horizon = (PREDICT_HORIZON_S / PREDICT_STEP_S) as usize;
-        let coasting = |level: f64| self.params.dead_zone.effective(level) == 0.0;
-        for k in 0..horizon {
-            let goal = if k < first_steps { first } else { then };
-            (x, v, level) = self.step(x, v, level, goal);
-            if k >= first_steps {
-                if v * direction <= 0.0 {
-                    break;
-                }
-                if coasting(level) && coasting(then) {
-                    // No drive from here on: eq. 9's first-order part coasts v/a further.
-                    return x + v / self.params.model.a;
-                }
-            }
-        }
-        x
-    }
-
     /// The board's level after `dt` more of ramping from `level` toward `goal`.
     fn ramped(&self, level: f64, goal: f64, dt: f64) -> f64 {
         let reach = self.params.ramp_v_per_s() * dt;
@@ -338,7 +309,7 @@ impl NearLimitController {
             if leg.phase == Phase::Drive {
                 // Drive one more period, then brake at the planned share: still short?
                 let full = supply * dir;
-                let ahead = predictor.stop_at(
+                let ahead = predictor.braked_stop(
                     predictor.stop_state_after(state, lag, (full, p.period_s)),
                     dir,
                     (full, 0.0),
@@ -368,15 +339,23 @@ impl NearLimitController {
                 }
                 Phase::Drive => supply * dir,
                 Phase::Brake => {
-                    // The constant voltage from now that stops the leg on the target: the
-                    // stop point grows with the voltage, whichever way the leg moves.
-                    let (mut lo, mut hi) = (-supply, supply);
+                    // The braking voltage from now that stops the leg on the target: the
+                    // stop point grows with the voltage, whichever way the leg moves. Only
+                    // braking or coasting: a brake that may drive again chatters between the
+                    // supply's ends over the last millimetre, and eq. 17 does the last creep.
+                    let coast = if dir > 0.0 {
+                        p.dead_zone.high_v
+                    } else {
+                        p.dead_zone.low_v
+                    };
+                    let (mut lo, mut hi) = if dir > 0.0 {
+                        (-supply, coast)
+                    } else {
+                        (coast, supply)
+                    };
                     for _ in 0..BRAKE_ITERATIONS {
                         let mid = 0.5 * (lo + hi);
-                        // This period at `mid`, then released to 0 (into the dead zone), so
-                        // the leg is stopping with the drive off when eq. 17 takes it over.
-                        let next = predictor.stop_state_after(state, lag, (mid, p.period_s));
-                        let stop = predictor.stop_at(next, dir, (0.0, 0.0), 0.0);
+                        let stop = predictor.braked_stop(state, dir, lag, mid);
                         if stop < wanted {
                             lo = mid;
                         } else {
@@ -402,6 +381,47 @@ impl NearLimitController {
 }
 
 impl Predictor {
+    /// Where the leg stops when `lag.0` is held for `lag.1`, then `brake` until the release
+    /// point, then 0: the release starts when the speed left is what the braking removes
+    /// while the board ramps the level back into the dead zone (half the deceleration over
+    /// the ramp's time), so the leg comes to rest with the drive off and eq. 17 takes over
+    /// a leg at rest instead of one the brake is pushing back.
+    fn braked_stop(
+        &self,
+        (mut x, mut v, mut level): (f64, f64, f64),
+        direction: f64,
+        (first, first_s): (f64, f64),
+        brake: f64,
+    ) -> f64 {
+        let first_steps = (first_s / PREDICT_STEP_S).round() as usize;
+        let horizon = (PREDICT_HORIZON_S / PREDICT_STEP_S) as usize;
+        let rate = self.params.ramp_v_per_s();
+        let mut goal = brake;
+        for k in 0..horizon {
+            if k < first_steps {
+                (x, v, level) = self.step(x, v, level, first);
+                continue;
+            }
+            if goal != 0.0 {
+                let u_e = self.params.dead_zone.effective(level);
+                let decel = (self.params.model.a * v - self.params.model.k2 * u_e) * direction;
+                let release_s = level.abs() / rate;
+                if decel > 0.0 && v * direction <= 0.5 * decel * release_s {
+                    goal = 0.0;
+                }
+            }
+            (x, v, level) = self.step(x, v, level, goal);
+            if v * direction <= 0.0 {
+                break;
+            }
+            if goal == 0.0 && self.params.dead_zone.effective(level) == 0.0 {
+                // No drive from here on: eq. 9's first-order part coasts v/a further.
+                return x + v / self.params.model.a;
+            }
+        }
+        x
+    }
+
     /// Mean effective voltage (eq. 14) over `first.1 + second.1` seconds from board level
     /// `level`, ramping toward `first.0` and then `second.0`.
     fn mean_effective(&self, mut level: f64, first: (f64, f64), second: (f64, f64)) -> f64 {
