@@ -6,7 +6,7 @@
 //!
 //! - [`control`]: eq. 17 PID per leg, dead-zone compensation, gain design, the designed
 //!   controller.
-//! - [`motion`]: trajectories (step, ramp, CSV, planned move) and what a run is asked for.
+//! - [`motion`]: trajectories (step, ramp, sine, CSV, planned move) and what a run is asked for.
 //! - [`follow`]: following a live pose stream (parsing, workspace, jerk-limited motion).
 //! - [`plan`](mod@plan): what a run executes, from the config, the motion and the controller choice.
 //! - [`run`](mod@run): the loop, the buses, safety, telemetry, summary, metrics and homing.
@@ -22,8 +22,10 @@ pub mod run;
 pub use platform_model::{config, geometry, kinematics, pose};
 
 pub use control::designed::DesignedController;
-pub use motion::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Step, Trajectory};
-pub use plan::{plan, ControllerChoice, Motion, PlanError, PlanErrorKind, RunPlan, RunRequest};
+pub use motion::{CsvTrajectory, LegLimits, LegMotion, PlannedMove, Ramp, Sine, Step, Trajectory};
+pub use plan::{
+    plan, plan_trajectory, ControllerChoice, Motion, PlanError, PlanErrorKind, RunPlan, RunRequest,
+};
 pub use platform_model::{
     Config, ConfigError, ConfigErrorKind, Dimensions, FkError, FkErrorKind, FkOptions, FkSolution,
     Geometry, GeometryError, IkError, IkErrorKind, LegChannel, ModelSource, PerLeg, PortListError,

@@ -8,7 +8,7 @@ use thiserror::Error;
 
 use crate::config::{Config, ConfigError, ModelSource};
 use crate::control::designed::DesignedController;
-use crate::control::{ControlError, Gains};
+use crate::control::{ControlError, FeedForward, Gains};
 use crate::motion::{
     CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory, TrajectoryError, MOVE_LIMITS,
 };
@@ -191,17 +191,12 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
         return Err(PlanError::LimitsWithoutPlannedMove);
     }
 
-    let (designed, gains, feed_forward, default_limits) = match request.controller {
-        ControllerChoice::Designed => {
-            let d = DesignedController::for_config(config)?;
-            (Some(d), d.gains, Some(d.feed_forward()?), d.limits)
-        }
-        ControllerChoice::ConfigGains => {
-            let o = RunOptions::with_config_gains(config, duration_s)?;
-            (None, o.gains, o.feed_forward, MOVE_LIMITS)
-        }
-        ControllerChoice::Plain(gains) => (None, gains, None, MOVE_LIMITS),
-    };
+    let ControlLaw {
+        designed,
+        gains,
+        feed_forward,
+        default_limits,
+    } = control_law(config, request.controller, duration_s)?;
     let limits = LegLimits {
         max_speed: request.max_speed.unwrap_or(default_limits.max_speed),
         max_acceleration: request
@@ -235,6 +230,83 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
         designed,
         planned_move_s,
         limits: planned.then_some(limits),
+    })
+}
+
+/// What a controller choice gives a run, whatever the motion.
+struct ControlLaw {
+    designed: Option<DesignedController>,
+    gains: Gains,
+    feed_forward: Option<FeedForward>,
+    /// The limits of a planned move unless the request overrides them.
+    default_limits: LegLimits,
+}
+
+fn control_law(
+    config: &Config,
+    controller: ControllerChoice,
+    duration_s: f64,
+) -> Result<ControlLaw, PlanError> {
+    Ok(match controller {
+        ControllerChoice::Designed => {
+            let d = DesignedController::for_config(config)?;
+            ControlLaw {
+                designed: Some(d),
+                gains: d.gains,
+                feed_forward: Some(d.feed_forward()?),
+                default_limits: d.limits,
+            }
+        }
+        ControllerChoice::ConfigGains => {
+            let o = RunOptions::with_config_gains(config, duration_s)?;
+            ControlLaw {
+                designed: None,
+                gains: o.gains,
+                feed_forward: o.feed_forward,
+                default_limits: MOVE_LIMITS,
+            }
+        }
+        ControllerChoice::Plain(gains) => ControlLaw {
+            designed: None,
+            gains,
+            feed_forward: None,
+            default_limits: MOVE_LIMITS,
+        },
+    })
+}
+
+/// The run of a trajectory built by the caller, followed as given like a `--trajectory` file
+/// (no planned move, whatever the controller), checked reachable over the whole run.
+pub fn plan_trajectory(
+    config: &Config,
+    trajectory: Box<dyn Trajectory>,
+    controller: ControllerChoice,
+    duration_s: f64,
+    homed: bool,
+) -> Result<RunPlan, PlanError> {
+    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_RUN_S) {
+        return Err(PlanError::Duration(duration_s));
+    }
+    check_link(config)?;
+    let geometry = config.geometry()?;
+    let law = control_law(config, controller, duration_s)?;
+    check_reachable(
+        &geometry,
+        trajectory.as_ref(),
+        duration_s,
+        config.control_period_s(),
+    )?;
+    Ok(RunPlan {
+        trajectory,
+        options: RunOptions {
+            duration_s,
+            homed,
+            gains: law.gains,
+            feed_forward: law.feed_forward,
+        },
+        designed: law.designed,
+        planned_move_s: None,
+        limits: None,
     })
 }
 
@@ -415,6 +487,44 @@ mod tests {
         config.set_ports("/dev/a,/dev/b,/dev/c").unwrap();
         config.control.rate_hz = 500.0;
         assert!(check_link(&config).is_ok());
+    }
+
+    #[test]
+    fn a_given_trajectory_keeps_its_shape_with_each_controllers_gains_and_feed_forward() {
+        let config = shipped();
+        let home = config.geometry().unwrap().home_pose();
+        let sine = || Box::new(crate::motion::Sine::new(home, 2, 5.0, 1.0, 2, 0.5).unwrap());
+        let designed =
+            plan_trajectory(&config, sine(), ControllerChoice::Designed, 3.0, false).unwrap();
+        // Followed as given: no planned move even with the designed controller.
+        assert!(designed.planned_move_s.is_none() && designed.limits.is_none());
+        assert_eq!(designed.trajectory.pose_at(1.25).z, home.z + 5.0);
+        let d = designed.designed.unwrap();
+        assert_eq!(designed.options.gains, d.gains);
+        assert!(designed.options.feed_forward.is_some());
+        let config_gains =
+            plan_trajectory(&config, sine(), ControllerChoice::ConfigGains, 3.0, false).unwrap();
+        assert_eq!(config_gains.options.gains.kp, config.control.kp);
+        assert!(config_gains.options.feed_forward.is_some());
+        let gains = Gains {
+            kp: 1.0,
+            ki: 0.1,
+            kd: 0.01,
+        };
+        let plain =
+            plan_trajectory(&config, sine(), ControllerChoice::Plain(gains), 3.0, false).unwrap();
+        assert_eq!(plain.options.gains, gains);
+        assert!(plain.options.feed_forward.is_none());
+        // A sine out of the legs' stroke is refused before any I/O, as a step is.
+        let far = Box::new(crate::motion::Sine::new(home, 2, 500.0, 1.0, 2, 0.0).unwrap());
+        let err = plan_trajectory(&config, far, ControllerChoice::Designed, 3.0, false)
+            .err()
+            .expect("refused");
+        assert_eq!(err.kind(), PlanErrorKind::Unreachable, "{err}");
+        let err = plan_trajectory(&config, sine(), ControllerChoice::Designed, 0.0, false)
+            .err()
+            .expect("refused");
+        assert!(matches!(err, PlanError::Duration(_)), "{err}");
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Desired plate motion over time: steps, ramps, recorded CSV paths and leg-limited moves
+//! Desired plate motion over time: steps, ramps, sines, recorded CSV paths and leg-limited moves
 //! (what a run is asked for becomes one of these in [`crate::plan`](mod@crate::plan)).
 //!
 //! A trajectory gives the pose at any time; `duration` is when it reaches its final pose, after
@@ -21,7 +21,7 @@ pub use planned::{
     LegLimits, PlannedMove, MOVE_LIMITS, MOVE_MAX_ACCELERATION_MM_S2, MOVE_MAX_SPEED_MM_S,
     PLAN_PATH_SAMPLES, PLAN_TIME_SAMPLES,
 };
-pub use shapes::{lerp_pose, Ramp, Step};
+pub use shapes::{lerp_pose, Ramp, Sine, Step};
 
 /// Setpoint leg velocities and accelerations at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -1,4 +1,4 @@
-//! The simple shapes: a step (the paper's experiments) and a linear ramp in pose.
+//! The simple shapes: a step (the paper's experiments), a linear ramp in pose and a sine.
 
 use super::error::{check, check_pose, TrajectoryError};
 use super::Trajectory;
@@ -97,5 +97,92 @@ impl Trajectory for Ramp {
                 0.0
             }
         }))
+    }
+}
+
+/// A sine of one pose component about a centre pose, faded in, for a whole number of periods,
+/// then held at the centre (frequency-response sweeps).
+///
+/// The amplitude rises as a raised cosine over the fade, so the commanded velocity starts at
+/// zero instead of jumping to A·ω at t = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sine {
+    centre: Pose,
+    axis: usize,
+    amplitude: f64,
+    frequency_hz: f64,
+    periods: u32,
+    fade_s: f64,
+}
+
+impl Sine {
+    /// `centre` + `amplitude`·sin(2π·`frequency_hz`·t) on pose component `axis`
+    /// ([`Pose::to_array`] order: mm or rad) for `periods` periods, its amplitude faded in over
+    /// `fade_s` (0 for none, at most the sine's length).
+    pub fn new(
+        centre: Pose,
+        axis: usize,
+        amplitude: f64,
+        frequency_hz: f64,
+        periods: u32,
+        fade_s: f64,
+    ) -> Result<Self, TrajectoryError> {
+        check_pose("centre", &centre)?;
+        check("axis", axis as f64, axis < 6)?;
+        check("amplitude", amplitude, true)?;
+        check("frequency_hz", frequency_hz, frequency_hz > 0.0)?;
+        check("periods", f64::from(periods), periods > 0)?;
+        let length = f64::from(periods) / frequency_hz;
+        check("fade_s", fade_s, (0.0..=length).contains(&fade_s))?;
+        Ok(Self {
+            centre,
+            axis,
+            amplitude,
+            frequency_hz,
+            periods,
+            fade_s,
+        })
+    }
+
+    /// The envelope w(t) in [0, 1] and its time derivative.
+    fn envelope(&self, t: f64) -> (f64, f64) {
+        if t >= self.fade_s {
+            (1.0, 0.0)
+        } else {
+            let k = std::f64::consts::PI / self.fade_s;
+            (0.5 * (1.0 - (k * t).cos()), 0.5 * k * (k * t).sin())
+        }
+    }
+
+    /// Whether the sine is running at `t` (after it, the centre is held).
+    fn running(&self, t: f64) -> bool {
+        (0.0..self.duration()).contains(&t)
+    }
+}
+
+impl Trajectory for Sine {
+    fn pose_at(&self, t: f64) -> Pose {
+        let mut q = self.centre.to_array();
+        if self.running(t) {
+            let (w, _) = self.envelope(t);
+            let phase = std::f64::consts::TAU * self.frequency_hz * t;
+            q[self.axis] += self.amplitude * w * phase.sin();
+        }
+        Pose::from_array(q)
+    }
+
+    fn duration(&self) -> f64 {
+        f64::from(self.periods) / self.frequency_hz
+    }
+
+    fn pose_velocity_at(&self, t: f64) -> Option<[f64; 6]> {
+        let mut v = [0.0; 6];
+        if self.running(t) {
+            let (w, dw) = self.envelope(t);
+            let omega = std::f64::consts::TAU * self.frequency_hz;
+            let phase = omega * t;
+            v[self.axis] = self.amplitude * (dw * phase.sin() + w * omega * phase.cos());
+        }
+        Some(v)
     }
 }

@@ -89,6 +89,43 @@ fn ramp_is_linear_in_pose_and_holds_its_end() {
     assert_eq!(ramp.pose_velocity_at(2.6).expect("known")[2], 0.0);
 }
 
+#[test]
+fn sine_fades_in_oscillates_one_axis_and_holds_the_centre_after_its_periods() {
+    let (a, f) = (2.0, 0.5);
+    let sine = Sine::new(home(), 2, a, f, 3, 1.0).expect("valid");
+    assert_eq!(sine.duration(), 6.0);
+    assert_eq!(sine.pose_at(0.0), home());
+    assert_eq!(sine.pose_velocity_at(0.0).expect("known"), [0.0; 6]);
+    // After the fade: the plain sine on z, nothing on the other axes.
+    for t in [1.5, 2.3, 4.9] {
+        let p = sine.pose_at(t);
+        let want = 350.0 + a * (std::f64::consts::TAU * f * t).sin();
+        assert!((p.z - want).abs() < 1e-12, "{t}: {}", p.z);
+        assert_eq!(
+            (p.x, p.y, p.roll, p.pitch, p.yaw),
+            (0.0, 0.0, 0.0, 0.0, 0.0)
+        );
+    }
+    // Half-way through the fade the envelope is 1/2.
+    let mid = sine.pose_at(0.5).z - 350.0;
+    assert!((mid - 0.5 * a * (std::f64::consts::PI * 0.5).sin()).abs() < 1e-12);
+    // The velocity is the derivative of the pose, in the fade and after it.
+    for t in [0.3, 0.8, 2.7] {
+        let h = 1e-6;
+        let numeric = (sine.pose_at(t + h).z - sine.pose_at(t - h).z) / (2.0 * h);
+        let v = sine.pose_velocity_at(t).expect("known");
+        assert!((v[2] - numeric).abs() < 1e-6, "{t}: {} vs {numeric}", v[2]);
+        assert_eq!(v[0], 0.0);
+    }
+    assert_eq!(sine.pose_at(6.0), home());
+    assert_eq!(sine.pose_velocity_at(7.0).expect("known"), [0.0; 6]);
+    assert!(Sine::new(home(), 6, a, f, 3, 0.0).is_err());
+    assert!(Sine::new(home(), 2, a, 0.0, 3, 0.0).is_err());
+    assert!(Sine::new(home(), 2, a, f, 0, 0.0).is_err());
+    assert!(Sine::new(home(), 2, f64::NAN, f, 3, 0.0).is_err());
+    assert!(Sine::new(home(), 2, a, f, 3, 7.0).is_err());
+}
+
 const GOOD_CSV: &str = "t,x,y,z,roll,pitch,yaw\n\
     0,0,0,350,0,0,0\n\
     1,10,0,360,0,0,90\n\
