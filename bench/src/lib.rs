@@ -1,6 +1,7 @@
 //! Bench for the Stewart platform: the paper's experiments in virtual time and against the real
 //! binaries, identification of the actuator model from step records, reports.
 
+pub mod bandwidth;
 pub mod bound;
 pub mod busy;
 pub mod fit;

@@ -40,6 +40,9 @@ enum Command {
     /// Tracking error and lag of `platform-ctl follow` on 30, 60 and 100 Hz and jittery
     /// streams of a two-sine heave (virtual time).
     Follow(bench::follow::FollowArgs),
+    /// Frequency response per pose axis and controller from sine sweeps (virtual time): Bode
+    /// plots, -3 dB bandwidth, 1 Hz tracking error.
+    Bandwidth(bench::bandwidth::BandwidthArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,5 +68,6 @@ fn dispatch(command: Command) -> Result<()> {
         Command::VirtualSpeed(args) => bench::virtual_speed::run_virtual_speed(&args).map(drop),
         Command::BusyHost(args) => bench::busy::run_busy_host(&args).map(drop),
         Command::Follow(args) => bench::follow::run_follow(&args).map(drop),
+        Command::Bandwidth(args) => Ok(bench::bandwidth::run_bandwidth(&args).map(drop)?),
     }
 }

@@ -13,8 +13,9 @@ use platform_ctl::control::Gains;
 use platform_ctl::motion::TrajectoryError;
 use platform_ctl::run::telemetry::{read_all, TelemetryError};
 use platform_ctl::{
-    plan, run, ClientBus, Clock, Config, ControllerChoice, LegLimits, Motion, PlanError, Pose,
-    RunError, RunOptions, RunReport, RunRequest, TelemetryRow, TelemetryWriter, Trajectory, LEGS,
+    plan, plan_trajectory, run, ClientBus, Clock, Config, ControllerChoice, LegLimits, Motion,
+    PlanError, Pose, RunError, RunOptions, RunReport, RunRequest, TelemetryRow, TelemetryWriter,
+    Trajectory, LEGS,
 };
 use platform_model::ActuatorModel;
 use roboclaw_driver::ClientBuilder;
@@ -128,6 +129,15 @@ impl fmt::Display for ControllerKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
+}
+
+/// A controller `platform-ctl run` offers for a trajectory it follows as given (`--trajectory`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackingController {
+    /// Name in tables and file names (the value of `run --gains`).
+    pub name: &'static str,
+    /// The control law the run plans with.
+    pub choice: ControllerChoice,
 }
 
 impl Controller {
@@ -285,6 +295,33 @@ impl Setup {
         )?))
     }
 
+    /// The controllers of `platform-ctl run --gains config|designed` for a trajectory, in
+    /// table order; sweeps go over this list, so a controller added here is swept everywhere.
+    pub fn tracking_controllers(&self) -> Vec<TrackingController> {
+        vec![
+            TrackingController {
+                name: "config",
+                choice: ControllerChoice::ConfigGains,
+            },
+            TrackingController {
+                name: "designed",
+                choice: ControllerChoice::Designed,
+            },
+        ]
+    }
+
+    /// The run options of `trajectory` followed as given under `controller` for `duration_s`,
+    /// as platform-ctl's [`plan_trajectory`] makes them.
+    pub fn plan_trajectory(
+        &self,
+        trajectory: Box<dyn Trajectory>,
+        controller: ControllerChoice,
+        duration_s: f64,
+    ) -> Result<(Box<dyn Trajectory>, RunOptions), ScenarioError> {
+        let plan = plan_trajectory(&self.config, trajectory, controller, duration_s, false)?;
+        Ok((plan.trajectory, plan.options))
+    }
+
     /// The trajectory and run options of `controller` on `scenario`, lasting `duration_s`,
     /// as platform-ctl's [`plan`] makes them for `platform-ctl run`.
     pub fn plan(
@@ -377,6 +414,44 @@ pub fn run_virtual_with(
     trajectory: &dyn Trajectory,
     options: &RunOptions,
 ) -> Result<ScenarioRun, ScenarioError> {
+    let run = run_in_virtual_time(setup, trajectory, options)?;
+    if let platform_ctl::Outcome::Stopped(reason) = &run.report.outcome {
+        return Err(ScenarioError::Stopped {
+            scenario,
+            controller,
+            reason: reason.to_string(),
+        });
+    }
+    Ok(ScenarioRun {
+        scenario,
+        controller,
+        telemetry_csv: run.telemetry_csv,
+        rows: run.rows,
+        report: run.report,
+        wall: run.wall,
+    })
+}
+
+/// One run in virtual time, finished or stopped by a safety rule.
+#[derive(Debug)]
+pub struct VirtualRun {
+    /// The telemetry CSV exactly as the runner wrote it.
+    pub telemetry_csv: Vec<u8>,
+    /// The same telemetry, parsed.
+    pub rows: Vec<TelemetryRow>,
+    /// The runner's report; its outcome says whether the run completed.
+    pub report: RunReport,
+    /// Wall time the run took.
+    pub wall: Duration,
+}
+
+/// Runs `trajectory` with `options` on the in-memory bus in virtual time: the platform-ctl
+/// runner over the driver's client on plant-emulator's [`SimBus`].
+pub fn run_in_virtual_time(
+    setup: &Setup,
+    trajectory: &dyn Trajectory,
+    options: &RunOptions,
+) -> Result<VirtualRun, ScenarioError> {
     let started = Instant::now();
     let emulator = Emulator::new(&setup.emulator, Wiring::SharedBus, Faults::none())?;
     let time = VirtualTime::new();
@@ -400,18 +475,9 @@ pub fn run_virtual_with(
         &mut telemetry,
         &never,
     )?;
-    if let platform_ctl::Outcome::Stopped(reason) = &report.outcome {
-        return Err(ScenarioError::Stopped {
-            scenario,
-            controller,
-            reason: reason.to_string(),
-        });
-    }
     let telemetry_csv = telemetry.into_inner()?;
     let rows = read_all(telemetry_csv.as_slice())?;
-    Ok(ScenarioRun {
-        scenario,
-        controller,
+    Ok(VirtualRun {
         telemetry_csv,
         rows,
         report,

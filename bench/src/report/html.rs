@@ -43,21 +43,8 @@ pub fn render(
     files: &[String],
     figures: &[Figure],
 ) -> String {
-    let mut h = String::new();
+    let mut h = open_page(title, intro);
     let mut w = |s: &str| h.push_str(s);
-    w("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
-    w(&format!("<title>{}</title>\n", escape(title)));
-    w(
-        "<style>\nbody{font-family:sans-serif;margin:2em;max-width:1100px}\n\
-       table{border-collapse:collapse;font-size:0.9em}\n\
-       td,th{border:1px solid #bbb;padding:2px 6px}\ntd.n{text-align:right}\n\
-       tr.pose{font-weight:bold;background:#f3f3f3}\nimg{max-width:100%;border:1px solid #ddd}\n\
-       </style>\n</head>\n<body>\n",
-    );
-    w(&format!("<h1>{}</h1>\n", escape(title)));
-    for p in intro {
-        w(&format!("<p>{}</p>\n", escape(p)));
-    }
     w("<h2>Step figures</h2>\n<table>\n<tr>");
     for c in COLUMNS {
         w(&format!("<th>{}</th>", escape(c)));
@@ -83,7 +70,74 @@ pub fn render(
             escape(&l.note),
         ));
     }
-    w("</table>\n<h2>Files</h2>\n<ul>\n");
+    w("</table>\n");
+    close_page(&mut h, files, figures);
+    h
+}
+
+/// A table of text cells as the page shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HtmlTable {
+    /// Heading above it.
+    pub caption: String,
+    /// Column headings.
+    pub header: Vec<String>,
+    /// Rows of cells (plain text), as many as the header.
+    pub rows: Vec<Vec<String>>,
+}
+
+/// A page of `intro` paragraphs (plain text), `tables`, links to `files` and the figures.
+pub fn render_tables(
+    title: &str,
+    intro: &[String],
+    tables: &[HtmlTable],
+    files: &[String],
+    figures: &[Figure],
+) -> String {
+    let mut h = open_page(title, intro);
+    for t in tables {
+        h.push_str(&format!("<h2>{}</h2>\n<table>\n<tr>", escape(&t.caption)));
+        for c in &t.header {
+            h.push_str(&format!("<th>{}</th>", escape(c)));
+        }
+        h.push_str("</tr>\n");
+        for row in &t.rows {
+            h.push_str("<tr>");
+            for c in row {
+                h.push_str(&format!("<td class=\"n\">{}</td>", escape(c)));
+            }
+            h.push_str("</tr>\n");
+        }
+        h.push_str("</table>\n");
+    }
+    close_page(&mut h, files, figures);
+    h
+}
+
+/// The page's head, styles, title and intro paragraphs.
+fn open_page(title: &str, intro: &[String]) -> String {
+    let mut h = String::new();
+    let mut w = |s: &str| h.push_str(s);
+    w("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    w(&format!("<title>{}</title>\n", escape(title)));
+    w(
+        "<style>\nbody{font-family:sans-serif;margin:2em;max-width:1100px}\n\
+       table{border-collapse:collapse;font-size:0.9em}\n\
+       td,th{border:1px solid #bbb;padding:2px 6px}\ntd.n{text-align:right}\n\
+       tr.pose{font-weight:bold;background:#f3f3f3}\nimg{max-width:100%;border:1px solid #ddd}\n\
+       </style>\n</head>\n<body>\n",
+    );
+    w(&format!("<h1>{}</h1>\n", escape(title)));
+    for p in intro {
+        w(&format!("<p>{}</p>\n", escape(p)));
+    }
+    h
+}
+
+/// The links to `files`, the figures and the end of the page.
+fn close_page(h: &mut String, files: &[String], figures: &[Figure]) {
+    let mut w = |s: &str| h.push_str(s);
+    w("<h2>Files</h2>\n<ul>\n");
     for f in files {
         let f = escape(f);
         w(&format!("<li><a href=\"{f}\">{f}</a></li>\n"));
@@ -98,5 +152,4 @@ pub fn render(
         ));
     }
     w("</body>\n</html>\n");
-    h
 }

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -84,12 +85,28 @@ fn register_embedded_font() -> Result<(), PlotError> {
     }
 }
 
-/// Axis ranges covering every finite point, padded by 5 % (and never empty).
-fn ranges(chart: &Chart) -> Option<((f64, f64), (f64, f64))> {
+/// How the x axis is scaled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum XScale {
+    /// Evenly spaced values.
+    Linear,
+    /// Evenly spaced decades (frequency plots); points at x <= 0 are skipped.
+    Log,
+}
+
+impl XScale {
+    /// Whether a point can be drawn on this scale.
+    fn shows(self, (x, y): (f64, f64)) -> bool {
+        x.is_finite() && y.is_finite() && (self == Self::Linear || x > 0.0)
+    }
+}
+
+/// Axis ranges covering every point `scale` can show, y padded by 5 % (and never empty).
+fn ranges(chart: &Chart, scale: XScale) -> Option<((f64, f64), (f64, f64))> {
     let mut x = (f64::INFINITY, f64::NEG_INFINITY);
     let mut y = (f64::INFINITY, f64::NEG_INFINITY);
     for &(px, py) in chart.series.iter().flat_map(|s| &s.points) {
-        if px.is_finite() && py.is_finite() {
+        if scale.shows((px, py)) {
             x = (x.0.min(px), x.1.max(px));
             y = (y.0.min(py), y.1.max(py));
         }
@@ -104,18 +121,36 @@ fn ranges(chart: &Chart) -> Option<((f64, f64), (f64, f64))> {
     Some(((x.0, x.1.max(x.0 + 1e-9)), pad(y)))
 }
 
-fn draw<DB: DrawingBackend>(
+fn draw_scaled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     chart: &Chart,
     (x, y): ((f64, f64), (f64, f64)),
+    scale: XScale,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    match scale {
+        XScale::Linear => draw(root, chart, x.0..x.1, y, scale),
+        XScale::Log => draw(root, chart, (x.0..x.1).log_scale(), y, scale),
+    }
+}
+
+fn draw<DB: DrawingBackend, X>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+    x: X,
+    y: (f64, f64),
+    scale: XScale,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+{
     root.fill(&WHITE)?;
     let mut c = ChartBuilder::on(root)
         .caption(&chart.title, (FONT_FAMILY, 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+        .build_cartesian_2d(x, y.0..y.1)?;
     c.configure_mesh()
         .x_desc(chart.x_label.as_str())
         .y_desc(chart.y_label.as_str())
@@ -125,11 +160,7 @@ fn draw<DB: DrawingBackend>(
     for (i, s) in chart.series.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         let style = color.stroke_width(2);
-        let points = s
-            .points
-            .iter()
-            .copied()
-            .filter(|(a, b)| a.is_finite() && b.is_finite());
+        let points = s.points.iter().copied().filter(|&p| scale.shows(p));
         let drawn = if s.dashed {
             c.draw_series(DashedLineSeries::new(points, 8, 5, style))?
         } else {
@@ -150,8 +181,18 @@ fn draw<DB: DrawingBackend>(
 
 /// Draws `chart` to `<stem>.png` and `<stem>.svg`; returns both paths.
 pub fn render(chart: &Chart, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    render_scaled(chart, stem, XScale::Linear)
+}
+
+/// Draws `chart` with a logarithmic x axis (Bode plots) to `<stem>.png` and `<stem>.svg`;
+/// returns both paths.
+pub fn render_log_x(chart: &Chart, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    render_scaled(chart, stem, XScale::Log)
+}
+
+fn render_scaled(chart: &Chart, stem: &Path, scale: XScale) -> Result<[PathBuf; 2], PlotError> {
     register_embedded_font()?;
-    let r = ranges(chart).ok_or_else(|| PlotError::Empty(chart.title.clone()))?;
+    let r = ranges(chart, scale).ok_or_else(|| PlotError::Empty(chart.title.clone()))?;
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
     let fail = |path: &Path, e: &dyn std::fmt::Display| PlotError::Draw {
@@ -160,11 +201,11 @@ pub fn render(chart: &Chart, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
     };
     {
         let root = BitMapBackend::new(&png, CHART_SIZE).into_drawing_area();
-        draw(&root, chart, r).map_err(|e| fail(&png, &e))?;
+        draw_scaled(&root, chart, r, scale).map_err(|e| fail(&png, &e))?;
     }
     {
         let root = SVGBackend::new(&svg, CHART_SIZE).into_drawing_area();
-        draw(&root, chart, r).map_err(|e| fail(&svg, &e))?;
+        draw_scaled(&root, chart, r, scale).map_err(|e| fail(&svg, &e))?;
     }
     Ok([png, svg])
 }
