@@ -285,6 +285,11 @@ impl Setup {
         )?))
     }
 
+    /// Every controller the bench compares, in table order.
+    pub fn controllers(&self) -> Result<Vec<Controller>, ScenarioError> {
+        Ok(vec![self.paper_fit(), self.designed()?])
+    }
+
     /// The trajectory and run options of `controller` on `scenario`, lasting `duration_s`,
     /// as platform-ctl's [`plan`] makes them for `platform-ctl run`.
     pub fn plan(
@@ -388,6 +393,25 @@ impl Setup {
     }
 }
 
+impl Setup {
+    /// The same config with the emulated plant's eq. 14 dead-zone edges moved outward (away
+    /// from 0) by `low_v` (the negative edge) and `high_v` (the positive edge), volts.
+    pub fn with_dead_zone_moved_out(&self, low_v: f64, high_v: f64) -> Self {
+        let mut out = self.clone();
+        let actuator = &mut out.emulator.plant.actuator;
+        actuator.dead_zone_low_v -= low_v;
+        actuator.dead_zone_high_v += high_v;
+        out
+    }
+}
+
+/// How the in-memory link differs from an ideal one, beyond the config's `[link]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinkOptions {
+    /// Fixed delay before every reply ([`SimBus::with_latency`]).
+    pub latency: Duration,
+}
+
 /// The runner's clock in virtual time: reads the bus's [`VirtualTime`], and sleeping moves it.
 #[derive(Debug, Clone)]
 pub struct VirtualClock {
@@ -454,12 +478,32 @@ pub fn run_virtual_with(
     trajectory: &dyn Trajectory,
     options: &RunOptions,
 ) -> Result<ScenarioRun, ScenarioError> {
+    run_virtual_on_link(
+        setup,
+        scenario,
+        controller,
+        trajectory,
+        options,
+        &LinkOptions::default(),
+    )
+}
+
+/// [`run_virtual_with`] over a link changed by `link_options` (e.g. a reply latency).
+pub fn run_virtual_on_link(
+    setup: &Setup,
+    scenario: Scenario,
+    controller: ControllerKind,
+    trajectory: &dyn Trajectory,
+    options: &RunOptions,
+    link_options: &LinkOptions,
+) -> Result<ScenarioRun, ScenarioError> {
     let started = Instant::now();
     let emulator = Emulator::new(&setup.emulator, Wiring::SharedBus, Faults::none())?;
     let time = VirtualTime::new();
     let link = &setup.config.link;
     let reply_timeout = Duration::from_millis(link.timeout_ms);
-    let transport = SimBus::new(emulator, time.clone(), link.baud);
+    let transport =
+        SimBus::new(emulator, time.clone(), link.baud).with_latency(link_options.latency);
     let client = ClientBuilder::new()
         .timeout(reply_timeout)
         .retries(link.retries)
