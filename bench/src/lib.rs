@@ -11,6 +11,7 @@ pub mod loop_rate;
 pub mod paper;
 pub mod record;
 pub mod report;
+pub mod robustness;
 pub mod scenario;
 pub mod soak;
 pub mod tty_workers;

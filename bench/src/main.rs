@@ -40,6 +40,10 @@ enum Command {
     /// Tracking error and lag of `platform-ctl follow` on 30, 60 and 100 Hz and jittery
     /// streams of a two-sine heave (virtual time).
     Follow(bench::follow::FollowArgs),
+    /// Every controller on both steps over sampled plants that differ from the model (eq. 9,
+    /// eq. 14, duty ramp, link latency, encoder noise): settling over the physical limit and
+    /// overshoot, percentiles and a report folder (virtual time).
+    Robustness(bench::robustness::RobustnessArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,5 +69,6 @@ fn dispatch(command: Command) -> Result<()> {
         Command::VirtualSpeed(args) => bench::virtual_speed::run_virtual_speed(&args).map(drop),
         Command::BusyHost(args) => bench::busy::run_busy_host(&args).map(drop),
         Command::Follow(args) => bench::follow::run_follow(&args).map(drop),
+        Command::Robustness(args) => Ok(bench::robustness::run_robustness(&args).map(drop)?),
     }
 }
