@@ -13,6 +13,7 @@ pub mod mismatch;
 pub mod paper;
 pub mod record;
 pub mod report;
+pub mod robustness;
 pub mod scenario;
 pub mod soak;
 pub mod tty_workers;

@@ -43,6 +43,10 @@ enum Command {
     /// Frequency response per pose axis and controller from sine sweeps (virtual time): Bode
     /// plots, -3 dB bandwidth, 1 Hz tracking error.
     Bandwidth(bench::bandwidth::BandwidthArgs),
+    /// Every controller on both steps over sampled plants that differ from the model (eq. 9,
+    /// eq. 14, duty ramp, link latency, encoder noise): settling over the physical limit and
+    /// overshoot, percentiles and a report folder (virtual time).
+    Robustness(bench::robustness::RobustnessArgs),
 }
 
 fn main() -> ExitCode {
@@ -69,5 +73,6 @@ fn dispatch(command: Command) -> Result<()> {
         Command::BusyHost(args) => bench::busy::run_busy_host(&args).map(drop),
         Command::Follow(args) => bench::follow::run_follow(&args).map(drop),
         Command::Bandwidth(args) => Ok(bench::bandwidth::run_bandwidth(&args).map(drop)?),
+        Command::Robustness(args) => Ok(bench::robustness::run_robustness(&args).map(drop)?),
     }
 }
