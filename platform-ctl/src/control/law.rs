@@ -18,6 +18,21 @@ pub enum LegLaw {
 }
 
 impl LegLaw {
+    /// Tells a law that models the loop's latency how long this cycle took from its encoder
+    /// read to its duties' acknowledgement.
+    pub fn observe_latency(&mut self, latency: std::time::Duration) {
+        if let Self::NearLimit(c) = self {
+            c.observe_latency(latency.as_secs_f64());
+        }
+    }
+
+    /// Tells a law that models the board's duty ramp the ramp the boards run at.
+    pub fn set_duty_accel(&mut self, duty_accel: u32) {
+        if let Self::NearLimit(c) = self {
+            c.set_duty_accel(duty_accel);
+        }
+    }
+
     /// One control period of `dt` seconds: setpoints and measured lengths to voltages and duties.
     pub fn update(
         &mut self,

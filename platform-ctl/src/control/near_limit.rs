@@ -29,6 +29,8 @@ pub const MAX_SLOW_CYCLES: u32 = 5;
 /// A setpoint this far from the leg and from the last target starts a move, mm; smaller
 /// changes (a trajectory moving on) are eq. 17's.
 pub const MOVE_THRESHOLD_MM: f64 = 1.0;
+/// Weight of each cycle's measured latency in the latency the predictions use.
+const LATENCY_WEIGHT: f64 = 0.3;
 /// Integration step of the predictions: the board's ramp tick.
 const PREDICT_STEP_S: f64 = 1e-3;
 /// Longest prediction, s: a full-speed leg stops far sooner.
@@ -243,6 +245,22 @@ impl NearLimitController {
                 slow_cycles: 0,
             }; LEGS],
         })
+    }
+
+    /// Plans with the duty acceleration the boards run at (as start-up read it back), which
+    /// may differ from the one asked for.
+    pub fn set_duty_accel(&mut self, duty_accel: u32) {
+        self.predictor_params.duty_accel = duty_accel;
+    }
+
+    /// Folds one cycle's measured time from encoder read to duty acknowledgement, s, into the
+    /// latency the predictions use (a link slower than its wire time, a USB bridge, a busy
+    /// host: what the loop measures is what the board sees).
+    pub fn observe_latency(&mut self, latency_s: f64) {
+        if latency_s.is_finite() && latency_s >= 0.0 {
+            let l = &mut self.predictor_params.latency_s;
+            *l += LATENCY_WEIGHT * (latency_s - *l);
+        }
     }
 
     /// Each leg's phase, leg 1 first.

@@ -323,6 +323,10 @@ where
             return Err(e.into());
         }
     };
+    // The slowest ramp any board read back is the one a leg may meet.
+    if let Some(slowest) = boards.iter().map(|b| b.duty_accel).min() {
+        controller.set_duty_accel(slowest);
+    }
     tracing::info!(
         duration_s = options.duration_s,
         rate_hz = config.control.rate_hz,
@@ -502,7 +506,9 @@ impl<'a> Cycle<'a> {
                         Ok(command) => match bus.write_duties(&command.duty) {
                             Ok(()) => {
                                 last = command;
-                                last_command = Some(clock.now());
+                                let acked = clock.now();
+                                last_command = Some(acked);
+                                controller.observe_latency(acked.saturating_sub(now));
                             }
                             Err(e) => failure = Some(e),
                         },
