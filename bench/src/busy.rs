@@ -106,6 +106,7 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
     let extra = HilExtra {
         controller: vec!["--rt-priority".into(), rt.clone()],
         emulator: vec!["--rt-priority".into(), rt],
+        emulator_config: None,
     };
     let work = std::env::temp_dir().join(format!("bench-busy-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;

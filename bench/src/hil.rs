@@ -240,6 +240,8 @@ pub struct HilExtra {
     pub controller: Vec<String>,
     /// Added to `plant-emulator`.
     pub emulator: Vec<String>,
+    /// The config the emulator reads instead of the run's (a plant unlike the model).
+    pub emulator_config: Option<PathBuf>,
 }
 
 /// One scenario × controller through the binaries with `extra` arguments (`work` is a
@@ -282,7 +284,8 @@ pub fn run_one_with(
         .arg("--gains")
         .arg(gains)
         .args(&extra.controller);
-    let emulator = start_emulator(bins, &config, &link, &extra.emulator)?;
+    let emulator_config = extra.emulator_config.as_deref().unwrap_or(&config);
+    let emulator = start_emulator(bins, emulator_config, &link, &extra.emulator)?;
     let mut child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -351,6 +354,7 @@ pub fn run_hil(
             let extra = HilExtra {
                 controller: Vec::new(),
                 emulator: vec!["--rt-priority".into(), RT_PRIORITY.to_string()],
+                emulator_config: None,
             };
             match run_one_with(
                 setup,

@@ -4,6 +4,7 @@
 pub mod bandwidth;
 pub mod bound;
 pub mod busy;
+pub mod dashboard_load;
 pub mod fit;
 pub mod follow;
 pub mod hil;

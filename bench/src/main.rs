@@ -37,6 +37,9 @@ enum Command {
     VirtualSpeed(bench::virtual_speed::VirtualSpeedArgs),
     /// The designed dz step through the real binaries, calm and with CPU hogs on every core.
     BusyHost(bench::busy::BusyHostArgs),
+    /// The designed run through the binaries alternately without and with `--dashboard` and
+    /// clients polling it: the cycle-time p99 of each run, paired by round.
+    DashboardLoad(bench::dashboard_load::DashboardLoadArgs),
     /// Tracking error and lag of `platform-ctl follow` on 30, 60 and 100 Hz and jittery
     /// streams of a two-sine heave (virtual time).
     Follow(bench::follow::FollowArgs),
@@ -71,6 +74,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Soak(args) => bench::soak::run_soak(&args).map(drop),
         Command::VirtualSpeed(args) => bench::virtual_speed::run_virtual_speed(&args).map(drop),
         Command::BusyHost(args) => bench::busy::run_busy_host(&args).map(drop),
+        Command::DashboardLoad(args) => bench::dashboard_load::run_dashboard_load(&args),
         Command::Follow(args) => bench::follow::run_follow(&args).map(drop),
         Command::Bandwidth(args) => Ok(bench::bandwidth::run_bandwidth(&args).map(drop)?),
         Command::Robustness(args) => Ok(bench::robustness::run_robustness(&args).map(drop)?),

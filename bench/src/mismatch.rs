@@ -3,8 +3,13 @@
 //! over the bang-bang limit of its own change on that plant, and its overshoot.
 
 use std::fmt::Write as _;
+use std::path::Path;
 
-use crate::bound::{limit_ratio, physical_bound, BoundError};
+use platform_ctl::run::metrics::MetricsError;
+use platform_ctl::StepMetrics;
+
+use crate::bound::{limit_ratio, physical_bound, Bound, BoundError};
+use crate::hil::{run_one_with, HilBinaries, HilError, HilExtra, RT_PRIORITY};
 use crate::scenario::{
     run_virtual, Controller, ControllerKind, PlantMismatch, Scenario, ScenarioError, Setup,
 };
@@ -68,6 +73,14 @@ pub enum MismatchError {
         /// What failed.
         source: ScenarioError,
     },
+    /// A run through the binaries failed.
+    #[error("{case}: {source}")]
+    Hil {
+        /// The mismatch case.
+        case: &'static str,
+        /// What failed.
+        source: HilError,
+    },
     /// A limit could not be computed.
     #[error("{case}: limit: {source}")]
     Bound {
@@ -93,7 +106,6 @@ pub fn mismatch_rows(
                     case: mismatch.name,
                     source,
                 })?;
-            let farthest = bound.farthest().change_mm.abs();
             for controller in controllers {
                 let run = run_virtual(&plant, scenario, controller, MISMATCH_RUN_S).map_err(
                     |source| MismatchError::Run {
@@ -101,25 +113,104 @@ pub fn mismatch_rows(
                         source,
                     },
                 )?;
-                let legs = bound
-                    .legs
-                    .iter()
-                    .zip(&run.report.summary.legs)
-                    .map(|(limit, figures)| {
-                        let judged = limit.change_mm.abs() >= JUDGED_SHARE * farthest;
-                        match figures {
-                            Ok(m) => (limit_ratio(m.settling_time, limit), m.overshoot, judged),
-                            Err(_) => (None, f64::NAN, judged),
-                        }
-                    })
-                    .collect();
-                rows.push(MismatchRow {
-                    mismatch: *mismatch,
+                rows.push(row_of(
+                    mismatch,
                     scenario,
-                    controller: controller.kind(),
-                    legs,
-                    limit_s: bound.farthest().time_s,
-                });
+                    controller.kind(),
+                    &bound,
+                    &run.report.summary.legs,
+                ));
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// One row from a run's per-leg figures and the limits of the plant it ran on.
+fn row_of(
+    mismatch: &PlantMismatch,
+    scenario: Scenario,
+    controller: ControllerKind,
+    bound: &Bound,
+    figures: &[Result<StepMetrics, MetricsError>],
+) -> MismatchRow {
+    let farthest = bound.farthest().change_mm.abs();
+    let legs = bound
+        .legs
+        .iter()
+        .zip(figures)
+        .map(|(limit, figures)| {
+            let judged = limit.change_mm.abs() >= JUDGED_SHARE * farthest;
+            match figures {
+                Ok(m) => (limit_ratio(m.settling_time, limit), m.overshoot, judged),
+                Err(_) => (None, f64::NAN, judged),
+            }
+        })
+        .collect();
+    MismatchRow {
+        mismatch: *mismatch,
+        scenario,
+        controller,
+        legs,
+        limit_s: bound.farthest().time_s,
+    }
+}
+
+/// [`mismatch_rows`] through the real binaries in real time: each case's emulator reads a
+/// config with the mismatched plant (written into `work`), `platform-ctl run` the original.
+pub fn mismatch_hil_rows(
+    setup: &Setup,
+    config_path: &Path,
+    controllers: &[Controller],
+    cases: &[PlantMismatch],
+    bins: &HilBinaries,
+    work: &Path,
+) -> Result<Vec<MismatchRow>, MismatchError> {
+    let mut rows = Vec::new();
+    for mismatch in cases {
+        let plant = setup.with_mismatch(mismatch);
+        let path = work.join(format!(
+            "plant_{}.toml",
+            mismatch.name.replace(['%', '+', '.'], "_")
+        ));
+        let text = toml::to_string(&mismatch.apply_to_config(&setup.config)).map_err(|e| {
+            MismatchError::Hil {
+                case: mismatch.name,
+                source: HilError::Config(e.to_string()),
+            }
+        })?;
+        std::fs::write(&path, text).map_err(|e| MismatchError::Hil {
+            case: mismatch.name,
+            source: HilError::Io {
+                what: format!("writing {}", path.display()),
+                source: e,
+            },
+        })?;
+        let extra = HilExtra {
+            controller: Vec::new(),
+            emulator: vec!["--rt-priority".into(), RT_PRIORITY.to_string()],
+            emulator_config: Some(path),
+        };
+        for scenario in Scenario::ALL {
+            let bound =
+                physical_bound(&plant, scenario).map_err(|source| MismatchError::Bound {
+                    case: mismatch.name,
+                    source,
+                })?;
+            for controller in controllers {
+                let (record, _) =
+                    run_one_with(setup, config_path, scenario, controller, bins, work, &extra)
+                        .map_err(|source| MismatchError::Hil {
+                            case: mismatch.name,
+                            source,
+                        })?;
+                rows.push(row_of(
+                    mismatch,
+                    scenario,
+                    controller.kind(),
+                    &bound,
+                    &record.summary.legs,
+                ));
             }
         }
     }

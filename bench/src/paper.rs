@@ -182,9 +182,29 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         "Near the limit of the plant actually present: settling of each leg over the bang-bang limit of its own change on that plant (target <= {LIMIT_RATIO_TARGET}, legs moving less than {:.0} % of the farthest in brackets, not judged) and overshoot (target <= {NEAR_LIMIT_OVERSHOOT_MM} mm), {MISMATCH_RUN_S} s virtual runs on emulated plants that differ from the config's model",
         JUDGED_SHARE * 100.0
     );
+    let mut sections = vec![(mismatch_heading, mismatch_text)];
+    if let Some(bins) = &hil_bins {
+        let work = std::env::temp_dir().join(format!("bench-mismatch-{}", std::process::id()));
+        std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+        let rows = crate::mismatch::mismatch_hil_rows(
+            &setup,
+            &args.config,
+            &controllers[2..],
+            &PlantMismatch::CASES,
+            bins,
+            &work,
+        )?;
+        std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
+        sections.push((
+            "The same through the binaries in real time (HIL, 10 s runs): plant-emulator reads a config with the mismatched plant, platform-ctl run --gains near-limit the shipped one".to_owned(),
+            crate::mismatch::render_text(&rows),
+        ));
+    }
     let table = crate::report::table::render_text(&lines);
     println!("{table}");
-    println!("{mismatch_heading}\n{mismatch_text}");
+    for (heading, text) in &sections {
+        println!("{heading}\n{text}");
+    }
     for v in &verdicts {
         println!("{v}");
     }
@@ -193,7 +213,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
         intro,
         lines,
         runs,
-        sections: vec![(mismatch_heading, mismatch_text)],
+        sections,
     };
     let written = write_report(&args.out, &report)?;
     println!(

@@ -433,6 +433,23 @@ impl PlantMismatch {
     ];
 }
 
+impl PlantMismatch {
+    /// `config` with its `[plant]` and `[actuator]` dead zone changed by this mismatch: the
+    /// file an emulator of the mismatched plant reads.
+    pub fn apply_to_config(&self, config: &Config) -> Config {
+        let mut out = config.clone();
+        let mut plant = out.plant_section();
+        plant.a *= self.a;
+        plant.k2 *= self.k2;
+        plant.omega *= self.omega;
+        plant.k1 *= self.k1;
+        out.plant = Some(plant);
+        out.actuator.dead_zone_low_v -= self.dead_zone_wider_v;
+        out.actuator.dead_zone_high_v += self.dead_zone_wider_v;
+        out
+    }
+}
+
 impl Setup {
     /// The same config for the controllers with the emulated plant changed by `mismatch`.
     pub fn with_mismatch(&self, mismatch: &PlantMismatch) -> Self {

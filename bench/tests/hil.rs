@@ -18,7 +18,8 @@ use std::path::{Path, PathBuf};
 
 use bench::hil::{locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY};
 use bench::identify::{ActuatorModel, DeadZone, ModelFile};
-use bench::scenario::{run_virtual, Controller, Scenario, Setup, DURATION_S};
+use bench::mismatch::{mismatch_hil_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
+use bench::scenario::{run_virtual, Controller, PlantMismatch, Scenario, Setup, DURATION_S};
 use plant_emulator::process::{newer_source, EmulatorProcess, StderrTo};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{Config, Summary};
@@ -112,6 +113,38 @@ fn hil_designed_runs_follow_the_same_planned_move_as_virtual_time() {
     // figures differ only by the real-time link, not by the trajectory's form.
     let (_, _, setup) = rig();
     hil_matches_virtual(setup.designed().expect("design"), 0.3, 0.2);
+}
+
+#[test]
+#[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
+fn hil_near_limit_settles_dz_within_1_1_of_a_faster_plants_limit() {
+    // The emulator's plant coasts 33 % farther than the model (a −25 %): the servo must use
+    // its speed and still stop on the target, over the real pty link in real time.
+    let (config, bins, setup) = rig();
+    let case = PlantMismatch::CASES
+        .into_iter()
+        .find(|m| m.name == "a-25%")
+        .expect("case");
+    let work = std::env::temp_dir().join(format!("hil-near-limit-{}", std::process::id()));
+    std::fs::create_dir_all(&work).expect("work dir");
+    let controllers = [setup.near_limit().expect("near-limit")];
+    let rows =
+        mismatch_hil_rows(&setup, &config, &controllers, &[case], &bins, &work).expect("HIL runs");
+    std::fs::remove_dir_all(&work).expect("removing the work dir");
+    let dz = rows
+        .iter()
+        .find(|r| r.scenario == Scenario::Dz)
+        .expect("dz row");
+    let ratio = dz.worst_ratio().expect("every leg settles");
+    assert!(ratio <= LIMIT_RATIO_TARGET, "dz at {ratio:.3} of the limit");
+    for r in &rows {
+        assert!(
+            r.worst_overshoot_mm() <= NEAR_LIMIT_OVERSHOOT_MM,
+            "{}: overshoot {:.3} mm",
+            r.scenario,
+            r.worst_overshoot_mm()
+        );
+    }
 }
 
 /// Length of the designed controller's dz run on the identified model, s.

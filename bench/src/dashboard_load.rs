@@ -1,0 +1,238 @@
+//! `bench dashboard-load`: whether open dashboards cost the control loop anything. The
+//! designed dz = 50 mm run goes through the real binaries in real time, alternately without a
+//! dashboard and with `--dashboard` and N clients polling its state as the page does (20 Hz,
+//! keep-alive), round after round; each run prints its cycle-time p99, and the rounds pair
+//! them so the host's drift between runs cancels.
+
+use std::io::{BufRead as _, BufReader, Read as _, Write as _};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use hil_cli::realtime::DEFAULT_PRIORITY;
+
+use crate::hil::{locate_binaries, run_one_with, HilExtra};
+use crate::record::DEFAULT_CONFIG;
+use crate::scenario::{Scenario, Setup};
+
+/// How often each client asks for the state, as the page does.
+pub const POLL_HZ: f64 = 20.0;
+
+/// Arguments of `bench dashboard-load`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DashboardLoadArgs {
+    /// Platform config.
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    pub config: PathBuf,
+    /// Folder of the `plant-emulator` and `platform-ctl` binaries (default: beside this one).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// Pairs of runs (without, with).
+    #[arg(long, default_value_t = 5)]
+    pub rounds: usize,
+    /// Dashboard clients in the runs with a dashboard.
+    #[arg(long, default_value_t = 3)]
+    pub clients: usize,
+    /// SCHED_FIFO priority both binaries ask for.
+    #[arg(long, default_value_t = DEFAULT_PRIORITY)]
+    pub rt_priority: u8,
+}
+
+/// Clients polling a dashboard until dropped; each counts the states it read.
+struct Clients {
+    stop: Arc<AtomicBool>,
+    reads: Arc<AtomicU64>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl Clients {
+    fn start(n: usize, addr: SocketAddr) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let reads = Arc::new(AtomicU64::new(0));
+        let threads = (0..n)
+            .map(|_| {
+                let (stop, reads) = (Arc::clone(&stop), Arc::clone(&reads));
+                std::thread::spawn(move || poll(addr, &stop, &reads))
+            })
+            .collect();
+        Self {
+            stop,
+            reads,
+            threads,
+        }
+    }
+
+    /// Stops the clients; the states they read in all.
+    fn finish(mut self) -> u64 {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            // A client that panicked has stopped polling all the same.
+            let _ = t.join();
+        }
+        self.reads.load(Ordering::Relaxed)
+    }
+}
+
+/// One client: connects (again) until `stop`, then asks for the state at [`POLL_HZ`] on one
+/// keep-alive connection, reading each whole response.
+fn poll(addr: SocketAddr, stop: &AtomicBool, reads: &AtomicU64) {
+    let period = Duration::from_secs_f64(1.0 / POLL_HZ);
+    while !stop.load(Ordering::Relaxed) {
+        let Ok(stream) = TcpStream::connect_timeout(&addr, Duration::from_millis(200)) else {
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        };
+        let _ = stream.set_read_timeout(Some(Duration::from_secs(1)));
+        let Ok(mut writer) = stream.try_clone() else {
+            continue;
+        };
+        let mut reader = BufReader::new(stream);
+        let mut next = Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            let asked = writer.write_all(b"GET /api/state HTTP/1.1\r\nHost: bench\r\n\r\n");
+            if asked.is_err() || read_response(&mut reader).is_err() {
+                break;
+            }
+            reads.fetch_add(1, Ordering::Relaxed);
+            next += period;
+            std::thread::sleep(next.saturating_duration_since(Instant::now()));
+        }
+    }
+}
+
+/// Reads one HTTP response with a Content-Length body.
+fn read_response(reader: &mut BufReader<TcpStream>) -> std::io::Result<()> {
+    let mut length = None;
+    let mut line = String::new();
+    loop {
+        line.clear();
+        if reader.read_line(&mut line)? == 0 {
+            return Err(std::io::ErrorKind::UnexpectedEof.into());
+        }
+        let header = line.trim_end();
+        if header.is_empty() {
+            break;
+        }
+        if let Some((name, value)) = header.split_once(':') {
+            if name.eq_ignore_ascii_case("content-length") {
+                length = value.trim().parse::<usize>().ok();
+            }
+        }
+    }
+    let length = length.ok_or(std::io::ErrorKind::InvalidData)?;
+    let mut body = vec![0; length];
+    reader.read_exact(&mut body)
+}
+
+/// The `cycle time p99 X ms` figure platform-ctl printed, ms.
+fn printed_p99_ms(stdout: &str) -> Option<f64> {
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("cycle time p99 "))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|x| x.parse().ok())
+}
+
+/// A free loopback port now (the run binds it a moment later).
+fn free_port() -> anyhow::Result<SocketAddr> {
+    let l = TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
+    l.local_addr().context("reading the free port")
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Runs the rounds and prints each run's p99, the medians and the median paired difference.
+pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
+    let setup = Setup::load(&args.config)?;
+    let bins = locate_binaries(args.bin_dir.as_deref())?;
+    let designed = setup.designed()?;
+    let work = std::env::temp_dir().join(format!("bench-dashboard-{}", std::process::id()));
+    std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let rt = args.rt_priority.to_string();
+    let (mut without, mut with, mut diffs) = (Vec::new(), Vec::new(), Vec::new());
+    println!(
+        "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients at {POLL_HZ} Hz",
+        args.clients
+    );
+    for round in 1..=args.rounds {
+        let mut pair = [0.0; 2];
+        for (k, dashboard) in [false, true].into_iter().enumerate() {
+            let mut extra = HilExtra {
+                controller: vec!["--rt-priority".into(), rt.clone()],
+                emulator: vec!["--rt-priority".into(), rt.clone()],
+                emulator_config: None,
+            };
+            let clients = if dashboard {
+                let addr = free_port()?;
+                extra
+                    .controller
+                    .extend(["--dashboard".into(), addr.to_string()]);
+                Some(Clients::start(args.clients, addr))
+            } else {
+                None
+            };
+            let result = run_one_with(
+                &setup,
+                &args.config,
+                Scenario::Dz,
+                &designed,
+                &bins,
+                &work,
+                &extra,
+            );
+            let reads = clients.map(Clients::finish);
+            let (_, stdout) = result?;
+            let p99 = printed_p99_ms(&stdout).context("platform-ctl printed no cycle-time p99")?;
+            pair[k] = p99;
+            match reads {
+                Some(n) => println!("  round {round} with:    p99 {p99:.3} ms, {n} states read"),
+                None => println!("  round {round} without: p99 {p99:.3} ms"),
+            }
+        }
+        without.push(pair[0]);
+        with.push(pair[1]);
+        diffs.push(pair[1] - pair[0]);
+    }
+    std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
+    println!(
+        "cycle-time p99, median of {} runs: without {:.3} ms, with {:.3} ms; median paired difference (with - without) {:+.3} ms",
+        args.rounds,
+        median(without),
+        median(with),
+        median(diffs)
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_printed_p99_is_read_from_the_summary() {
+        let out = "scheduling: SCHED_FIFO 50\ncycle time p99 6.123 ms over 1000 cycles\n";
+        assert_eq!(printed_p99_ms(out), Some(6.123));
+        assert_eq!(printed_p99_ms("nothing here"), None);
+    }
+
+    #[test]
+    fn the_median_of_even_and_odd_counts() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(Vec::new()).is_nan());
+    }
+}
