@@ -60,3 +60,19 @@ fn designed_does_not_use_a_faster_plants_speed_where_near_limit_does() {
     assert!(dz(ControllerKind::Designed) > LIMIT_RATIO_TARGET);
     assert!(dz(ControllerKind::NearLimit) <= LIMIT_RATIO_TARGET);
 }
+
+#[test]
+fn the_mismatched_config_file_gives_the_emulator_the_mismatched_plant() {
+    let setup = setup();
+    for case in PlantMismatch::CASES {
+        let from_file =
+            plant_emulator::EmulatorConfig::from_platform(&case.apply_to_config(&setup.config))
+                .expect("valid");
+        assert_eq!(
+            from_file,
+            setup.with_mismatch(&case).emulator,
+            "{}",
+            case.name
+        );
+    }
+}
