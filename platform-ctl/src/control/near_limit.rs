@@ -324,16 +324,33 @@ impl NearLimitController {
             let state = (x, v, level_now);
             let dir = leg.direction;
             let lag = (leg.goal_v, p.latency_s);
+            // The command of the cycle that switches from drive to brake, when this is it.
+            let mut switching = None;
             if leg.phase == Phase::Drive {
-                // Drive one more period, then brake at the planned share: still short?
+                // This period at `u`, then braking at the planned share: where does it stop?
                 let full = supply * dir;
-                let ahead = predictor.braked_stop(
-                    predictor.stop_state_after(state, lag, (full, p.period_s)),
-                    dir,
-                    (full, 0.0),
-                    -BRAKE_SHARE * full,
-                );
-                if (ahead - wanted) * dir >= 0.0 {
+                let plan = |u: f64| {
+                    predictor.braked_stop(
+                        predictor.stop_state_after(state, lag, (u, p.period_s)),
+                        dir,
+                        (u, 0.0),
+                        -BRAKE_SHARE * full,
+                    )
+                };
+                if (plan(full) - wanted) * dir >= 0.0 {
+                    // Full drive would overshoot: the last drive period gets the voltage that
+                    // lands the planned brake on the target, so the switch is not a whole
+                    // period early.
+                    let (mut lo, mut hi) = (-supply, supply);
+                    for _ in 0..BRAKE_ITERATIONS {
+                        let mid = 0.5 * (lo + hi);
+                        if plan(mid) < wanted {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    switching = Some(0.5 * (lo + hi));
                     leg.phase = Phase::Brake;
                 }
             }
@@ -356,6 +373,7 @@ impl NearLimitController {
                     continue;
                 }
                 Phase::Drive => supply * dir,
+                Phase::Brake if switching.is_some() => switching.unwrap_or(0.0),
                 Phase::Brake => {
                     // The braking voltage from now that stops the leg on the target: the
                     // stop point grows with the voltage, whichever way the leg moves. Only
