@@ -194,19 +194,15 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
         return Err(PlanError::LimitsWithoutPlannedMove);
     }
 
-    let ControlLaw {
-        designed,
-        gains,
-        feed_forward,
-        default_limits,
-    } = control_law(config, request.controller, duration_s)?;
+    let law = control_law(config, request.controller, duration_s)?;
+    let default_limits = law.default_limits;
     let limits = LegLimits {
         max_speed: request.max_speed.unwrap_or(default_limits.max_speed),
         max_acceleration: request
             .max_acceleration
             .unwrap_or(default_limits.max_acceleration),
     };
-    let designed = designed.map(|d| d.with_limits(limits));
+    let designed = law.designed.map(|d| d.with_limits(limits));
     let (trajectory, planned_move_s): (Box<dyn Trajectory>, Option<f64>) = match aim {
         Err(path) => (Box::new(CsvTrajectory::from_path(path)?), None),
         Ok(to) if planned => {
@@ -224,14 +220,7 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
     )?;
     Ok(RunPlan {
         trajectory,
-        options: RunOptions {
-            duration_s,
-            homed: request.homed,
-            gains,
-            feed_forward,
-            near_limit: (request.controller == ControllerChoice::NearLimit)
-                .then(|| near_limit_params(config)),
-        },
+        options: law.options(duration_s, request.homed),
         designed,
         planned_move_s,
         limits: planned.then_some(limits),
@@ -260,6 +249,20 @@ struct ControlLaw {
     feed_forward: Option<FeedForward>,
     /// The limits of a planned move unless the request overrides them.
     default_limits: LegLimits,
+    near_limit: Option<NearLimitParams>,
+}
+
+impl ControlLaw {
+    /// The run options of this law for `duration_s`.
+    fn options(&self, duration_s: f64, homed: bool) -> RunOptions {
+        RunOptions {
+            duration_s,
+            homed,
+            gains: self.gains,
+            feed_forward: self.feed_forward,
+            near_limit: self.near_limit,
+        }
+    }
 }
 
 fn control_law(
@@ -275,6 +278,8 @@ fn control_law(
                 gains: d.gains,
                 feed_forward: Some(d.feed_forward()?),
                 default_limits: d.limits,
+                near_limit: (controller == ControllerChoice::NearLimit)
+                    .then(|| near_limit_params(config)),
             }
         }
         ControllerChoice::ConfigGains => {
@@ -284,6 +289,7 @@ fn control_law(
                 gains: o.gains,
                 feed_forward: o.feed_forward,
                 default_limits: MOVE_LIMITS,
+                near_limit: None,
             }
         }
         ControllerChoice::Plain(gains) => ControlLaw {
@@ -291,6 +297,7 @@ fn control_law(
             gains,
             feed_forward: None,
             default_limits: MOVE_LIMITS,
+            near_limit: None,
         },
     })
 }
@@ -318,14 +325,7 @@ pub fn plan_trajectory(
     )?;
     Ok(RunPlan {
         trajectory,
-        options: RunOptions {
-            duration_s,
-            homed,
-            gains: law.gains,
-            feed_forward: law.feed_forward,
-            near_limit: (controller == ControllerChoice::NearLimit)
-                .then(|| near_limit_params(config)),
-        },
+        options: law.options(duration_s, homed),
         designed: law.designed,
         planned_move_s: None,
         limits: None,
