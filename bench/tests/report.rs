@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use bench::hil::{config_with_gains, locate_binaries, HilErrorKind};
 use bench::paper::{run_paper, PaperArgs};
 use bench::report::plots::{render, Chart, Series};
-use bench::scenario::Setup;
+use bench::scenario::{ControllerKind, Scenario, Setup};
 
 fn config_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/platform.toml")
@@ -77,6 +77,10 @@ fn paper_report_folder_has_every_file_and_the_page_references_them() {
         );
     }
     assert!(html.contains("<table>") && html.contains("paper-fit") && html.contains("designed"));
+    // The mismatch table: every leg's settling over its plant's limit, per case.
+    assert!(
+        html.contains("Near the limit") && html.contains("a-25%") && html.contains("near-limit")
+    );
     assert!(
         html.contains("FITTED"),
         "the page says the paper-fit gains were fitted"
@@ -104,7 +108,11 @@ fn paper_report_folder_has_every_file_and_the_page_references_them() {
         Some("scenario,controller,source,signal,settling_2pct_s,overshoot_mm,steady_state_error_mm,peak_v,note")
     );
     let pose_rows: Vec<&str> = lines.filter(|l| l.contains(",virtual,pose ")).collect();
-    assert_eq!(pose_rows.len(), 4, "two scenarios by two controllers");
+    assert_eq!(
+        pose_rows.len(),
+        Scenario::ALL.len() * ControllerKind::ALL.len(),
+        "every scenario by every controller"
+    );
     let table = fs::read_to_string(out.join("table.txt")).expect("table.txt");
     assert!(table.contains("bound") && table.contains("experiment") && table.contains("leg 6"));
     fs::remove_dir_all(&out).expect("clean up");
