@@ -417,10 +417,10 @@ impl NearLimitController {
 }
 
 impl Predictor {
-    /// Where the leg stops when `lag.0` is held for `lag.1`, then `brake` until the release
-    /// point, then 0: the release starts when the speed left is what the braking removes
-    /// while the board ramps the level back into the dead zone (half the deceleration over
-    /// the ramp's time), so the leg comes to rest with the drive off and eq. 17 takes over
+    /// Where the leg comes to rest when `lag.0` is held for `lag.1`, then `brake` until the
+    /// release point, then 0: the release starts when the speed left is what the braking
+    /// removes while the board ramps the level back into the dead zone (half the deceleration
+    /// over the ramp's time), so the leg comes to rest with the drive off and eq. 17 takes over
     /// a leg at rest instead of one the brake is pushing back.
     fn braked_stop(
         &self,
@@ -432,26 +432,31 @@ impl Predictor {
         let first_steps = (first_s / PREDICT_STEP_S).round() as usize;
         let horizon = (PREDICT_HORIZON_S / PREDICT_STEP_S) as usize;
         let rate = self.params.ramp_v_per_s();
+        let hold_steps = (self.params.period_s / PREDICT_STEP_S).round() as usize;
         let mut goal = brake;
         for k in 0..horizon {
             if k < first_steps {
                 (x, v, level) = self.step(x, v, level, first);
                 continue;
             }
-            if goal != 0.0 {
+            // A command holds until the next one lands: the release cannot start within
+            // the period the brake is commanded for.
+            if goal != 0.0 && k >= first_steps + hold_steps {
                 let u_e = self.params.dead_zone.effective(level);
                 let decel = (self.params.model.a * v - self.params.model.k2 * u_e) * direction;
                 let release_s = level.abs() / rate;
-                if decel > 0.0 && v * direction <= 0.5 * decel * release_s {
+                // Released at the release point, or at once if the brake already stopped it.
+                if v * direction <= 0.0 || (decel > 0.0 && v * direction <= 0.5 * decel * release_s)
+                {
                     goal = 0.0;
                 }
             }
             (x, v, level) = self.step(x, v, level, goal);
-            if v * direction <= 0.0 {
-                break;
-            }
             if goal == 0.0 && self.params.dead_zone.effective(level) == 0.0 {
-                // No drive from here on: eq. 9's first-order part coasts v/a further.
+                // No drive from here on: eq. 9's first-order part coasts v/a further, back
+                // the way it came if the brake outlasted the stop. Where it rests, not where
+                // it first stopped, is what must be the target: a leg stopped on the target
+                // with the brake still on is pushed back off it while the board ramps.
                 return x + v / self.params.model.a;
             }
         }
