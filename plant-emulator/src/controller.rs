@@ -408,18 +408,8 @@ fn segment_speed(segment: Segment, start: i32, count: i32, speed_now: f64, dt: f
 /// of cmd 14 and the encoder counts are not among them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
-    /// Default duty acceleration per channel, duty counts/s (cmds 68/69, 81).
-    pub default_duty_accel: [u32; 2],
-    /// Default speed per channel, of 32767 = QPPS (cmds 70-72).
-    pub default_speed: [u16; 2],
-    /// S3, S4 and S5 modes (cmds 74/75).
-    pub pin_modes: [u8; 3],
-    /// RC/analog deadband, reverse and forward, 0.1 % (cmds 76/77).
-    pub deadband: (u8, u8),
-    /// Encoder mode per channel (cmds 91-93).
-    pub encoder_modes: [u8; 2],
-    /// Standard config word (cmds 98/99).
-    pub config: u16,
+    /// The settings of cmds 68-77, 91-93 and 98.
+    pub board: BoardSettings,
     /// Velocity PID per channel (cmds 28/29, 55/56).
     pub pid: [VelocityPid; 2],
     /// Current limits per channel in 10 mA (cmds 133-136).
@@ -435,12 +425,14 @@ impl Settings {
     /// both channels.
     pub fn factory(default_duty_accel: u32) -> Self {
         Self {
-            default_duty_accel: [default_duty_accel; 2],
-            default_speed: [DEFAULT_DEFAULT_SPEED; 2],
-            pin_modes: DEFAULT_PIN_MODES,
-            deadband: DEFAULT_DEADBAND,
-            encoder_modes: DEFAULT_ENCODER_MODES,
-            config: DEFAULT_CONFIG,
+            board: BoardSettings {
+                default_duty_accel: [default_duty_accel; 2],
+                default_speed: [DEFAULT_DEFAULT_SPEED; 2],
+                pin_modes: DEFAULT_PIN_MODES,
+                deadband: DEFAULT_DEADBAND,
+                encoder_modes: DEFAULT_ENCODER_MODES,
+                config: DEFAULT_CONFIG,
+            },
             pid: [DEFAULT_PID; 2],
             max_current: [DEFAULT_MAX_CURRENT; 2],
             main_limits: DEFAULT_MAIN_LIMITS,
@@ -506,14 +498,7 @@ impl Controller {
             timed_out: false,
             main_limits: DEFAULT_MAIN_LIMITS,
             logic_limits: DEFAULT_LOGIC_LIMITS,
-            board: BoardSettings {
-                default_duty_accel: [0; 2],
-                default_speed: [0; 2],
-                pin_modes: [0; 3],
-                deadband: (0, 0),
-                encoder_modes: [0; 2],
-                config: 0,
-            },
+            board: factory.board,
             saved: factory.clone(),
             factory: factory.clone(),
         };
@@ -526,12 +511,7 @@ impl Controller {
     pub fn settings(&self) -> Settings {
         let [m1, m2] = &self.channels;
         Settings {
-            default_duty_accel: self.board.default_duty_accel,
-            default_speed: self.board.default_speed,
-            pin_modes: self.board.pin_modes,
-            deadband: self.board.deadband,
-            encoder_modes: self.board.encoder_modes,
-            config: self.board.config,
+            board: self.board,
             pid: [m1.pid, m2.pid],
             max_current: [m1.max_current, m2.max_current],
             main_limits: self.main_limits,
@@ -541,14 +521,7 @@ impl Controller {
 
     /// Puts `settings` in force (motion in progress is not touched).
     pub fn load(&mut self, settings: &Settings) {
-        self.board = BoardSettings {
-            default_duty_accel: settings.default_duty_accel,
-            default_speed: settings.default_speed,
-            pin_modes: settings.pin_modes,
-            deadband: settings.deadband,
-            encoder_modes: settings.encoder_modes,
-            config: settings.config,
-        };
+        self.board = settings.board;
         for (i, channel) in self.channels.iter_mut().enumerate() {
             channel.pid = settings.pid[i];
             channel.max_current = settings.max_current[i];
