@@ -32,7 +32,7 @@ use crate::run::safety::StopReason;
 use crate::run::telemetry::{TelemetryError, TelemetryRow, TelemetryWriter};
 use crate::run::CycleObserver;
 use crate::run::{run_source, RunError, RunOptions, SetpointSource};
-use crate::run::{write_counters, Outcome, RunCounters};
+use crate::run::{write_closing, write_opening, Outcome, RunCounters};
 
 /// Header of the target log: the follower's target at every cycle.
 pub const TARGET_LOG_HEADER: &str = "t_s,state,target_x_mm,target_y_mm,target_z_mm,\
@@ -97,13 +97,7 @@ pub struct FollowReport {
 
 impl fmt::Display for FollowReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.outcome {
-            Outcome::Completed => writeln!(f, "follow completed")?,
-            Outcome::Stopped(reason) => writeln!(f, "follow stopped: {reason}")?,
-        }
-        for board in &self.boards {
-            writeln!(f, "{board}")?;
-        }
+        write_opening(f, "follow", &self.outcome, &self.boards)?;
         let s = &self.stream;
         write!(
             f,
@@ -138,14 +132,12 @@ impl fmt::Display for FollowReport {
                 t.rms_mm, t.max_mm, peak
             )?;
         }
-        write_counters(f, &self.counters)?;
-        if let Some(e) = &self.stop_failure {
-            writeln!(f, "final stop failed: {e}")?;
-        }
-        if let Some(e) = &self.flush_failure {
-            writeln!(f, "telemetry flush failed: {e}")?;
-        }
-        Ok(())
+        write_closing(
+            f,
+            &self.counters,
+            self.stop_failure.as_ref(),
+            self.flush_failure.as_ref(),
+        )
     }
 }
 

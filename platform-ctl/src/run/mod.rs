@@ -18,7 +18,7 @@ pub use bus::{BoardSetup, BusError, BusErrorKind, ClientBus, LegBus, PortsBus};
 pub use clock::{Clock, WallClock};
 pub use observer::{CycleObserver, NoObserver};
 pub use options::{RunError, RunErrorKind, RunOptions};
-pub(crate) use report::write_counters;
+pub(crate) use report::{write_closing, write_opening};
 pub use report::{MissingFigure, Outcome, PrintedCounters, RunCounters, RunReport};
 pub use runner::{
     leg_controller, run, run_observed, run_source, LoopResult, PlatformModel, SetpointSource,

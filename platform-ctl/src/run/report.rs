@@ -87,13 +87,7 @@ pub struct RunReport {
 
 impl fmt::Display for RunReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.outcome {
-            Outcome::Completed => writeln!(f, "run completed")?,
-            Outcome::Stopped(reason) => writeln!(f, "run stopped: {reason}")?,
-        }
-        for board in &self.boards {
-            writeln!(f, "{board}")?;
-        }
+        write_opening(f, "run", &self.outcome, &self.boards)?;
         for (i, leg) in self.summary.legs.iter().enumerate() {
             writeln!(
                 f,
@@ -131,20 +125,54 @@ impl fmt::Display for RunReport {
                 self.counters.pose_estimate_failures, self.counters.cycles
             )?;
         }
-        write_counters(f, &self.counters)?;
-        if let Some(e) = &self.stop_failure {
-            writeln!(f, "final stop failed: {e}")?;
-        }
-        if let Some(e) = &self.flush_failure {
-            writeln!(f, "telemetry flush failed: {e}")?;
-        }
-        Ok(())
+        write_closing(
+            f,
+            &self.counters,
+            self.stop_failure.as_ref(),
+            self.flush_failure.as_ref(),
+        )
     }
+}
+
+/// The opening lines of a printed report (shared by `run` and `follow`): how `what` ended and
+/// what start-up found on each controller.
+pub(crate) fn write_opening(
+    f: &mut fmt::Formatter<'_>,
+    what: &str,
+    outcome: &Outcome,
+    boards: &[BoardSetup],
+) -> fmt::Result {
+    match outcome {
+        Outcome::Completed => writeln!(f, "{what} completed")?,
+        Outcome::Stopped(reason) => writeln!(f, "{what} stopped: {reason}")?,
+    }
+    for board in boards {
+        writeln!(f, "{board}")?;
+    }
+    Ok(())
+}
+
+/// The closing lines of a printed report (shared by `run` and `follow`): the counters, and
+/// whether the final stop or the telemetry flush failed.
+pub(crate) fn write_closing(
+    f: &mut fmt::Formatter<'_>,
+    counters: &RunCounters,
+    stop_failure: Option<&BusError>,
+    flush_failure: Option<&TelemetryError>,
+) -> fmt::Result {
+    write_counters(f, counters)?;
+    if let Some(e) = stop_failure {
+        writeln!(f, "final stop failed: {e}")?;
+    }
+    if let Some(e) = flush_failure {
+        writeln!(f, "telemetry flush failed: {e}")?;
+    }
+    Ok(())
 }
 
 /// The counters lines of a printed report: cycles, failures, retries, deadlines, rate, refused
 /// pose estimates, cycle time (shared by `run` and `follow`).
-pub(crate) fn write_counters(f: &mut fmt::Formatter<'_>, c: &RunCounters) -> fmt::Result {
+fn write_counters(f: &mut fmt::Formatter<'_>, c: &RunCounters) -> fmt::Result {
     writeln!(
         f,
         "cycles {}, failed cycles {}, retries {}, missed deadlines {}, achieved rate {:.1} Hz",
