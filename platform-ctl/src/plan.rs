@@ -157,9 +157,7 @@ impl PlanError {
 /// whole run at the control period.
 pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError> {
     let duration_s = request.duration_s;
-    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_RUN_S) {
-        return Err(PlanError::Duration(duration_s));
-    }
+    check_run_length(duration_s)?;
     for (name, given) in [
         ("max_speed", request.max_speed),
         ("max_acceleration", request.max_acceleration),
@@ -311,9 +309,7 @@ pub fn plan_trajectory(
     duration_s: f64,
     homed: bool,
 ) -> Result<RunPlan, PlanError> {
-    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_RUN_S) {
-        return Err(PlanError::Duration(duration_s));
-    }
+    check_run_length(duration_s)?;
     check_link(config)?;
     let geometry = config.geometry()?;
     let law = control_law(config, controller, duration_s)?;
@@ -330,6 +326,15 @@ pub fn plan_trajectory(
         planned_move_s: None,
         limits: None,
     })
+}
+
+/// Refuses a run length that is not finite, > 0 and at most [`MAX_RUN_S`].
+fn check_run_length(duration_s: f64) -> Result<(), PlanError> {
+    if duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_RUN_S {
+        Ok(())
+    } else {
+        Err(PlanError::Duration(duration_s))
+    }
 }
 
 /// Refuses a control rate whose cycle bytes take longer than a period on the busiest link.
