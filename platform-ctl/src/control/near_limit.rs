@@ -195,11 +195,7 @@ impl Predictor {
 
     /// One step: the board ramps toward `goal`, the leg responds; returns the new state.
     fn step(&self, x: f64, v: f64, level: f64, goal: f64) -> (f64, f64, f64) {
-        let level = if (goal - level).abs() <= self.ramp_step_v {
-            goal
-        } else {
-            level + self.ramp_step_v.copysign(goal - level)
-        };
+        let level = ramp_toward(level, goal, self.ramp_step_v);
         let u_e = self.params.dead_zone.effective(level);
         let v_next = v * self.decay + self.gain * u_e;
         (x + 0.5 * (v + v_next) * PREDICT_STEP_S, v_next, level)
@@ -207,13 +203,31 @@ impl Predictor {
 
     /// The board's level after `dt` more of ramping from `level` toward `goal`.
     fn ramped(&self, level: f64, goal: f64, dt: f64) -> f64 {
-        let reach = self.params.ramp_v_per_s() * dt;
-        if (goal - level).abs() <= reach {
-            goal
+        ramp_toward(level, goal, self.params.ramp_v_per_s() * dt)
+    }
+}
+
+/// `level` moved toward `goal` by at most `reach` (the board's duty ramp, in volts).
+fn ramp_toward(level: f64, goal: f64, reach: f64) -> f64 {
+    if (goal - level).abs() <= reach {
+        goal
+    } else {
+        level + reach.copysign(goal - level)
+    }
+}
+
+/// The `u` in `[lo, hi]` at which `rest(u)`, growing with `u`, reaches `target` (bisection;
+/// an end of the range when it is not reached inside it).
+fn solve_increasing(mut lo: f64, mut hi: f64, target: f64, rest: impl Fn(f64) -> f64) -> f64 {
+    for _ in 0..BRAKE_ITERATIONS {
+        let mid = 0.5 * (lo + hi);
+        if rest(mid) < target {
+            lo = mid;
         } else {
-            level + reach.copysign(goal - level)
+            hi = mid;
         }
     }
+    0.5 * (lo + hi)
 }
 
 /// Six near-limit servos over eq. 17 for the hold.
@@ -341,16 +355,7 @@ impl NearLimitController {
                     // Full drive would overshoot: the last drive period gets the voltage that
                     // lands the planned brake on the target, so the switch is not a whole
                     // period early.
-                    let (mut lo, mut hi) = (-supply, supply);
-                    for _ in 0..BRAKE_ITERATIONS {
-                        let mid = 0.5 * (lo + hi);
-                        if plan(mid) < wanted {
-                            lo = mid;
-                        } else {
-                            hi = mid;
-                        }
-                    }
-                    switching = Some(0.5 * (lo + hi));
+                    switching = Some(solve_increasing(-supply, supply, wanted, plan));
                     leg.phase = Phase::Brake;
                 }
             }
@@ -365,16 +370,11 @@ impl NearLimitController {
             } else {
                 leg.slow_cycles = 0;
             }
-            let out = match leg.phase {
-                Phase::Hold => {
-                    leg.level_v = predictor.ramped(leg.level_v, leg.goal_v, dt);
-                    leg.prev_goal_v = leg.goal_v;
-                    leg.goal_v = command.applied_v[i];
-                    continue;
-                }
-                Phase::Drive => supply * dir,
-                Phase::Brake if switching.is_some() => switching.unwrap_or(0.0),
-                Phase::Brake => {
+            let out = match (leg.phase, switching) {
+                (Phase::Hold, _) => None,
+                (Phase::Drive, _) => Some(supply * dir),
+                (Phase::Brake, Some(u)) => Some(u),
+                (Phase::Brake, None) => {
                     // The braking voltage from now that stops the leg on the target: the
                     // stop point grows with the voltage, whichever way the leg moves. Only
                     // braking or coasting: a brake that may drive again chatters between the
@@ -384,33 +384,32 @@ impl NearLimitController {
                     } else {
                         p.dead_zone.low_v
                     };
-                    let (mut lo, mut hi) = if dir > 0.0 {
+                    let (lo, hi) = if dir > 0.0 {
                         (-supply, coast)
                     } else {
                         (coast, supply)
                     };
-                    for _ in 0..BRAKE_ITERATIONS {
-                        let mid = 0.5 * (lo + hi);
-                        let stop = predictor.braked_stop(state, dir, lag, mid);
-                        if stop < wanted {
-                            lo = mid;
-                        } else {
-                            hi = mid;
-                        }
-                    }
-                    0.5 * (lo + hi)
+                    Some(solve_increasing(lo, hi, wanted, |u| {
+                        predictor.braked_stop(state, dir, lag, u)
+                    }))
                 }
             };
-            // The hold law starts afresh when the leg is handed to it.
-            self.hold.reset_leg(i);
-            let applied = saturate(out, supply);
+            let applied = match out {
+                None => command.applied_v[i],
+                Some(u) => {
+                    // The hold law starts afresh when the leg is handed to it.
+                    self.hold.reset_leg(i);
+                    let applied = saturate(u, supply);
+                    command.applied_v[i] = applied;
+                    command.effective_v[i] = p.dead_zone.effective(applied);
+                    command.duty[i] = volts_to_duty(applied, supply);
+                    command.saturated[i] = applied.abs() >= supply;
+                    applied
+                }
+            };
             leg.level_v = predictor.ramped(leg.level_v, leg.goal_v, dt);
             leg.prev_goal_v = leg.goal_v;
             leg.goal_v = applied;
-            command.applied_v[i] = applied;
-            command.effective_v[i] = p.dead_zone.effective(applied);
-            command.duty[i] = volts_to_duty(applied, supply);
-            command.saturated[i] = applied.abs() >= supply;
         }
         Ok(command)
     }
