@@ -101,11 +101,7 @@ pub fn mismatch_rows(
     for mismatch in cases {
         let plant = setup.with_mismatch(mismatch);
         for scenario in Scenario::ALL {
-            let bound =
-                physical_bound(&plant, scenario).map_err(|source| MismatchError::Bound {
-                    case: mismatch.name,
-                    source,
-                })?;
+            let bound = case_bound(&plant, scenario, mismatch)?;
             for controller in controllers {
                 let run = run_virtual(&plant, scenario, controller, MISMATCH_RUN_S).map_err(
                     |source| MismatchError::Run {
@@ -124,6 +120,18 @@ pub fn mismatch_rows(
         }
     }
     Ok(rows)
+}
+
+/// The limits of `scenario` on `plant`, the emulated plant of `mismatch`.
+fn case_bound(
+    plant: &Setup,
+    scenario: Scenario,
+    mismatch: &PlantMismatch,
+) -> Result<Bound, MismatchError> {
+    physical_bound(plant, scenario).map_err(|source| MismatchError::Bound {
+        case: mismatch.name,
+        source,
+    })
 }
 
 /// One row from a run's per-leg figures and the limits of the plant it ran on.
@@ -192,11 +200,7 @@ pub fn mismatch_hil_rows(
             emulator_config: Some(path),
         };
         for scenario in Scenario::ALL {
-            let bound =
-                physical_bound(&plant, scenario).map_err(|source| MismatchError::Bound {
-                    case: mismatch.name,
-                    source,
-                })?;
+            let bound = case_bound(&plant, scenario, mismatch)?;
             for controller in controllers {
                 let (record, _) =
                     run_one_with(setup, config_path, scenario, controller, bins, work, &extra)
