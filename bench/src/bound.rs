@@ -16,7 +16,7 @@ pub const BOUND_HORIZON_S: f64 = 30.0;
 const SWITCH_ITERATIONS: usize = 40;
 
 /// The fastest one leg can make its change.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LegBound {
     /// Leg (1-based).
     pub leg: usize,
@@ -123,10 +123,7 @@ pub fn leg_limit(
     if change_mm == 0.0 {
         return Ok(LegBound {
             leg: leg_number,
-            change_mm,
-            time_s: 0.0,
-            switch_s: 0.0,
-            voltage_v: 0.0,
+            ..LegBound::default()
         });
     }
     let leg = LegId::new(1)?;
@@ -178,13 +175,7 @@ pub fn physical_bound(setup: &Setup, scenario: Scenario) -> Result<Bound, BoundE
     let from = setup.leg_lengths(&home)?;
     let to = setup.leg_lengths(&scenario.target(&home))?;
     let duty_accel = setup.config.control.duty_accel;
-    let mut legs = [LegBound {
-        leg: 0,
-        change_mm: 0.0,
-        time_s: 0.0,
-        switch_s: 0.0,
-        voltage_v: 0.0,
-    }; LEGS];
+    let mut legs = [LegBound::default(); LEGS];
     for (i, slot) in legs.iter_mut().enumerate() {
         *slot = leg_limit(&setup.emulator.plant, duty_accel, i + 1, to[i] - from[i])?;
     }

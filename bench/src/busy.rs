@@ -102,12 +102,7 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
     let setup = Setup::load(&args.config)?;
     let bins = locate_binaries(args.bin_dir.as_deref())?;
     let designed = setup.designed()?;
-    let rt = args.rt_priority.to_string();
-    let extra = HilExtra {
-        controller: vec!["--rt-priority".into(), rt.clone()],
-        emulator: vec!["--rt-priority".into(), rt],
-        emulator_config: None,
-    };
+    let extra = HilExtra::realtime(args.rt_priority);
     let work = std::env::temp_dir().join(format!("bench-busy-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
     let workers = match args.tty_workers_priority {

@@ -162,7 +162,6 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     let designed = setup.designed()?;
     let work = std::env::temp_dir().join(format!("bench-dashboard-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
-    let rt = args.rt_priority.to_string();
     let (mut without, mut with, mut diffs) = (Vec::new(), Vec::new(), Vec::new());
     println!(
         "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients at {POLL_HZ} Hz",
@@ -171,11 +170,7 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     for round in 1..=args.rounds {
         let mut pair = [0.0; 2];
         for (k, dashboard) in [false, true].into_iter().enumerate() {
-            let mut extra = HilExtra {
-                controller: vec!["--rt-priority".into(), rt.clone()],
-                emulator: vec!["--rt-priority".into(), rt.clone()],
-                emulator_config: None,
-            };
+            let mut extra = HilExtra::realtime(args.rt_priority);
             let clients = if dashboard {
                 let addr = free_port()?;
                 extra

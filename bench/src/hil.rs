@@ -244,6 +244,18 @@ pub struct HilExtra {
     pub emulator_config: Option<PathBuf>,
 }
 
+impl HilExtra {
+    /// Both binaries asking for SCHED_FIFO at `priority`, the run's config for both.
+    pub fn realtime(priority: u8) -> Self {
+        let rt = vec!["--rt-priority".to_owned(), priority.to_string()];
+        Self {
+            controller: rt.clone(),
+            emulator: rt,
+            emulator_config: None,
+        }
+    }
+}
+
 /// One scenario × controller through the binaries with `extra` arguments (`work` is a
 /// scratch folder): the run's record and what `platform-ctl` printed on stdout (its summary).
 pub fn run_one_with(
