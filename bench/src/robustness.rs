@@ -295,6 +295,7 @@ impl Sample {
         noise.seed = self.noise_seed;
         let link = LinkOptions {
             latency: Duration::from_secs_f64(self.latency_ms * 1e-3),
+            late_wakeups: None,
         };
         (setup, link)
     }

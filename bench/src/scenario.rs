@@ -18,6 +18,8 @@ use platform_ctl::{
     Trajectory, LEGS,
 };
 use platform_model::ActuatorModel;
+use rand::{RngExt as _, SeedableRng as _};
+use rand_xorshift::XorShiftRng;
 use roboclaw_driver::ClientBuilder;
 use thiserror::Error;
 
@@ -478,23 +480,45 @@ impl Setup {
     }
 }
 
-/// How the in-memory link differs from an ideal one, beyond the config's `[link]`.
+/// How the in-memory link and the host differ from ideal ones, beyond the config's `[link]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LinkOptions {
     /// Fixed delay before every reply ([`SimBus::with_latency`]).
     pub latency: Duration,
+    /// Host wake-ups that come late, as a busy or virtualised host's do.
+    pub late_wakeups: Option<LateWakeups>,
+}
+
+/// A share of the loop's sleeps that overrun their deadline by up to a bound: what a host
+/// that is not real-time does to the loop (on this project's 2-core VM, 2-5 % of cycles late
+/// by up to 15-20 ms).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LateWakeups {
+    /// Share of the sleeps that wake late, 0-1.
+    pub share: f64,
+    /// The longest overrun; each late one is drawn uniformly up to it.
+    pub max: Duration,
+    /// Seed of the draws: the same seed wakes the same cycles late by the same amounts.
+    pub seed: u64,
 }
 
 /// The runner's clock in virtual time: reads the bus's [`VirtualTime`], and sleeping moves it.
 #[derive(Debug, Clone)]
 pub struct VirtualClock {
     time: VirtualTime,
+    late: Option<(LateWakeups, XorShiftRng)>,
 }
 
 impl VirtualClock {
-    /// A clock reading (and advancing) `time`.
+    /// A clock reading (and advancing) `time`, waking on time.
     pub fn new(time: VirtualTime) -> Self {
-        Self { time }
+        Self { time, late: None }
+    }
+
+    /// The same clock, waking late as `late` says.
+    pub fn with_late_wakeups(mut self, late: LateWakeups) -> Self {
+        self.late = Some((late, XorShiftRng::seed_from_u64(late.seed)));
+        self
     }
 }
 
@@ -504,7 +528,19 @@ impl Clock for VirtualClock {
     }
 
     fn sleep_until(&mut self, deadline: Duration) {
-        self.time.advance_to(deadline);
+        let overrun = match &mut self.late {
+            Some((late, rng)) => {
+                let late_now = rng.random_bool(late.share.clamp(0.0, 1.0));
+                let by = rng.random_range(0.0..=1.0);
+                if late_now {
+                    late.max.mul_f64(by)
+                } else {
+                    Duration::ZERO
+                }
+            }
+            None => Duration::ZERO,
+        };
+        self.time.advance_to(deadline + overrun);
     }
 }
 
@@ -632,6 +668,9 @@ pub fn run_in_virtual_time_on(
         .build(transport);
     let mut bus = ClientBus::new(client, &setup.config).map_err(RunError::from)?;
     let mut clock = VirtualClock::new(time);
+    if let Some(late) = link_options.late_wakeups {
+        clock = clock.with_late_wakeups(late);
+    }
     let mut telemetry = TelemetryWriter::new(Vec::new())?;
     let never = AtomicBool::new(false);
     let report = run(

@@ -3,7 +3,12 @@
 //! plant actually present, and no leg of either step overshoots by more than 0.3 mm.
 
 use bench::mismatch::{mismatch_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
-use bench::scenario::{ControllerKind, PlantMismatch, Scenario, Setup};
+use std::time::Duration;
+
+use bench::scenario::{
+    run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch,
+    Scenario, ScenarioRun, Setup,
+};
 
 fn setup() -> Setup {
     Setup::load(std::path::Path::new(concat!(
@@ -75,4 +80,61 @@ fn the_mismatched_config_file_gives_the_emulator_the_mismatched_plant() {
             case.name
         );
     }
+}
+
+#[test]
+fn late_cycles_on_a_busy_host_do_not_carry_a_leg_past_its_target() {
+    // 2 % of the loop's wake-ups late by up to 15 ms, as on this project's 2-core VM: a drive
+    // command that stands a late cycle longer must still leave room to brake. Without the
+    // reserve (`late_reserve_ms = 0`) some of these seeds overshoot by 0.4-1.1 mm.
+    let nominal = setup();
+    let controller = nominal.near_limit().expect("near-limit");
+    for case in PlantMismatch::CASES {
+        let plant = nominal.with_mismatch(&case);
+        for scenario in Scenario::ALL {
+            for seed in 0..SEEDS {
+                let late = LateWakeups {
+                    share: 0.02,
+                    max: Duration::from_millis(15),
+                    seed,
+                };
+                let run = run_late(&plant, scenario, &controller, late);
+                for (leg, metrics) in run.report.summary.legs.iter().enumerate() {
+                    let m = metrics.as_ref().expect("every leg moves");
+                    assert!(
+                        m.overshoot <= NEAR_LIMIT_OVERSHOOT_MM,
+                        "{} {scenario} seed {seed} leg {}: overshoot {:.3} mm",
+                        case.name,
+                        leg + 1,
+                        m.overshoot
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Seeds of the late wake-ups per plant and experiment.
+const SEEDS: u64 = 50;
+
+fn run_late(
+    plant: &Setup,
+    scenario: Scenario,
+    controller: &Controller,
+    late: LateWakeups,
+) -> ScenarioRun {
+    let (trajectory, options) = plant.plan(scenario, controller, 2.0).expect("plan");
+    let link = LinkOptions {
+        late_wakeups: Some(late),
+        ..LinkOptions::default()
+    };
+    run_virtual_on_link(
+        plant,
+        scenario,
+        controller.kind(),
+        trajectory.as_ref(),
+        &options,
+        &link,
+    )
+    .expect("run")
 }

@@ -237,6 +237,7 @@ pub fn near_limit_params(config: &Config) -> NearLimitParams {
         duty_accel: config.control.duty_accel,
         latency_s: busiest_link(config).cycle_s,
         period_s: config.control_period_s(),
+        late_reserve_s: config.control.late_reserve_ms * 1e-3,
     }
 }
 

@@ -31,6 +31,8 @@ pub const MAX_SLOW_CYCLES: u32 = 5;
 pub const MOVE_THRESHOLD_MM: f64 = 1.0;
 /// Weight of each cycle's measured latency in the latency the predictions use.
 const LATENCY_WEIGHT: f64 = 0.3;
+/// Per-cycle decay of the largest lateness seen: it fades over about a second.
+const LATE_DECAY: f64 = 0.99;
 /// Integration step of the predictions: the board's ramp tick.
 const PREDICT_STEP_S: f64 = 1e-3;
 /// Longest prediction, s: a full-speed leg stops far sooner.
@@ -61,6 +63,9 @@ pub struct NearLimitParams {
     pub latency_s: f64,
     /// Nominal control period, s.
     pub period_s: f64,
+    /// The least time a drive command is assumed to stand past its period, should the next
+    /// cycle come late, s; the largest lateness the loop has measured lately raises it.
+    pub late_reserve_s: f64,
 }
 
 impl NearLimitParams {
@@ -81,6 +86,11 @@ impl NearLimitParams {
             ("supply_v", self.supply_v, self.supply_v > 0.0),
             ("latency_s", self.latency_s, self.latency_s >= 0.0),
             ("period_s", self.period_s, self.period_s > 0.0),
+            (
+                "late_reserve_s",
+                self.late_reserve_s,
+                self.late_reserve_s >= 0.0,
+            ),
         ] {
             if !(value.is_finite() && ok) {
                 return Err(ControlError::InvalidParameter { name, value });
@@ -236,6 +246,8 @@ pub struct NearLimitController {
     predictor_params: NearLimitParams,
     hold: LegController,
     legs: [LegServo; LEGS],
+    /// Largest recent lateness of a cycle beyond its period, s (decaying).
+    late_s: f64,
 }
 
 impl NearLimitController {
@@ -258,6 +270,7 @@ impl NearLimitController {
                 estimate: Estimate::default(),
                 slow_cycles: 0,
             }; LEGS],
+            late_s: 0.0,
         })
     }
 
@@ -291,6 +304,9 @@ impl NearLimitController {
     ) -> Result<LegCommand, ControlError> {
         let mut command = self.hold.update(setpoint, measured, dt)?;
         let p = self.predictor_params;
+        self.late_s = (dt - p.period_s).max(self.late_s * LATE_DECAY).max(0.0);
+        // How long past its period a drive command may stand if the next cycle is late.
+        let reserve_s = self.late_s.max(p.late_reserve_s);
         let supply = p.supply_v;
         let nominal = Predictor::new(p);
         let full_effective = p.dead_zone.max_effective(supply);
@@ -351,11 +367,30 @@ impl NearLimitController {
                         -BRAKE_SHARE * full,
                     )
                 };
-                if (plan(full) - wanted) * dir >= 0.0 {
+                // The same with the next cycle late by the reserve, then braking with all the
+                // reverse there is: a late cycle must not carry the leg past the target.
+                let late_plan = |u: f64| {
+                    predictor.braked_stop(
+                        predictor.stop_state_after(state, lag, (u, p.period_s + reserve_s)),
+                        dir,
+                        (u, 0.0),
+                        -full,
+                    )
+                };
+                let overshoots = |u: f64| {
+                    (plan(u) - wanted) * dir >= 0.0 || (late_plan(u) - wanted) * dir >= 0.0
+                };
+                if overshoots(full) {
                     // Full drive would overshoot: the last drive period gets the voltage that
-                    // lands the planned brake on the target, so the switch is not a whole
-                    // period early.
-                    switching = Some(solve_increasing(-supply, supply, wanted, plan));
+                    // lands the planned brake on the target (or the late one short of it), so
+                    // the switch is not a whole period early.
+                    let on_time = solve_increasing(-supply, supply, wanted, plan);
+                    let late = solve_increasing(-supply, supply, wanted, late_plan);
+                    switching = Some(if dir > 0.0 {
+                        on_time.min(late)
+                    } else {
+                        on_time.max(late)
+                    });
                     leg.phase = Phase::Brake;
                 }
             }
@@ -517,6 +552,7 @@ mod tests {
             duty_accel: 655_360,
             latency_s: 0.005,
             period_s: DT,
+            late_reserve_s: 0.005,
         }
     }
 

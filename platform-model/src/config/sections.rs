@@ -102,12 +102,23 @@ pub struct ControlConfig {
     /// so the run does not depend on what a board's NVM holds.
     #[serde(default = "ControlConfig::default_duty_accel")]
     pub duty_accel: u32,
+    /// The least lateness of the next cycle the near-limit servo plans a drive command to
+    /// survive, ms: a host that is not real-time wakes the loop late now and then, and a drive
+    /// command stands until the next one lands (docs/model.md "Late cycles").
+    #[serde(default = "ControlConfig::default_late_reserve_ms")]
+    pub late_reserve_ms: f64,
 }
 
 impl ControlConfig {
     /// The fastest duty acceleration the manual documents, [`DEFAULT_DUTY_ACCEL`].
     pub fn default_duty_accel() -> u32 {
         DEFAULT_DUTY_ACCEL
+    }
+
+    /// 5 ms: enough, in virtual time, for 2 % of cycles late by up to 15 ms (this project's
+    /// 2-core VM under its own test suite) to leave every leg within 0.3 mm of overshoot.
+    pub fn default_late_reserve_ms() -> f64 {
+        5.0
     }
 }
 

@@ -209,6 +209,7 @@ impl Config {
             ("control.kd", c.kd),
             ("control.derivative_filter_s", c.derivative_filter_s),
             ("control.integral_limit_v", c.integral_limit_v),
+            ("control.late_reserve_ms", c.late_reserve_ms),
         ] {
             check(key, value, value >= 0.0, ">= 0")?;
         }
