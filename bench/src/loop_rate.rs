@@ -17,7 +17,7 @@ pub use platform_ctl::run::link::{
     busiest_link, transaction_bytes, WireLimit, BITS_PER_BYTE, READ_COMMAND, WRITE_COMMAND,
 };
 use platform_ctl::{BusError, ClientBus, Clock, Config, LegBus, PortsBus, WallClock, LEGS};
-use roboclaw_driver::Client;
+use roboclaw_driver::{Client, SerialTransport};
 use thiserror::Error;
 
 use crate::record::DEFAULT_CONFIG;
@@ -253,6 +253,11 @@ pub struct LoopRateArgs {
     /// normal scheduling. The vendor script always runs with normal scheduling.
     #[arg(long, default_value_t = 0)]
     pub rt_priority: u8,
+    /// Our driver busy-waits this long around each reply's expected last byte instead of
+    /// sleeping, µs (shared link only; 0, the default, always sleeps). It helps only where the
+    /// kernel's tty workers outrank the measuring thread (README, "Real-time scheduling").
+    #[arg(long, default_value_t = 0, value_name = "US")]
+    pub spin_us: u64,
 }
 
 /// The vendor library's cycle script, from the repository root.
@@ -364,11 +369,13 @@ pub fn run_loop_rate(args: &LoopRateArgs) -> anyhow::Result<LoopRateReport> {
     // The same choice as platform-ctl's binary: one sync client on a shared link, the
     // concurrent async bus across several ports.
     let rate = if shared {
+        let port = SerialTransport::open(&first, config.link.baud)
+            .with_context(|| format!("cannot open port {first}"))?
+            .with_spin(Duration::from_micros(args.spin_us));
         let client = Client::builder()
             .timeout(Duration::from_millis(config.link.timeout_ms))
             .retries(config.link.retries)
-            .open(&first, config.link.baud)
-            .with_context(|| format!("cannot open port {first}"))?;
+            .build(port);
         let mut bus = ClientBus::new(client, &config)?;
         measure(&mut bus, &clock, duration, max_failed)?
     } else {

@@ -40,6 +40,7 @@ fn a_second_against_the_emulator_counts_cycles_and_gives_ordered_finite_figures(
         python: "python3".to_owned(),
         vendor_script: PathBuf::from(VENDOR_SCRIPT),
         rt_priority: 0,
+        spin_us: 0,
     })
     .expect("loop-rate runs");
     let r = &report.rate;
@@ -97,6 +98,7 @@ fn beside_the_vendor_library_both_run_the_cycle_and_neither_beats_the_wire() {
         python: "python3".to_owned(),
         vendor_script: PathBuf::from(VENDOR_SCRIPT),
         rt_priority: 0,
+        spin_us: 0,
     })
     .expect("loop-rate runs beside the vendor library");
     let table = report.beside_vendor.expect("the side-by-side table");

@@ -90,6 +90,12 @@ struct Args {
     /// 0 (the default) keeps normal scheduling.
     #[arg(long, default_value_t = 0)]
     rt_priority: u8,
+    /// Busy-wait this long before each reply byte is due and after each reply for the next
+    /// request, µs, instead of sleeping: a UART takes a byte within microseconds, where a
+    /// sleeping emulator wakes tens of µs late on each side of every transaction. Costs CPU
+    /// time in those windows; 0 (the default) always sleeps.
+    #[arg(long, default_value_t = 0, value_name = "US")]
+    spin_us: u64,
 }
 
 /// One pty: its master, its slave kept open, and the path linked to it.
@@ -224,7 +230,12 @@ fn run(args: Args) -> Result<()> {
         .baud
         .map(|b| (b, Duration::from_micros(args.latency_us)));
     let latency_only = Duration::from_micros(args.latency_us);
-    let result = serve(&mut emulator, &mut ptys, delay, latency_only, &stop, &paths);
+    let timing = Timing {
+        baud: delay,
+        latency: latency_only,
+        spin: Duration::from_micros(args.spin_us),
+    };
+    let result = serve(&mut emulator, &mut ptys, &timing, &stop, &paths);
     remove_links(&ptys);
     let flushed = emulator.flush_trace();
     result?;
@@ -240,14 +251,24 @@ fn remove_links(ptys: &[Pty]) {
     }
 }
 
+/// How the I/O loop times the line.
+struct Timing {
+    /// Baud rate and extra reply delay, when bytes take their wire time.
+    baud: Option<(u32, Duration)>,
+    /// Reply delay without `--baud`.
+    latency: Duration,
+    /// Busy-wait window before a due byte and after a reply (`--spin-us`).
+    spin: Duration,
+}
+
 fn serve(
     emulator: &mut Emulator,
     ptys: &mut [Pty],
-    baud: Option<(u32, Duration)>,
-    latency: Duration,
+    timing: &Timing,
     stop: &AtomicBool,
     paths: &[PathBuf],
 ) -> Result<()> {
+    let (baud, latency, spin) = (timing.baud, timing.latency, timing.spin);
     let start = Instant::now();
     let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
     {
@@ -256,15 +277,23 @@ fn serve(
         stdout.flush()?;
     }
     let mut buf = [0u8; 512];
+    // Until when to keep polling without sleeping for the next request.
+    let mut listen_until = start;
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         let next_send = ptys
             .iter()
             .filter_map(|p| p.outgoing.front().map(|&(t, _)| t))
             .min();
-        let wait = next_send.map_or(POLL_PERIOD, |t| {
-            t.saturating_duration_since(now).min(POLL_PERIOD)
-        });
+        let wait = match next_send {
+            // Sleep to the start of the spin window, then poll without sleeping.
+            Some(t) => t
+                .saturating_duration_since(now)
+                .saturating_sub(spin)
+                .min(POLL_PERIOD),
+            None if now < listen_until => Duration::ZERO,
+            None => POLL_PERIOD,
+        };
         let mut fds: Vec<PollFd<'_>> = ptys
             .iter()
             .map(|p| PollFd::new(p.master.as_fd(), PollFlags::POLLIN))
@@ -303,7 +332,11 @@ fn serve(
                     }
                 }
             }
+            let was_sending = !pty.outgoing.is_empty();
             send_due(pty)?;
+            if was_sending && pty.outgoing.is_empty() && !spin.is_zero() {
+                listen_until = Instant::now() + spin;
+            }
         }
         emulator.advance_to(start.elapsed());
         emulator.flush_trace()?;

@@ -238,3 +238,44 @@ fn firmware_flag_sets_the_version_text_and_the_16_bit_status() {
     drop(c);
     assert!(common::terminate(emu));
 }
+
+#[test]
+fn spinning_on_both_sides_keeps_every_reply_behind_its_wire_time() {
+    // `--spin-us` and `SerialTransport::with_spin` only busy-wait instead of sleeping: every
+    // transaction still answers, and none is answered sooner than its bytes take at the baud.
+    const BAUD: u32 = 115_200;
+    let dir = scratch_dir("spin");
+    let config = write_config(&dir, &[]);
+    let link = dir.join("tty");
+    let emu = spawn_on(
+        &config,
+        &link,
+        &["--baud", &BAUD.to_string(), "--spin-us", "300"],
+    );
+    let port = open(&link).with_spin(Duration::from_micros(200));
+    let mut client = ClientBuilder::new()
+        .timeout(Duration::from_millis(20))
+        .retries(0)
+        .build(port);
+    for _ in 0..50 {
+        let start = Instant::now();
+        client.read_encoders(0x80).expect("cmd 78 answers");
+        // 2 bytes out, 8 data and 2 CRC back.
+        let read_wire = plant_emulator::wire_time(12, BAUD);
+        assert!(
+            start.elapsed() >= read_wire,
+            "encoders after {:?}",
+            start.elapsed()
+        );
+        let start = Instant::now();
+        client.duty_m1m2(0x80, 0, 0).expect("cmd 34 acks");
+        let write_wire = plant_emulator::wire_time(9, BAUD);
+        assert!(
+            start.elapsed() >= write_wire,
+            "ack after {:?}",
+            start.elapsed()
+        );
+    }
+    assert_eq!(client.stats().retries, 0);
+    assert!(common::terminate(emu));
+}

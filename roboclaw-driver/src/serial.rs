@@ -2,6 +2,7 @@
 
 use core::time::Duration;
 use std::io::{self, Read, Write};
+use std::time::Instant;
 
 use serialport::{ClearBuffer, DataBits, FlowControl, Parity, SerialPort, StopBits};
 
@@ -10,6 +11,12 @@ use crate::transport::{classify_io, Transport, TransportError};
 /// A serial port (USB CDC-ACM, UART or pty) as a [`Transport`].
 pub struct SerialTransport {
     port: Box<dyn SerialPort>,
+    /// Wire time of one 8N1 byte at the port's baud rate.
+    byte_time: Duration,
+    /// When the last byte written will have left, as far as the baud rate says.
+    line_free_at: Instant,
+    /// Busy-wait window around a reply's expected last byte (0: always sleep).
+    spin: Duration,
 }
 
 impl core::fmt::Debug for SerialTransport {
@@ -30,25 +37,38 @@ impl SerialTransport {
             .flow_control(FlowControl::None)
             .open()
             .map_err(|e| TransportError::Io(io::Error::from(e)))?;
-        Ok(SerialTransport { port })
+        Ok(Self::from_port(port))
     }
 
     /// Wraps a port opened elsewhere.
     pub fn from_port(port: Box<dyn SerialPort>) -> Self {
-        SerialTransport { port }
-    }
-}
-
-impl Transport for SerialTransport {
-    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.port.write_all(bytes).map_err(classify_io)?;
-        self.port.flush().map_err(classify_io)
-    }
-
-    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
-        if buf.is_empty() {
-            return Ok(0);
+        // 10 bits a byte (8N1); a port that cannot say its rate is taken as instant.
+        let byte_time = port
+            .baud_rate()
+            .ok()
+            .filter(|&b| b > 0)
+            .map_or(Duration::ZERO, |b| {
+                Duration::from_secs_f64(10.0 / f64::from(b))
+            });
+        SerialTransport {
+            port,
+            byte_time,
+            line_free_at: Instant::now(),
+            spin: Duration::ZERO,
         }
+    }
+
+    /// The same port, busy-waiting for the last `spin` before a reply's last byte is due
+    /// (and as long after) instead of sleeping: a sleeping reader wakes tens of µs after the
+    /// byte on a busy or virtualised host, every transaction. The rest of a wait still sleeps,
+    /// so it costs about twice `spin` of CPU time per transaction.
+    pub fn with_spin(mut self, spin: Duration) -> Self {
+        self.spin = spin;
+        self
+    }
+
+    /// One read that waits at most `timeout`; `Ok(0)` when nothing came.
+    fn read_within(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
         self.port
             .set_timeout(timeout)
             .map_err(|e| classify_io(io::Error::from(e)))?;
@@ -61,6 +81,48 @@ impl Transport for SerialTransport {
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => Err(classify_io(e)),
             };
+        }
+    }
+}
+
+impl Transport for SerialTransport {
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.port.write_all(bytes).map_err(classify_io)?;
+        self.port.flush().map_err(classify_io)?;
+        let now = Instant::now();
+        self.line_free_at = self.line_free_at.max(now) + self.byte_time * bytes.len() as u32;
+        Ok(())
+    }
+
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
+        if buf.is_empty() {
+            return Ok(0);
+        }
+        if self.spin.is_zero() {
+            return self.read_within(buf, timeout);
+        }
+        let start = Instant::now();
+        let deadline = start + timeout;
+        // The earliest the last wanted byte can land: after what was written has left and
+        // the wanted bytes have come back, one byte time each.
+        let due = self.line_free_at.max(start) + self.byte_time * buf.len() as u32;
+        let spin_from = due.checked_sub(self.spin).unwrap_or(start).min(deadline);
+        if spin_from > start {
+            let n = self.read_within(buf, spin_from - start)?;
+            if n > 0 {
+                return Ok(n);
+            }
+        }
+        let spin_until = (due + self.spin).min(deadline);
+        loop {
+            let n = self.read_within(buf, Duration::ZERO)?;
+            let now = Instant::now();
+            if n > 0 || now >= deadline {
+                return Ok(n);
+            }
+            if now >= spin_until {
+                return self.read_within(buf, deadline - now);
+            }
         }
     }
 
