@@ -50,6 +50,17 @@ pub struct BusyHostArgs {
     /// reader) run at during the runs, put back afterwards (0: leave them time-shared).
     #[arg(long, default_value_t = DEFAULT_PRIORITY - 1)]
     pub tty_workers_priority: u8,
+    /// The emulator busy-waits this long around each byte it sends (`plant-emulator
+    /// --spin-us`), µs: the turnaround a UART would give, with a core to spare for it.
+    #[arg(long, default_value_t = 0, value_name = "US")]
+    pub emulator_spin_us: u64,
+    /// One pty per controller, polled concurrently, as three USB RoboClaws are wired
+    /// (default: the config's one shared link).
+    #[arg(long)]
+    pub port_per_controller: bool,
+    /// Pairs of calm and loaded runs; the verdict is on the median loaded run.
+    #[arg(long, default_value_t = 1)]
+    pub rounds: usize,
 }
 
 /// Threads spinning until dropped.
@@ -96,13 +107,19 @@ struct BusyRun {
     pose: Option<StepMetrics>,
 }
 
-/// Runs the calm and the loaded run, prints both, and says whether the loaded one met
-/// [`MAX_MISSED_DEADLINES`] and [`MAX_SETTLING_S`].
+/// Runs the calm and the loaded run `rounds` times, prints each, and says whether the median
+/// loaded run met [`MAX_MISSED_DEADLINES`] and [`MAX_SETTLING_S`] (and every one settled).
 pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
     let setup = Setup::load(&args.config)?;
     let bins = locate_binaries(args.bin_dir.as_deref())?;
     let designed = setup.designed()?;
-    let extra = HilExtra::realtime(args.rt_priority);
+    let mut extra = HilExtra::realtime(args.rt_priority);
+    extra.port_per_controller = args.port_per_controller;
+    if args.emulator_spin_us > 0 {
+        extra
+            .emulator
+            .extend(["--spin-us".to_owned(), args.emulator_spin_us.to_string()]);
+    }
     let work = std::env::temp_dir().join(format!("bench-busy-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
     let workers = match args.tty_workers_priority {
@@ -110,7 +127,8 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
         p => Some(RaisedTtyWorkers::raise(p).context("raising the kernel's tty workers")?),
     };
     let mut runs = Vec::new();
-    for hogs in [0, args.hogs] {
+    let rounds = args.rounds.max(1);
+    for hogs in std::iter::repeat_n([0, args.hogs], rounds).flatten() {
         let load = Hogs::start(hogs);
         let result = run_one_with(
             &setup,
@@ -162,13 +180,21 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
             r.scheduling
         );
     }
-    let loaded = runs.last().context("no run")?;
-    let met = loaded.counts.missed_deadlines <= MAX_MISSED_DEADLINES
-        && settling(loaded).is_some_and(|s| s <= MAX_SETTLING_S);
+    let meets = |r: &BusyRun| {
+        r.counts.missed_deadlines <= MAX_MISSED_DEADLINES
+            && settling(r).is_some_and(|s| s <= MAX_SETTLING_S)
+    };
+    let mut loaded: Vec<&BusyRun> = runs.iter().skip(1).step_by(2).collect();
+    loaded.sort_by_key(|r| r.counts.missed_deadlines);
+    let median = loaded.get(loaded.len() / 2).context("no loaded run")?;
+    let met = meets(median) && loaded.iter().all(|r| settling(r).is_some());
     println!(
-        "with {} hogs: at most {MAX_MISSED_DEADLINES} missed deadlines and settling within \
-         {MAX_SETTLING_S} s: {}",
-        loaded.hogs,
+        "with {} hogs: {} of {} runs with at most {MAX_MISSED_DEADLINES} missed deadlines and \
+         settling within {MAX_SETTLING_S} s; the median run ({} missed): {}",
+        args.hogs,
+        loaded.iter().filter(|r| meets(r)).count(),
+        loaded.len(),
+        median.counts.missed_deadlines,
         if met { "met" } else { "NOT met" }
     );
     Ok(met)

@@ -173,15 +173,19 @@ pub fn config_with_gains(config: &Config, controller: &Controller) -> Result<Str
 fn start_emulator(
     bins: &HilBinaries,
     config: &Path,
-    link: &Path,
+    link: &Link,
     extra: &[String],
 ) -> Result<EmulatorProcess, HilError> {
     let baud = HIL_BAUD.to_string();
+    let (flag, paths) = match link {
+        Link::Shared(_) => ("--link", link.arg()),
+        Link::PerController(_) => ("--links", link.arg()),
+    };
     let mut args: Vec<&OsStr> = vec![
         "--config".as_ref(),
         config.as_os_str(),
-        "--link".as_ref(),
-        link.as_os_str(),
+        flag.as_ref(),
+        paths.as_ref(),
         "--baud".as_ref(),
         baud.as_ref(),
     ];
@@ -242,6 +246,45 @@ pub struct HilExtra {
     pub emulator: Vec<String>,
     /// The config the emulator reads instead of the run's (a plant unlike the model).
     pub emulator_config: Option<PathBuf>,
+    /// One pty per controller (as USB RoboClaws each enumerate as their own port) instead of
+    /// one shared link; platform-ctl then polls them concurrently.
+    pub port_per_controller: bool,
+}
+
+/// The pty or ptys of a run.
+enum Link {
+    /// One link every controller answers on.
+    Shared(PathBuf),
+    /// One link per controller, in config order.
+    PerController(Vec<PathBuf>),
+}
+
+impl Link {
+    /// The links in `work` for `controllers` controllers.
+    fn new(work: &Path, per_controller: bool, controllers: usize) -> Self {
+        if per_controller {
+            Self::PerController(
+                (0..controllers)
+                    .map(|i| work.join(format!("roboclaw{i}")))
+                    .collect(),
+            )
+        } else {
+            Self::Shared(work.join("roboclaw"))
+        }
+    }
+
+    /// The path or comma-separated paths, as both binaries take them.
+    fn arg(&self) -> std::ffi::OsString {
+        match self {
+            Self::Shared(path) => path.clone().into_os_string(),
+            Self::PerController(paths) => paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+                .into(),
+        }
+    }
 }
 
 impl HilExtra {
@@ -252,6 +295,7 @@ impl HilExtra {
             controller: rt.clone(),
             emulator: rt,
             emulator_config: None,
+            port_per_controller: false,
         }
     }
 }
@@ -268,7 +312,11 @@ pub fn run_one_with(
     extra: &HilExtra,
 ) -> Result<(RunRecord, String), HilError> {
     let name = format!("{scenario}_{}", controller.kind());
-    let link = work.join("roboclaw");
+    let link = Link::new(
+        work,
+        extra.port_per_controller,
+        setup.config.controllers.len(),
+    );
     let telemetry = work.join(format!("{name}.csv"));
     let (trajectory, _) = setup.plan(scenario, controller, DURATION_S)?;
     let (config, gains) = match controller {
@@ -286,7 +334,7 @@ pub fn run_one_with(
         .arg("--config")
         .arg(&config)
         .arg("--port")
-        .arg(&link)
+        .arg(link.arg())
         .arg("--duration")
         .arg(DURATION_S.to_string())
         .arg("--telemetry")
@@ -367,6 +415,7 @@ pub fn run_hil(
                 controller: Vec::new(),
                 emulator: vec!["--rt-priority".into(), RT_PRIORITY.to_string()],
                 emulator_config: None,
+                ..HilExtra::default()
             };
             match run_one_with(
                 setup,

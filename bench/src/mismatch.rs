@@ -198,6 +198,7 @@ pub fn mismatch_hil_rows(
             controller: Vec::new(),
             emulator: vec!["--rt-priority".into(), RT_PRIORITY.to_string()],
             emulator_config: Some(path),
+            ..HilExtra::default()
         };
         for scenario in Scenario::ALL {
             let bound = case_bound(&plant, scenario, mismatch)?;
