@@ -25,8 +25,8 @@ use crate::report::html::{escape, Figure};
 use crate::report::plots::{self, Chart, PlotError, Series};
 use crate::report::INDEX_HTML;
 use crate::scenario::{
-    run_virtual_on_link, Controller, ControllerKind, LinkOptions, PlantMismatch, Scenario,
-    ScenarioError, ScenarioErrorKind, Setup, DURATION_S,
+    run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch,
+    Scenario, ScenarioError, ScenarioErrorKind, Setup, DURATION_S,
 };
 
 /// Default number of sampled plants.
@@ -167,6 +167,10 @@ pub struct Ranges {
     pub latency_ms: Range,
     /// Standard deviation of the encoder noise on the measured stroke, mm.
     pub noise_std_mm: Range,
+    /// Share of the loop's wake-ups that come late (a host that is not real-time).
+    pub late_share: Range,
+    /// The longest a late wake-up overruns, ms (each drawn uniformly up to it).
+    pub late_max_ms: Range,
 }
 
 impl Ranges {
@@ -180,6 +184,8 @@ impl Ranges {
         duty_accel: Range::new(0.5, 1.0),
         latency_ms: Range::new(0.0, 2.0),
         noise_std_mm: Range::new(0.0, 0.005),
+        late_share: Range::new(0.0, 0.03),
+        late_max_ms: Range::new(0.0, 20.0),
     };
 
     /// One line per quantity, for the report.
@@ -204,6 +210,8 @@ impl Ranges {
             ),
             f("reply latency", &self.latency_ms, " ms"),
             f("encoder noise std", &self.noise_std_mm, " mm"),
+            f("share of late wake-ups", &self.late_share, ""),
+            f("longest late wake-up", &self.late_max_ms, " ms"),
         ]
     }
 }
@@ -233,6 +241,12 @@ pub struct Sample {
     pub noise_std_mm: f64,
     /// Seed of the encoder noise.
     pub noise_seed: u64,
+    /// Share of late wake-ups.
+    pub late_share: f64,
+    /// Longest late wake-up, ms.
+    pub late_max_ms: f64,
+    /// Seed of the late wake-ups.
+    pub late_seed: u64,
 }
 
 /// Sample `index` of the study seeded with `seed`: a pure function of the two, so a sample
@@ -253,6 +267,10 @@ pub fn draw(ranges: &Ranges, seed: u64, index: usize) -> Sample {
         latency_ms: ranges.latency_ms.draw(&mut rng),
         noise_std_mm: ranges.noise_std_mm.draw(&mut rng),
         noise_seed: rng.random(),
+        // Drawn last, so the other quantities of a seed are what they were before these.
+        late_share: ranges.late_share.draw(&mut rng),
+        late_max_ms: ranges.late_max_ms.draw(&mut rng),
+        late_seed: rng.random(),
     }
 }
 
@@ -268,6 +286,8 @@ impl Sample {
             && ranges.duty_accel.contains(self.duty_accel_factor)
             && ranges.latency_ms.contains(self.latency_ms)
             && ranges.noise_std_mm.contains(self.noise_std_mm)
+            && ranges.late_share.contains(self.late_share)
+            && ranges.late_max_ms.contains(self.late_max_ms)
     }
 
     /// The duty acceleration set on the boards, counts/s.
@@ -295,7 +315,11 @@ impl Sample {
         noise.seed = self.noise_seed;
         let link = LinkOptions {
             latency: Duration::from_secs_f64(self.latency_ms * 1e-3),
-            late_wakeups: None,
+            late_wakeups: Some(LateWakeups {
+                share: self.late_share,
+                max: Duration::from_secs_f64(self.late_max_ms * 1e-3),
+                seed: self.late_seed,
+            }),
         };
         (setup, link)
     }
