@@ -22,7 +22,7 @@ fn paper_dz_scenario(c: &mut Criterion) {
             b.iter(|| {
                 let run = run_virtual(&setup, Scenario::Dz, &controller, DURATION_S)
                     .expect("scenario runs");
-                black_box(run.report.counters.cycles)
+                black_box(run.report.end.counters.cycles)
             })
         });
     }

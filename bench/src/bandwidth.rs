@@ -460,7 +460,7 @@ pub fn measure_point(
         .plan_trajectory(Box::new(sine), controller.choice, spec.run_s())
         .map_err(run_err)?;
     let run = run_in_virtual_time(setup, trajectory.as_ref(), &options).map_err(run_err)?;
-    if let platform_ctl::Outcome::Stopped(reason) = &run.report.outcome {
+    if let platform_ctl::Outcome::Stopped(reason) = &run.report.end.outcome {
         return Err(BandwidthError::Stopped {
             axis,
             controller: name,

@@ -237,7 +237,7 @@ pub fn follow_stream(
         &mut platform_ctl::run::NoObserver,
         || {},
     )?;
-    if let platform_ctl::Outcome::Stopped(reason) = &report.outcome {
+    if let platform_ctl::Outcome::Stopped(reason) = &report.end.outcome {
         bail!("follow of the {} stream stopped: {reason}", timing.name());
     }
     let telemetry_csv = telemetry.into_inner()?;

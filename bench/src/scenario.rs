@@ -608,7 +608,7 @@ pub fn run_virtual_on_link(
     link_options: &LinkOptions,
 ) -> Result<ScenarioRun, ScenarioError> {
     let run = run_in_virtual_time_on(setup, trajectory, options, link_options)?;
-    if let platform_ctl::Outcome::Stopped(reason) = &run.report.outcome {
+    if let platform_ctl::Outcome::Stopped(reason) = &run.report.end.outcome {
         return Err(ScenarioError::Stopped {
             scenario,
             controller,

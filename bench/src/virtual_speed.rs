@@ -88,8 +88,8 @@ pub fn measure(
             for _ in 0..repeats {
                 let run = run_virtual(setup, scenario, controller, duration_s)
                     .with_context(|| format!("{scenario}/{}", controller.kind()))?;
-                cycles = run.report.counters.cycles;
-                virtual_s = run.report.counters.elapsed_s;
+                cycles = run.report.end.counters.cycles;
+                virtual_s = run.report.end.counters.elapsed_s;
                 wall = wall.min(run.wall);
                 walls.push(run.wall);
             }

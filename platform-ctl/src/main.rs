@@ -248,7 +248,7 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
-    view.finish(&report.outcome, &args.dashboard, &stop)?;
+    view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_code(&report))
 }
 
@@ -367,9 +367,9 @@ fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
 /// The exit status of a run that started, saying on stderr why it is not 0.
 fn exit_code(report: &platform_ctl::RunReport) -> ExitCode {
     exit_status(
-        &report.outcome,
-        report.flush_failure.as_ref(),
-        report.stop_failure.as_ref(),
+        &report.end.outcome,
+        report.end.flush_failure.as_ref(),
+        report.end.stop_failure.as_ref(),
     )
 }
 
@@ -532,7 +532,7 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
-    view.finish(&report.outcome, &args.dashboard, &stop)?;
+    view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     // A UDP receiver ends within its poll; one blocked on standard input ends with the process.
     if !args.stdin {
         match receiver.join() {
@@ -542,9 +542,9 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
         }
     }
     Ok(exit_status(
-        &report.outcome,
-        report.flush_failure.as_ref(),
-        report.stop_failure.as_ref(),
+        &report.end.outcome,
+        report.end.flush_failure.as_ref(),
+        report.end.stop_failure.as_ref(),
     ))
 }
 
@@ -592,7 +592,7 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     );
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
-    view.finish(&report.move_home.outcome, &args.dashboard, &stop)?;
+    view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_code(&report.move_home))
 }
 

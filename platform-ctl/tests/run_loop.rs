@@ -259,13 +259,17 @@ fn started(ran: &Ran) -> &platform_ctl::RunReport {
 /// The run's report, which must have completed its duration.
 fn completed(ran: &Ran) -> &platform_ctl::RunReport {
     let report = started(ran);
-    assert!(report.outcome.is_completed(), "{:?}", report.outcome);
+    assert!(
+        report.end.outcome.is_completed(),
+        "{:?}",
+        report.end.outcome
+    );
     report
 }
 
 /// Why the run stopped, which it must have.
 fn stop_reason(ran: &Ran) -> &StopReason {
-    match &started(ran).outcome {
+    match &started(ran).end.outcome {
         Outcome::Stopped(reason) => reason,
         other => panic!("expected a stop, got {other:?}"),
     }
@@ -277,7 +281,7 @@ fn step_of_50_mm_in_z_settles_within_2_percent_with_a_row_per_cycle() {
     let mut bus = FakeBus::at_home(&config);
     let ran = run_step(&mut bus, &config, 50.0, &options(&config, 4.0));
     let report = completed(&ran);
-    assert_eq!(report.counters.cycles, 400);
+    assert_eq!(report.end.counters.cycles, 400);
     assert_eq!(ran.rows.len(), 400);
     for (k, row) in ran.rows.iter().enumerate() {
         assert_eq!(row.cycle, k as u64);
@@ -310,13 +314,13 @@ fn a_streak_of_failed_cycles_stops_the_run_and_writes_zeros() {
     let StopReason::FailedCycles { count, last } = stop_reason(&ran) else {
         panic!(
             "expected a failed-cycle stop, got {:?}",
-            started(&ran).outcome
+            started(&ran).end.outcome
         );
     };
     assert_eq!(*count, config.safety.max_failed_cycles);
     assert_eq!(last.address(), Some(0x80));
     let report = started(&ran);
-    assert_eq!(report.counters.failed_cycles, 3);
+    assert_eq!(report.end.counters.failed_cycles, 3);
     assert_eq!(
         ran.rows.len(),
         13,
@@ -335,7 +339,7 @@ fn an_isolated_failed_cycle_is_weather_not_a_stop() {
     bus.fail_reads = vec![5..6, 20..22];
     let ran = run_step(&mut bus, &config, 10.0, &options(&config, 0.5));
     let report = completed(&ran);
-    assert_eq!(report.counters.failed_cycles, 3);
+    assert_eq!(report.end.counters.failed_cycles, 3);
     assert_eq!(ran.rows.iter().filter(|r| r.failed).count(), 3);
     assert_eq!(ran.rows.len(), 50);
 }
@@ -417,7 +421,10 @@ fn a_leg_measured_outside_its_stroke_stops_the_run() {
     bus.count_offset = [(-5.0 / config.actuator.mm_per_count) as i64; LEGS];
     let ran = run_step(&mut bus, &config, 0.0, &homed(options(&config, 1.0)));
     let StopReason::MeasurementOutOfStroke { source, .. } = stop_reason(&ran) else {
-        panic!("expected a stroke stop, got {:?}", started(&ran).outcome);
+        panic!(
+            "expected a stroke stop, got {:?}",
+            started(&ran).end.outcome
+        );
     };
     assert!(source.to_string().contains("leg 1"), "{source}");
     assert_eq!(ran.rows.len(), 1);
@@ -439,8 +446,15 @@ fn a_loop_that_overruns_every_period_but_keeps_over_half_its_rate_completes() {
     // serial timeout (commands 20 ms apart), and the law is handed the time that passed.
     let (ran, _) = run_with_reads_of(15);
     let report = completed(&ran);
-    assert_eq!(report.counters.missed_deadlines, report.counters.cycles);
-    assert!(report.counters.cycles >= 99, "{}", report.counters.cycles);
+    assert_eq!(
+        report.end.counters.missed_deadlines,
+        report.end.counters.cycles
+    );
+    assert!(
+        report.end.counters.cycles >= 99,
+        "{}",
+        report.end.counters.cycles
+    );
 }
 
 #[test]
@@ -448,11 +462,14 @@ fn a_streak_of_cycles_longer_than_two_periods_stops_the_run() {
     let config = config();
     let (ran, bus) = run_with_reads_of(25);
     let StopReason::MissedDeadlines { count } = stop_reason(&ran) else {
-        panic!("expected a deadline stop, got {:?}", started(&ran).outcome);
+        panic!(
+            "expected a deadline stop, got {:?}",
+            started(&ran).end.outcome
+        );
     };
     assert_eq!(*count, config.safety.max_missed_deadlines);
     let report = started(&ran);
-    assert_eq!(report.counters.missed_deadlines, 10);
+    assert_eq!(report.end.counters.missed_deadlines, 10);
     assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
 }
 
@@ -470,7 +487,7 @@ fn run_with_a_stall(stall: Duration) -> Ran {
 fn a_late_cycle_far_inside_the_serial_timeout_is_counted_not_a_stop() {
     // 60 ms late: six periods, but far from the 300 ms the controllers wait for a command.
     let ran = run_with_a_stall(Duration::from_millis(60));
-    assert_eq!(completed(&ran).counters.missed_deadlines, 1);
+    assert_eq!(completed(&ran).end.counters.missed_deadlines, 1);
 }
 
 #[test]
@@ -510,7 +527,7 @@ fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
         .stroke_mm
         .iter()
         .all(|s| (s - home_stroke(&config)).abs() < 1.0));
-    assert!(report.move_home.outcome.is_completed());
+    assert!(report.move_home.end.outcome.is_completed());
     let (counts, _) = bus.set_counts_calls[0];
     let cal = config.calibration();
     for c in counts {
@@ -519,7 +536,7 @@ fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
     }
     assert!(report.retracted_pose.z < config.geometry.home_height_mm);
     let rows = read_all(Cursor::new(telemetry.into_inner().unwrap())).unwrap();
-    assert_eq!(rows.len() as u64, report.move_home.counters.cycles);
+    assert_eq!(rows.len() as u64, report.move_home.end.counters.cycles);
 }
 
 #[test]
@@ -551,9 +568,9 @@ fn one_slow_cycle_costs_one_missed_deadline_not_a_stop() {
     bus.slow_read = Some((30, Duration::from_millis(65)));
     let ran = run_step(&mut bus, &config, 10.0, &options(&config, 1.0));
     let report = completed(&ran);
-    assert_eq!(report.counters.missed_deadlines, 1);
+    assert_eq!(report.end.counters.missed_deadlines, 1);
     // The slots the slow cycle overran are skipped, not run late.
-    assert_eq!(report.counters.cycles, 100 - 6);
+    assert_eq!(report.end.counters.cycles, 100 - 6);
     let gap = ran.rows[31].time_s - ran.rows[30].time_s;
     assert!(
         (gap - 0.07).abs() < 1e-9,

@@ -70,14 +70,14 @@ fn heave_run() -> (Vec<u8>, platform_ctl::RunReport) {
 #[test]
 fn heave_step_in_virtual_time_reaches_the_target_and_repeats_bit_for_bit() {
     let (bytes, report) = heave_run();
-    assert!(report.outcome.is_completed(), "{report}");
+    assert!(report.end.outcome.is_completed(), "{report}");
     let rows = read_all(bytes.as_slice()).unwrap();
-    assert_eq!(rows.len() as u64, report.counters.cycles);
+    assert_eq!(rows.len() as u64, report.end.counters.cycles);
     assert_eq!(
-        report.counters.cycles, 300,
+        report.end.counters.cycles, 300,
         "100 Hz for 3 s of virtual time"
     );
-    assert_eq!(report.counters.missed_deadlines, 0);
+    assert_eq!(report.end.counters.missed_deadlines, 0);
     let last = rows.last().unwrap();
     for i in 0..6 {
         let step = last.setpoint_mm[i] - rows[0].measured_mm[i];

@@ -26,13 +26,13 @@ use crate::config::Config;
 use crate::control::LegSetpoint;
 use crate::plan::MAX_RUN_S;
 use crate::pose::{PerLeg, LEGS};
-use crate::run::bus::{BoardSetup, BusError, LegBus};
+use crate::run::bus::LegBus;
 use crate::run::clock::Clock;
 use crate::run::safety::StopReason;
 use crate::run::telemetry::{TelemetryError, TelemetryRow, TelemetryWriter};
 use crate::run::CycleObserver;
-use crate::run::{run_source, RunError, RunOptions, SetpointSource};
-use crate::run::{write_closing, write_opening, Outcome, RunCounters};
+use crate::run::{run_source, LoopEnd, RunError, RunOptions, SetpointSource};
+use crate::run::{write_closing, write_opening};
 
 /// Header of the target log: the follower's target at every cycle.
 pub const TARGET_LOG_HEADER: &str = "t_s,state,target_x_mm,target_y_mm,target_z_mm,\
@@ -77,27 +77,19 @@ impl Tracking {
 /// The result of a follow run that started.
 #[derive(Debug)]
 pub struct FollowReport {
-    /// Completed (the duration ran) or stopped, and why.
-    pub outcome: Outcome,
-    /// What start-up found on each controller and set.
-    pub boards: Vec<BoardSetup>,
-    /// Cycle counters.
-    pub counters: RunCounters,
+    /// How the loop ended (completed: the duration ran).
+    pub end: LoopEnd,
     /// The stream's counters, rate and jitter.
     pub stream: StreamStats,
     /// The follower's counters.
     pub follower: FollowCounters,
     /// Leg tracking over the rows kept (`None` for a run without a duration).
     pub tracking: Option<Tracking>,
-    /// Set when the final duty-0 command itself failed.
-    pub stop_failure: Option<BusError>,
-    /// Set when the final telemetry flush failed.
-    pub flush_failure: Option<TelemetryError>,
 }
 
 impl fmt::Display for FollowReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write_opening(f, "follow", &self.outcome, &self.boards)?;
+        write_opening(f, "follow", &self.end)?;
         let s = &self.stream;
         write!(
             f,
@@ -132,12 +124,7 @@ impl fmt::Display for FollowReport {
                 t.rms_mm, t.max_mm, peak
             )?;
         }
-        write_closing(
-            f,
-            &self.counters,
-            self.stop_failure.as_ref(),
-            self.flush_failure.as_ref(),
-        )
+        write_closing(f, &self.end)
     }
 }
 
@@ -258,41 +245,43 @@ where
         observer,
         started,
     )?;
-    let mut flush_failure = ran.flush_failure;
+    let mut end = ran.end;
     if let Some(log) = source.log.as_mut() {
         if let Err(e) = log.flush() {
             tracing::error!(error = %e, "flushing the target log failed");
-            flush_failure.get_or_insert(TelemetryError::Io(e));
+            end.flush_failure.get_or_insert(TelemetryError::Io(e));
         }
     }
     stream.shut_down();
     Ok(FollowReport {
-        outcome: ran.outcome,
-        boards: ran.boards,
-        counters: ran.counters,
+        end,
         stream: stream.stats(),
         follower: source.follower.counters(),
         tracking: Tracking::of(&ran.history),
-        stop_failure: ran.stop_failure,
-        flush_failure,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run::bus::BoardSetup;
+    use crate::run::{Outcome, RunCounters};
 
     #[test]
     fn the_printed_stream_line_reads_back_as_it_was() {
         let report = FollowReport {
-            outcome: Outcome::Completed,
-            boards: vec![BoardSetup::new(
-                0x80,
-                "USB Roboclaw 2x15a v4.1.34".to_owned(),
-                (32768, 32768),
-                655360,
-            )],
-            counters: RunCounters::default(),
+            end: LoopEnd {
+                outcome: Outcome::Completed,
+                boards: vec![BoardSetup::new(
+                    0x80,
+                    "USB Roboclaw 2x15a v4.1.34".to_owned(),
+                    (32768, 32768),
+                    655360,
+                )],
+                counters: RunCounters::default(),
+                stop_failure: None,
+                flush_failure: None,
+            },
             stream: StreamStats {
                 received: 120,
                 accepted: 100,
@@ -304,8 +293,6 @@ mod tests {
             },
             follower: FollowCounters::default(),
             tracking: None,
-            stop_failure: None,
-            flush_failure: None,
         };
         let text = report.to_string();
         assert_eq!(

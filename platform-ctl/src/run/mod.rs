@@ -21,6 +21,6 @@ pub use options::{RunError, RunErrorKind, RunOptions};
 pub(crate) use report::{write_closing, write_opening};
 pub use report::{MissingFigure, Outcome, PrintedCounters, RunCounters, RunReport};
 pub use runner::{
-    leg_controller, run, run_observed, run_source, LoopResult, PlatformModel, SetpointSource,
-    TrajectorySource, ESTIMATE_MAX_ITERATIONS, ESTIMATE_TOLERANCE_MM,
+    leg_controller, run, run_observed, run_source, LoopEnd, LoopResult, PlatformModel,
+    SetpointSource, TrajectorySource, ESTIMATE_MAX_ITERATIONS, ESTIMATE_TOLERANCE_MM,
 };

@@ -5,11 +5,10 @@ use std::fmt;
 
 use thiserror::Error;
 
-use crate::run::bus::{BoardSetup, BusError};
 use crate::run::metrics::StepMetrics;
+use crate::run::runner::LoopEnd;
 use crate::run::safety::StopReason;
 use crate::run::summary::{Figures, Summary, AXIS_NAMES};
-use crate::run::telemetry::TelemetryError;
 
 /// How a run ended.
 #[derive(Debug)]
@@ -71,23 +70,15 @@ impl RunCounters {
 /// The result of a run that started.
 #[derive(Debug)]
 pub struct RunReport {
-    /// Completed or stopped, and why.
-    pub outcome: Outcome,
-    /// What start-up found on each controller and set.
-    pub boards: Vec<BoardSetup>,
-    /// Cycle counters.
-    pub counters: RunCounters,
+    /// How the loop ended.
+    pub end: LoopEnd,
     /// Step-response summary per leg and for the moved pose axis.
     pub summary: Summary,
-    /// Set when the final duty-0 command itself failed (the serial timeout still stops them).
-    pub stop_failure: Option<BusError>,
-    /// Set when the final telemetry flush failed.
-    pub flush_failure: Option<TelemetryError>,
 }
 
 impl fmt::Display for RunReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write_opening(f, "run", &self.outcome, &self.boards)?;
+        write_opening(f, "run", &self.end)?;
         for (i, leg) in self.summary.legs.iter().enumerate() {
             writeln!(
                 f,
@@ -118,35 +109,25 @@ impl fmt::Display for RunReport {
                 AXIS_NAMES[axis.axis],
                 Figures(&shown, unit)
             )?;
-        } else if self.counters.cycles > 0 {
+        } else if self.end.counters.cycles > 0 {
             writeln!(
                 f,
                 "pose: no figures (no cycle gave a pose estimate: refused in {} of {} cycles)",
-                self.counters.pose_estimate_failures, self.counters.cycles
+                self.end.counters.pose_estimate_failures, self.end.counters.cycles
             )?;
         }
-        write_closing(
-            f,
-            &self.counters,
-            self.stop_failure.as_ref(),
-            self.flush_failure.as_ref(),
-        )
+        write_closing(f, &self.end)
     }
 }
 
 /// The opening lines of a printed report (shared by `run` and `follow`): how `what` ended and
 /// what start-up found on each controller.
-pub(crate) fn write_opening(
-    f: &mut fmt::Formatter<'_>,
-    what: &str,
-    outcome: &Outcome,
-    boards: &[BoardSetup],
-) -> fmt::Result {
-    match outcome {
+pub(crate) fn write_opening(f: &mut fmt::Formatter<'_>, what: &str, end: &LoopEnd) -> fmt::Result {
+    match &end.outcome {
         Outcome::Completed => writeln!(f, "{what} completed")?,
         Outcome::Stopped(reason) => writeln!(f, "{what} stopped: {reason}")?,
     }
-    for board in boards {
+    for board in &end.boards {
         writeln!(f, "{board}")?;
     }
     Ok(())
@@ -154,17 +135,12 @@ pub(crate) fn write_opening(
 
 /// The closing lines of a printed report (shared by `run` and `follow`): the counters, and
 /// whether the final stop or the telemetry flush failed.
-pub(crate) fn write_closing(
-    f: &mut fmt::Formatter<'_>,
-    counters: &RunCounters,
-    stop_failure: Option<&BusError>,
-    flush_failure: Option<&TelemetryError>,
-) -> fmt::Result {
-    write_counters(f, counters)?;
-    if let Some(e) = stop_failure {
+pub(crate) fn write_closing(f: &mut fmt::Formatter<'_>, end: &LoopEnd) -> fmt::Result {
+    write_counters(f, &end.counters)?;
+    if let Some(e) = &end.stop_failure {
         writeln!(f, "final stop failed: {e}")?;
     }
-    if let Some(e) = flush_failure {
+    if let Some(e) = &end.flush_failure {
         writeln!(f, "telemetry flush failed: {e}")?;
     }
     Ok(())
@@ -251,16 +227,18 @@ mod tests {
         let home = geometry.home_pose();
         let step = Step::new(home, home, 0.0).unwrap();
         RunReport {
-            outcome: Outcome::Completed,
-            boards: Vec::new(),
-            counters: RunCounters {
-                cycles,
-                pose_estimate_failures,
-                ..RunCounters::default()
+            end: LoopEnd {
+                outcome: Outcome::Completed,
+                boards: Vec::new(),
+                counters: RunCounters {
+                    cycles,
+                    pose_estimate_failures,
+                    ..RunCounters::default()
+                },
+                stop_failure: None,
+                flush_failure: None,
             },
             summary: Summary::compute(&[], &step, &geometry, 1.0),
-            stop_failure: None,
-            flush_failure: None,
         }
     }
 
@@ -285,9 +263,9 @@ mod tests {
     #[test]
     fn the_printed_counters_read_back_as_they_were() {
         let mut report = report_with(0, 1234);
-        report.counters.failed_cycles = 5;
-        report.counters.retries = 17;
-        report.counters.missed_deadlines = 3;
+        report.end.counters.failed_cycles = 5;
+        report.end.counters.retries = 17;
+        report.end.counters.missed_deadlines = 3;
         let read = PrintedCounters::parse(&report.to_string()).unwrap();
         assert_eq!(
             read,

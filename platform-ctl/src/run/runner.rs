@@ -249,12 +249,8 @@ where
         options.duration_s,
     );
     Ok(RunReport {
-        outcome: ran.outcome,
-        boards: ran.boards,
-        counters: ran.counters,
+        end: ran.end,
         summary,
-        stop_failure: ran.stop_failure,
-        flush_failure: ran.flush_failure,
     })
 }
 
@@ -269,21 +265,28 @@ fn check_duration(options: &RunOptions) -> Result<(), RunError> {
     Ok(())
 }
 
-/// What the shared loop hands back: how it ended, its counters and the rows kept.
+/// How a loop that started ended: what `run` and `follow` report alike.
 #[derive(Debug)]
-pub struct LoopResult {
+pub struct LoopEnd {
     /// Completed or stopped, and why.
     pub outcome: Outcome,
     /// What start-up found on each controller and set.
     pub boards: Vec<BoardSetup>,
     /// Cycle counters.
     pub counters: RunCounters,
-    /// The first `history_rows` telemetry rows.
-    pub history: Vec<TelemetryRow>,
-    /// Set when the final duty-0 command itself failed.
+    /// Set when the final duty-0 command itself failed (the serial timeout still stops them).
     pub stop_failure: Option<BusError>,
     /// Set when the final telemetry flush failed.
     pub flush_failure: Option<crate::run::telemetry::TelemetryError>,
+}
+
+/// What the shared loop hands back: how it ended and the rows kept.
+#[derive(Debug)]
+pub struct LoopResult {
+    /// How it ended.
+    pub end: LoopEnd,
+    /// The first `history_rows` telemetry rows.
+    pub history: Vec<TelemetryRow>,
 }
 
 /// The loop of [`run`] over any [`SetpointSource`]: start-up, cycles until
@@ -350,12 +353,14 @@ where
         Outcome::Stopped(reason) => tracing::error!(%reason, "run stopped"),
     }
     Ok(LoopResult {
-        outcome,
-        boards,
-        counters: cycle.counters,
+        end: LoopEnd {
+            outcome,
+            boards,
+            counters: cycle.counters,
+            stop_failure,
+            flush_failure,
+        },
         history: cycle.history,
-        stop_failure,
-        flush_failure,
     })
 }
 
