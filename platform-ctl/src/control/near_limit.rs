@@ -310,12 +310,13 @@ impl NearLimitController {
         let supply = p.supply_v;
         let nominal = Predictor::new(p);
         let full_effective = p.dead_zone.max_effective(supply);
+        // The last command has been ramping since it landed, one latency after the previous
+        // read.
+        let after_landing = (dt - p.latency_s).max(0.0);
         for (i, leg) in self.legs.iter_mut().enumerate() {
             let x = measured[i];
             let wanted = setpoint.length[i];
-            // The board's level now (at the encoder read): the last command has been ramping
-            // since it landed, one latency after the previous read.
-            let after_landing = (dt - p.latency_s).max(0.0);
+            // The board's level now, at the encoder read.
             let level_now = nominal.ramped(leg.level_v, leg.goal_v, after_landing);
             let moving = leg.phase != Phase::Hold;
             let mut v = 0.0;
@@ -357,30 +358,23 @@ impl NearLimitController {
             // The command of the cycle that switches from drive to brake, when this is it.
             let mut switching = None;
             if leg.phase == Phase::Drive {
-                // This period at `u`, then braking at the planned share: where does it stop?
+                // Where the leg stops when `u` stands for `held_s` and then `brake` takes over.
                 let full = supply * dir;
-                let plan = |u: f64| {
+                let stop = |u: f64, held_s: f64, brake: f64| {
                     predictor.braked_stop(
-                        predictor.stop_state_after(state, lag, (u, p.period_s)),
+                        predictor.stop_state_after(state, lag, (u, held_s)),
                         dir,
                         (u, 0.0),
-                        -BRAKE_SHARE * full,
+                        brake,
                     )
                 };
+                // This period at `u`, then braking at the planned share.
+                let plan = |u: f64| stop(u, p.period_s, -BRAKE_SHARE * full);
                 // The same with the next cycle late by the reserve, then braking with all the
                 // reverse there is: a late cycle must not carry the leg past the target.
-                let late_plan = |u: f64| {
-                    predictor.braked_stop(
-                        predictor.stop_state_after(state, lag, (u, p.period_s + reserve_s)),
-                        dir,
-                        (u, 0.0),
-                        -full,
-                    )
-                };
-                let overshoots = |u: f64| {
-                    (plan(u) - wanted) * dir >= 0.0 || (late_plan(u) - wanted) * dir >= 0.0
-                };
-                if overshoots(full) {
+                let late_plan = |u: f64| stop(u, p.period_s + reserve_s, -full);
+                let past = |at: f64| (at - wanted) * dir >= 0.0;
+                if past(plan(full)) || past(late_plan(full)) {
                     // Full drive would overshoot: the last drive period gets the voltage that
                     // lands the planned brake on the target (or the late one short of it), so
                     // the switch is not a whole period early.
