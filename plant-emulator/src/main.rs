@@ -230,12 +230,16 @@ fn run(args: Args) -> Result<()> {
         .baud
         .map(|b| (b, Duration::from_micros(args.latency_us)));
     let latency_only = Duration::from_micros(args.latency_us);
-    let timing = Timing {
-        baud: delay,
-        latency: latency_only,
-        spin: Duration::from_micros(args.spin_us),
-    };
-    let result = serve(&mut emulator, &mut ptys, &timing, &stop, &paths);
+    let spin = Duration::from_micros(args.spin_us);
+    let result = serve(
+        &mut emulator,
+        &mut ptys,
+        delay,
+        latency_only,
+        spin,
+        &stop,
+        &paths,
+    );
     remove_links(&ptys);
     let flushed = emulator.flush_trace();
     result?;
@@ -251,24 +255,17 @@ fn remove_links(ptys: &[Pty]) {
     }
 }
 
-/// How the I/O loop times the line.
-struct Timing {
-    /// Baud rate and extra reply delay, when bytes take their wire time.
-    baud: Option<(u32, Duration)>,
-    /// Reply delay without `--baud`.
-    latency: Duration,
-    /// Busy-wait window before a due byte and after a reply (`--spin-us`).
-    spin: Duration,
-}
-
+/// The I/O loop: `spin` is the busy-wait window before a due byte and after a reply
+/// (`--spin-us`).
 fn serve(
     emulator: &mut Emulator,
     ptys: &mut [Pty],
-    timing: &Timing,
+    baud: Option<(u32, Duration)>,
+    latency: Duration,
+    spin: Duration,
     stop: &AtomicBool,
     paths: &[PathBuf],
 ) -> Result<()> {
-    let (baud, latency, spin) = (timing.baud, timing.latency, timing.spin);
     let start = Instant::now();
     let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
     {
