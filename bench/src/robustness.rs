@@ -796,23 +796,23 @@ pub const SUMMARY_COLUMNS: [&str; 14] = [
 /// Cells of one group's row, in [`SUMMARY_COLUMNS`] order. The ratios are of the worst moving
 /// leg, the overshoots (mm) the largest of all legs, per completed run.
 pub fn summary_cells(g: &Group) -> Vec<String> {
-    let p = |x: &Option<Percentiles>, f: fn(&Percentiles) -> f64| shown(x.as_ref().map(f));
-    vec![
+    let mut cells = vec![
         g.scenario.name().to_owned(),
         g.controller.name().to_owned(),
         g.runs.to_string(),
         share(g.runs - g.completed, g.runs),
         share(g.unsettled, g.completed),
-        p(&g.ratio, |p| p.p5),
-        p(&g.ratio, |p| p.p50),
-        p(&g.ratio, |p| p.p95),
-        p(&g.ratio, |p| p.max),
-        p(&g.overshoot_mm, |p| p.p5),
-        p(&g.overshoot_mm, |p| p.p50),
-        p(&g.overshoot_mm, |p| p.p95),
-        p(&g.overshoot_mm, |p| p.max),
-        share(g.unsettled_legs.0, g.unsettled_legs.1),
-    ]
+    ];
+    cells.extend(percentile_cells(&g.ratio));
+    cells.extend(percentile_cells(&g.overshoot_mm));
+    cells.push(share(g.unsettled_legs.0, g.unsettled_legs.1));
+    cells
+}
+
+/// p5, p50, p95 and max as table cells ("–" for each when there is nothing to rank).
+fn percentile_cells(x: &Option<Percentiles>) -> [String; 4] {
+    let p = |f: fn(&Percentiles) -> f64| shown(x.as_ref().map(f));
+    [p(|p| p.p5), p(|p| p.p50), p(|p| p.p95), p(|p| p.max)]
 }
 
 /// Column headings of the all-legs table.
@@ -831,19 +831,19 @@ pub const ALL_LEGS_COLUMNS: [&str; 10] = [
 
 /// Cells of one group's all-legs row, in [`ALL_LEGS_COLUMNS`] order.
 pub fn all_legs_cells(g: &Group) -> Vec<String> {
-    let p = |x: &Option<Percentiles>, f: fn(&Percentiles) -> f64| shown(x.as_ref().map(f));
-    vec![
+    let mut cells = vec![
         g.scenario.name().to_owned(),
         g.controller.name().to_owned(),
         g.unsettled_legs.1.to_string(),
-        p(&g.ratio_all_legs, |p| p.p5),
-        p(&g.ratio_all_legs, |p| p.p50),
-        p(&g.ratio_all_legs, |p| p.p95),
-        p(&g.ratio_all_legs, |p| p.max),
-        p(&g.overshoot_all_legs_mm, |p| p.p5),
-        p(&g.overshoot_all_legs_mm, |p| p.p50),
-        p(&g.overshoot_all_legs_mm, |p| p.p95),
-    ]
+    ];
+    cells.extend(percentile_cells(&g.ratio_all_legs));
+    // The all-legs table has no overshoot max column.
+    cells.extend(
+        percentile_cells(&g.overshoot_all_legs_mm)
+            .into_iter()
+            .take(3),
+    );
+    cells
 }
 
 fn text_table(headings: &[&str], rows: &[Vec<String>]) -> String {
