@@ -17,7 +17,7 @@ use platform_ctl::{
     PlanError, Pose, RunError, RunOptions, RunReport, RunRequest, TelemetryRow, TelemetryWriter,
     Trajectory, LEGS,
 };
-use platform_model::ActuatorModel;
+use platform_model::{ActuatorConfig, ActuatorModel, PlantConfig};
 use rand::{RngExt as _, SeedableRng as _};
 use rand_xorshift::XorShiftRng;
 use roboclaw_driver::ClientBuilder;
@@ -441,14 +441,19 @@ impl PlantMismatch {
     pub fn apply_to_config(&self, config: &Config) -> Config {
         let mut out = config.clone();
         let mut plant = out.plant_section();
+        self.apply(&mut plant, &mut out.actuator);
+        out.plant = Some(plant);
+        out
+    }
+
+    /// Scales eq. 9's constants and widens eq. 14's dead zone of a plant.
+    fn apply(&self, plant: &mut PlantConfig, actuator: &mut ActuatorConfig) {
         plant.a *= self.a;
         plant.k2 *= self.k2;
         plant.omega *= self.omega;
         plant.k1 *= self.k1;
-        out.plant = Some(plant);
-        out.actuator.dead_zone_low_v -= self.dead_zone_wider_v;
-        out.actuator.dead_zone_high_v += self.dead_zone_wider_v;
-        out
+        actuator.dead_zone_low_v -= self.dead_zone_wider_v;
+        actuator.dead_zone_high_v += self.dead_zone_wider_v;
     }
 }
 
@@ -456,14 +461,8 @@ impl Setup {
     /// The same config for the controllers with the emulated plant changed by `mismatch`.
     pub fn with_mismatch(&self, mismatch: &PlantMismatch) -> Self {
         let mut out = self.clone();
-        let plant = &mut out.emulator.plant.plant;
-        plant.a *= mismatch.a;
-        plant.k2 *= mismatch.k2;
-        plant.omega *= mismatch.omega;
-        plant.k1 *= mismatch.k1;
-        let actuator = &mut out.emulator.plant.actuator;
-        actuator.dead_zone_low_v -= mismatch.dead_zone_wider_v;
-        actuator.dead_zone_high_v += mismatch.dead_zone_wider_v;
+        let emulated = &mut out.emulator.plant;
+        mismatch.apply(&mut emulated.plant, &mut emulated.actuator);
         out
     }
 }
