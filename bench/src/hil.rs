@@ -177,10 +177,11 @@ fn start_emulator(
     extra: &[String],
 ) -> Result<EmulatorProcess, HilError> {
     let baud = HIL_BAUD.to_string();
-    let (flag, paths) = match link {
-        Link::Shared(_) => ("--link", link.arg()),
-        Link::PerController(_) => ("--links", link.arg()),
+    let flag = match link {
+        Link::Shared(_) => "--link",
+        Link::PerController(_) => "--links",
     };
+    let paths = link.arg();
     let mut args: Vec<&OsStr> = vec![
         "--config".as_ref(),
         config.as_os_str(),
@@ -409,14 +410,9 @@ pub fn run_hil(
     let mut result = Ok(());
     'outer: for scenario in Scenario::ALL {
         for controller in controllers {
-            // Both binaries real-time where the host allows it (platform-ctl asks by default),
-            // so the paper's HIL runs keep their deadlines on a busy host.
-            let extra = HilExtra {
-                controller: Vec::new(),
-                emulator: vec!["--rt-priority".into(), RT_PRIORITY.to_string()],
-                emulator_config: None,
-                ..HilExtra::default()
-            };
+            // Both binaries real-time where the host allows it, so the paper's HIL runs keep
+            // their deadlines on a busy host.
+            let extra = HilExtra::realtime(RT_PRIORITY);
             match run_one_with(
                 setup,
                 config_path,

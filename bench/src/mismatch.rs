@@ -195,10 +195,8 @@ pub fn mismatch_hil_rows(
             },
         })?;
         let extra = HilExtra {
-            controller: Vec::new(),
-            emulator: vec!["--rt-priority".into(), RT_PRIORITY.to_string()],
             emulator_config: Some(path),
-            ..HilExtra::default()
+            ..HilExtra::realtime(RT_PRIORITY)
         };
         for scenario in Scenario::ALL {
             let bound = case_bound(&plant, scenario, mismatch)?;
