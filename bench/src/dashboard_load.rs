@@ -17,7 +17,9 @@ use hil_cli::realtime::DEFAULT_PRIORITY;
 
 use crate::hil::{locate_binaries, run_one_with, HilExtra};
 use crate::record::DEFAULT_CONFIG;
+use crate::robustness::percentile;
 use crate::scenario::{Scenario, Setup};
+use crate::tty_workers::RaisedTtyWorkers;
 
 /// How often each client asks for the state, as the page does.
 pub const POLL_HZ: f64 = 20.0;
@@ -40,6 +42,11 @@ pub struct DashboardLoadArgs {
     /// SCHED_FIFO priority both binaries ask for.
     #[arg(long, default_value_t = DEFAULT_PRIORITY)]
     pub rt_priority: u8,
+    /// SCHED_FIFO priority the kernel's unbound workers (which hand serial bytes to the
+    /// reader) run at during the runs, put back afterwards (0: leave them time-shared, where
+    /// the dashboard's time-shared threads compete with them for a core).
+    #[arg(long, default_value_t = DEFAULT_PRIORITY - 1)]
+    pub tty_workers_priority: u8,
 }
 
 /// Clients polling a dashboard until dropped; each counts the states it read.
@@ -145,14 +152,7 @@ fn free_port() -> anyhow::Result<SocketAddr> {
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    percentile(&v, 50.0).unwrap_or(f64::NAN)
 }
 
 /// Runs the rounds and prints each run's p99, the medians and the median paired difference.
@@ -162,10 +162,18 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     let designed = setup.designed()?;
     let work = std::env::temp_dir().join(format!("bench-dashboard-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let workers = match args.tty_workers_priority {
+        0 => None,
+        p => Some(RaisedTtyWorkers::raise(p).context("raising the kernel's tty workers")?),
+    };
     let (mut without, mut with, mut diffs) = (Vec::new(), Vec::new(), Vec::new());
     println!(
-        "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients at {POLL_HZ} Hz",
-        args.clients
+        "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients at {POLL_HZ} Hz; tty workers {}",
+        args.clients,
+        match args.tty_workers_priority {
+            0 => "time-shared".to_owned(),
+            p => format!("at SCHED_FIFO {p}"),
+        }
     );
     for round in 1..=args.rounds {
         let mut pair = [0.0; 2];
@@ -202,13 +210,19 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
         with.push(pair[1]);
         diffs.push(pair[1] - pair[0]);
     }
+    drop(workers);
     std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
+    let mut sorted = diffs.clone();
+    sorted.sort_by(f64::total_cmp);
+    let spread = [10.0, 90.0].map(|p| percentile(&sorted, p).unwrap_or(f64::NAN));
     println!(
-        "cycle-time p99, median of {} runs: without {:.3} ms, with {:.3} ms; median paired difference (with - without) {:+.3} ms",
+        "cycle-time p99, median of {} runs: without {:.3} ms, with {:.3} ms; median paired difference (with - without) {:+.3} ms (p10 {:+.3}, p90 {:+.3})",
         args.rounds,
         median(without),
         median(with),
-        median(diffs)
+        median(diffs),
+        spread[0],
+        spread[1]
     );
     Ok(())
 }
