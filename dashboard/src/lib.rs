@@ -7,9 +7,12 @@
 //! the slot busy skips its handoff and counts it), and the server holds the slot only to copy a
 //! fixed-size value out, never while it serializes or writes to a socket, so a slow or stalled
 //! browser cannot delay a cycle. The page polls `/api/state` (20 Hz); every asset is embedded in
-//! the binary, so it works with no network. Nothing the server answers moves the platform: it
+//! the binary, so it works with no network. The server also samples the slot at the poll rate
+//! into the last [`HISTORY_S`] seconds (`/api/history`), so a page opened mid-run or after it
+//! plots them at once. Nothing the server answers moves the platform: it
 //! has no route that takes input.
 
+mod history;
 mod server;
 mod snapshot;
 
@@ -18,6 +21,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use std::thread::JoinHandle;
 
+pub use history::{History, Sample, HISTORY_S};
 pub use snapshot::{
     LoopCounters, Point, PoseView, Rejected, RunInfo, Snapshot, StreamCounters, LEGS,
     MAX_REJECT_REASONS,
@@ -53,11 +57,16 @@ struct Shared {
 }
 
 impl Shared {
-    /// The latest snapshot (copied out under the lock), the info, and the handoff counts.
-    fn state(&self) -> (Option<Snapshot>, RunInfo, u64, u64) {
+    /// The latest snapshot, copied out under the lock.
+    fn latest(&self) -> Option<Snapshot> {
         // A poisoned lock only means a panic elsewhere while copying: the data is plain and
         // whole, so it is still shown.
-        let latest = *self.latest.lock().unwrap_or_else(PoisonError::into_inner);
+        *self.latest.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// The latest snapshot (copied out under the lock), the info, and the handoff counts.
+    fn state(&self) -> (Option<Snapshot>, RunInfo, u64, u64) {
+        let latest = self.latest();
         let info = self
             .info
             .lock()

@@ -36,6 +36,22 @@ fn get(addr: SocketAddr, path: &str) -> (String, String) {
     (head.lines().next().unwrap().to_owned(), body.to_owned())
 }
 
+/// Publishes `snapshot`, again if the server's recorder held the slot at that instant.
+fn publish(publisher: &Publisher, snapshot: &Snapshot) {
+    for _ in 0..1_000_000 {
+        if publisher.publish(snapshot) {
+            return;
+        }
+    }
+    panic!("the slot stayed busy for a million tries");
+}
+
+fn history(addr: SocketAddr) -> serde_json::Value {
+    let (status, body) = get(addr, "/api/history");
+    assert_eq!(status, "HTTP/1.1 200 OK", "{body}");
+    serde_json::from_str(&body).unwrap()
+}
+
 fn state(addr: SocketAddr) -> serde_json::Value {
     let (status, body) = get(addr, "/api/state");
     assert_eq!(status, "HTTP/1.1 200 OK", "{body}");
@@ -88,7 +104,7 @@ fn the_state_shows_the_latest_snapshot_and_the_stop_reason() {
         };
         s.error_mm[2] = 0.25;
         s.measured_mm[0] = f64::NAN;
-        assert!(publisher.publish(&s));
+        publish(&publisher, &s);
     }
     dashboard.set_stop("completed");
     let after = state(addr);
@@ -114,10 +130,13 @@ fn stream_counters_show_only_the_reasons_in_use() {
         reason: "stale",
         count: 3,
     };
-    publisher.publish(&Snapshot {
-        stream: Some(stream),
-        ..Snapshot::default()
-    });
+    publish(
+        &publisher,
+        &Snapshot {
+            stream: Some(stream),
+            ..Snapshot::default()
+        },
+    );
     let s = state(dashboard.local_addr());
     assert_eq!(
         s["snapshot"]["stream"]["rejected"],
@@ -132,8 +151,10 @@ fn a_publish_that_finds_the_slot_busy_returns_at_once_and_is_counted() {
     assert!(!publisher.publish(&Snapshot::default()));
     assert_eq!(publisher.skipped(), 1);
     drop(held);
-    assert!(publisher.publish(&Snapshot::default()));
-    assert_eq!((publisher.published(), publisher.skipped()), (1, 1));
+    // The server's recorder may take the slot for an instant too: that skips, never waits.
+    publish(&publisher, &Snapshot::default());
+    assert_eq!(publisher.published(), 1);
+    assert!(publisher.skipped() >= 1);
 }
 
 #[test]
@@ -144,10 +165,13 @@ fn a_stalled_client_neither_blocks_publishing_nor_the_other_clients() {
     let mut stalled = TcpStream::connect(addr).unwrap();
     stalled.write_all(b"GET /api/state HTTP/1.1\r\nHo").unwrap();
     for cycle in 0..1000 {
-        assert!(publisher.publish(&Snapshot {
-            cycle,
-            ..Snapshot::default()
-        }));
+        publish(
+            &publisher,
+            &Snapshot {
+                cycle,
+                ..Snapshot::default()
+            },
+        );
     }
     assert_eq!(state(addr)["snapshot"]["cycle"], 999);
     drop(stalled);
@@ -163,4 +187,65 @@ fn an_address_in_use_is_a_bind_error_and_dropping_frees_it() {
     drop(dashboard);
     let (again, _p) = Dashboard::serve(addr, info()).unwrap();
     assert_eq!(again.local_addr(), addr);
+}
+
+#[test]
+fn the_history_keeps_each_new_cycle_of_the_last_seconds_once() {
+    let mut h = History::default();
+    let at = |cycle: u64, time_s: f64| Snapshot {
+        cycle,
+        time_s,
+        ..Snapshot::default()
+    };
+    assert!(h.record(&at(0, 0.0)));
+    // The same cycle again (a run that ended, polled on): not a new sample.
+    assert!(!h.record(&at(0, 0.0)));
+    for cycle in 1..=120 {
+        assert!(h.record(&at(cycle, cycle as f64 * 0.1)));
+    }
+    let cycles: Vec<u64> = h.samples().map(|s| s.cycle).collect();
+    // 12 s recorded: the first 2 s are forgotten, the last HISTORY_S kept, oldest first.
+    assert_eq!(cycles, (20..=120).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_page_opened_late_gets_the_cycles_published_before_it() {
+    let (dashboard, publisher) = Dashboard::serve(local(), info()).unwrap();
+    let addr = dashboard.local_addr();
+    assert_eq!(history(addr)["samples"], serde_json::json!([]));
+    for cycle in 0..3_u64 {
+        let mut s = Snapshot {
+            cycle,
+            time_s: cycle as f64 * 0.01,
+            ..Snapshot::default()
+        };
+        s.error_mm[1] = 0.5 + cycle as f64;
+        publish(&publisher, &s);
+        // The recorder samples at the poll rate: wait until it has this cycle.
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while history(addr)["samples"]
+            .as_array()
+            .unwrap()
+            .last()
+            .map(|s| s["cycle"].as_u64())
+            != Some(Some(cycle))
+        {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "cycle {cycle} never recorded"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    let h = history(addr);
+    assert_eq!(h["window_s"], HISTORY_S);
+    let samples = h["samples"].as_array().unwrap();
+    let cycles: Vec<u64> = samples
+        .iter()
+        .map(|s| s["cycle"].as_u64().unwrap())
+        .collect();
+    assert_eq!(cycles, [0, 1, 2]);
+    assert_eq!(samples[2]["error_mm"][1], 2.5);
+    assert_eq!(samples[2]["time_s"], 0.02);
+    assert!(samples[2]["pose"].is_null());
 }

@@ -1,8 +1,9 @@
 //! `platform-ctl run --dashboard` against `plant-emulator`, both the real binaries, with the
 //! page opened in headless Chromium: the numbers it shows update while the run goes on, agree
-//! with the telemetry rows of the cycles they name, and end on the run's stop; screenshots of
-//! the page during and after the run are saved in `<target>/tmp/`. Skipped, saying so, where
-//! no `chromium` is installed, except in CI (`CI=true`), where that fails.
+//! with the telemetry rows of the cycles they name, and end on the run's stop with the run's
+//! last seconds plotted; screenshots of the page during and after the run are saved in
+//! `<target>/tmp/`. Skipped, saying so, where no `chromium` is installed, except in CI
+//! (`CI=true`), where that fails.
 
 use std::path::Path;
 use std::time::Duration;
@@ -177,6 +178,14 @@ fn the_dashboard_shows_the_run_live_in_a_browser_and_agrees_with_its_telemetry()
         "the final state is the last cycle"
     );
     assert_eq!(text_of(&after, "stop"), Some("completed"));
+    // Opened after the run, the page plots the run's last seconds the server kept, not only
+    // what it polled itself (the same final cycle, over and over).
+    let plotted = number(&after, "plotted");
+    let span = number(&after, "plotted-span");
+    assert!(
+        plotted >= 50.0 && span >= 5.0,
+        "the final page plots {plotted} cycles over {span} s"
+    );
     assert_eq!(text_of(&after, "status"), Some("completed"));
     let scheduling = finished
         .stdout

@@ -1,5 +1,6 @@
-// The live page: polls /api/state, keeps the last WINDOW_S of cycles, draws and prints them.
-// Read-only: it only ever sends GET requests for the state.
+// The live page: loads the last seconds the server kept (/api/history), then polls
+// /api/state, keeps the last WINDOW_S of cycles, draws and prints them.
+// Read-only: it only ever sends GET requests.
 "use strict";
 
 const WINDOW_S = 10;
@@ -82,22 +83,30 @@ function show(state) {
     const rejected = s.stream.rejected.map((r) => `${r.reason} ${r.count}`).join(", ");
     set("stream-rejected", rejected || "none");
   }
-  if (s.cycle !== lastCycle) {
-    lastCycle = s.cycle;
-    history.push({
-      t: s.time_s,
-      err: s.error_mm.slice(),
-      pos: p ? [p.x_mm, p.y_mm, p.z_mm] : [NaN, NaN, NaN],
-      ang: p ? [p.roll_deg, p.pitch_deg, p.yaw_deg] : [NaN, NaN, NaN],
-    });
-    while (history.length && history[0].t < s.time_s - WINDOW_S) history.shift();
-  }
+  remember(s.cycle, s.time_s, s.error_mm, p);
   if (s.plate_joints) lastPlate = s.plate_joints;
   drawPlatform("top", s, 0, 1);
   drawPlatform("side", s, 0, 2);
   plot("plot-errors", (h) => h.err, LEG_COLOURS, ["1", "2", "3", "4", "5", "6"]);
   plot("plot-position", (h) => h.pos, AXIS_COLOURS, ["x", "y", "z"]);
   plot("plot-angles", (h) => h.ang, AXIS_COLOURS, ["roll", "pitch", "yaw"]);
+}
+
+// Adds a cycle to the plotted window unless it is not newer than the last one (a repeated
+// poll, or a history sample the page has already).
+function remember(cycle, t, err, p) {
+  if (cycle <= lastCycle) return;
+  lastCycle = cycle;
+  // JSON has no NaN: a leg not read yet comes as null.
+  history.push({
+    t,
+    err: err.map((v) => (v === null ? NaN : v)),
+    pos: p ? [p.x_mm, p.y_mm, p.z_mm] : [NaN, NaN, NaN],
+    ang: p ? [p.roll_deg, p.pitch_deg, p.yaw_deg] : [NaN, NaN, NaN],
+  });
+  while (history.length && history[0].t < t - WINDOW_S) history.shift();
+  set("plotted", String(history.length));
+  set("plotted-span", (history[history.length - 1].t - history[0].t).toFixed(1));
 }
 
 // One projection of the platform: axes a (right) and b (up) of the base frame.
@@ -217,4 +226,17 @@ async function poll() {
   setTimeout(poll, Math.max(0, period - (performance.now() - started)));
 }
 
-poll();
+// The seconds before the page was opened, then the live polls; a page that cannot get them
+// still polls.
+async function start() {
+  try {
+    const response = await fetch("/api/history", { cache: "no-store" });
+    if (!response.ok) throw new Error(`HTTP ${response.status}`);
+    for (const h of (await response.json()).samples) remember(h.cycle, h.time_s, h.error_mm, h.pose);
+  } catch (e) {
+    console.warn(`no history: ${e}`);
+  }
+  poll();
+}
+
+start();
