@@ -88,7 +88,9 @@ function show(state) {
   drawPlatform("top", s, 0, 1);
   drawPlatform("side", s, 0, 2);
   plot("plot-errors", (h) => h.err, LEG_COLOURS, ["1", "2", "3", "4", "5", "6"]);
-  plot("plot-position", (h) => h.pos, AXIS_COLOURS, ["x", "y", "z"]);
+  // z on a plot of its own: hundreds of mm above the base, it would flatten x and y.
+  plot("plot-position", (h) => h.pos.slice(0, 2), AXIS_COLOURS.slice(0, 2), ["x", "y"]);
+  plot("plot-height", (h) => h.pos.slice(2), AXIS_COLOURS.slice(2), ["z"]);
   plot("plot-angles", (h) => h.ang, AXIS_COLOURS, ["roll", "pitch", "yaw"]);
 }
 
