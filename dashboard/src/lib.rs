@@ -9,8 +9,8 @@
 //! browser cannot delay a cycle. The page polls `/api/state` (20 Hz); every asset is embedded in
 //! the binary, so it works with no network. The server also samples the slot at the poll rate
 //! into the last [`HISTORY_S`] seconds (`/api/history`), so a page opened mid-run or after it
-//! plots them at once. Nothing the server answers moves the platform: it
-//! has no route that takes input.
+//! plots them at once. Nothing the server answers moves the platform: it has no route that
+//! takes input.
 
 mod history;
 mod server;
