@@ -25,15 +25,8 @@ use roboclaw_driver::{Transport, TransportError};
 use crate::emulator::Emulator;
 use crate::line::UartLine;
 
-/// Bits on the wire per byte (8N1: start, eight data, stop).
-pub const BITS_PER_BYTE: u64 = 10;
-
-/// Wire time of `bytes` bytes at `baud`, in whole nanoseconds per byte (so that a frame takes
-/// exactly as long as its bytes one by one on a [`crate::line::UartLine`]).
-pub fn wire_time(bytes: usize, baud: u32) -> Duration {
-    let byte = BITS_PER_BYTE * 1_000_000_000 / u64::from(baud.max(1));
-    Duration::from_nanos(byte.saturating_mul(bytes as u64))
-}
+/// 8N1 framing and its wire time, as the driver states them for the ports it opens.
+pub use roboclaw_driver::{wire_time, BITS_PER_BYTE};
 
 /// A shared virtual clock, in nanoseconds since the start of the run; clones share the time.
 #[derive(Debug, Clone, Default)]

@@ -8,6 +8,17 @@ use serialport::{ClearBuffer, DataBits, FlowControl, Parity, SerialPort, StopBit
 
 use crate::transport::{classify_io, Transport, TransportError};
 
+/// Bits on the wire per byte of the 8N1 framing the ports are opened with: start, eight data
+/// bits, stop.
+pub const BITS_PER_BYTE: u32 = 10;
+
+/// Wire time of `bytes` bytes at `baud`, in whole nanoseconds per byte (so that a frame takes
+/// exactly as long as its bytes one by one).
+pub fn wire_time(bytes: usize, baud: u32) -> Duration {
+    let byte = u64::from(BITS_PER_BYTE) * 1_000_000_000 / u64::from(baud.max(1));
+    Duration::from_nanos(byte.saturating_mul(bytes as u64))
+}
+
 /// A serial port (USB CDC-ACM, UART or pty) as a [`Transport`].
 pub struct SerialTransport {
     port: Box<dyn SerialPort>,
@@ -42,14 +53,12 @@ impl SerialTransport {
 
     /// Wraps a port opened elsewhere.
     pub fn from_port(port: Box<dyn SerialPort>) -> Self {
-        // 10 bits a byte (8N1); a port that cannot say its rate is taken as instant.
+        // A port that cannot say its rate is taken as instant.
         let byte_time = port
             .baud_rate()
             .ok()
             .filter(|&b| b > 0)
-            .map_or(Duration::ZERO, |b| {
-                Duration::from_secs_f64(10.0 / f64::from(b))
-            });
+            .map_or(Duration::ZERO, |b| wire_time(1, b));
         SerialTransport {
             port,
             byte_time,

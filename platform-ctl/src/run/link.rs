@@ -7,8 +7,8 @@ use roboclaw_driver::Command;
 
 use crate::config::Config;
 
-/// Bits on the wire per byte: start, eight data bits, stop (8N1).
-pub const BITS_PER_BYTE: u32 = 10;
+/// Bits on the wire per byte (8N1), as the driver opens its ports.
+pub use roboclaw_driver::BITS_PER_BYTE;
 
 /// Address and command bytes that open every request.
 const REQUEST_HEADER_LEN: usize = 2;
