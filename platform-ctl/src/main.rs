@@ -249,7 +249,7 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     print!("{report}");
     println!("scheduling: {scheduling}");
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_code(&report))
+    Ok(exit_status(&report.end))
 }
 
 /// What `run` was asked to follow, as the dashboard names it.
@@ -364,22 +364,12 @@ fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
     got
 }
 
-/// The exit status of a run that started, saying on stderr why it is not 0.
-fn exit_code(report: &platform_ctl::RunReport) -> ExitCode {
-    exit_status(
-        &report.end.outcome,
-        report.end.flush_failure.as_ref(),
-        report.end.stop_failure.as_ref(),
-    )
-}
-
 /// The exit status of a run or follow that started, from how it ended and what failed at
 /// its end, saying on stderr why it is not 0.
-fn exit_status(
-    outcome: &platform_ctl::Outcome,
-    flush_failure: Option<&platform_ctl::run::telemetry::TelemetryError>,
-    stop_failure: Option<&platform_ctl::BusError>,
-) -> ExitCode {
+fn exit_status(end: &platform_ctl::run::LoopEnd) -> ExitCode {
+    let outcome = &end.outcome;
+    let flush_failure = end.flush_failure.as_ref();
+    let stop_failure = end.stop_failure.as_ref();
     if let platform_ctl::Outcome::Stopped(reason) = outcome {
         eprintln!("platform-ctl: stopped: {}", one_line(reason));
     }
@@ -541,11 +531,7 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
             Err(_) => eprintln!("platform-ctl: error: the UDP receiver panicked"),
         }
     }
-    Ok(exit_status(
-        &report.end.outcome,
-        report.end.flush_failure.as_ref(),
-        report.end.stop_failure.as_ref(),
-    ))
+    Ok(exit_status(&report.end))
 }
 
 fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
@@ -593,7 +579,7 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
     view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_code(&report.move_home))
+    Ok(exit_status(&report.move_home.end))
 }
 
 fn status(args: &cli::StatusArgs) -> Result<ExitCode> {
