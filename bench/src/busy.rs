@@ -122,10 +122,8 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
     }
     let work = std::env::temp_dir().join(format!("bench-busy-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
-    let workers = match args.tty_workers_priority {
-        0 => None,
-        p => Some(RaisedTtyWorkers::raise(p).context("raising the kernel's tty workers")?),
-    };
+    let workers = RaisedTtyWorkers::raise_unless_zero(args.tty_workers_priority)
+        .context("raising the kernel's tty workers")?;
     let mut runs = Vec::new();
     let rounds = args.rounds.max(1);
     for hogs in std::iter::repeat_n([0, args.hogs], rounds).flatten() {

@@ -162,10 +162,8 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     let designed = setup.designed()?;
     let work = std::env::temp_dir().join(format!("bench-dashboard-{}", std::process::id()));
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
-    let workers = match args.tty_workers_priority {
-        0 => None,
-        p => Some(RaisedTtyWorkers::raise(p).context("raising the kernel's tty workers")?),
-    };
+    let workers = RaisedTtyWorkers::raise_unless_zero(args.tty_workers_priority)
+        .context("raising the kernel's tty workers")?;
     let (mut without, mut with, mut diffs) = (Vec::new(), Vec::new(), Vec::new());
     println!(
         "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients at {POLL_HZ} Hz; tty workers {}",
@@ -212,17 +210,16 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     }
     drop(workers);
     std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
-    let mut sorted = diffs.clone();
-    sorted.sort_by(f64::total_cmp);
-    let spread = [10.0, 90.0].map(|p| percentile(&sorted, p).unwrap_or(f64::NAN));
+    diffs.sort_by(f64::total_cmp);
+    let [p10, p50, p90] = [10.0, 50.0, 90.0].map(|p| percentile(&diffs, p).unwrap_or(f64::NAN));
     println!(
         "cycle-time p99, median of {} runs: without {:.3} ms, with {:.3} ms; median paired difference (with - without) {:+.3} ms (p10 {:+.3}, p90 {:+.3})",
         args.rounds,
         median(without),
         median(with),
-        median(diffs),
-        spread[0],
-        spread[1]
+        p50,
+        p10,
+        p90
     );
     Ok(())
 }

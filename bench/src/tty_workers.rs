@@ -62,6 +62,15 @@ pub struct RaisedTtyWorkers {
 }
 
 impl RaisedTtyWorkers {
+    /// Raised to `priority` for as long as the value lives, or left time-shared (`None`) for
+    /// priority 0, as the bench's `--tty-workers-priority` flags say.
+    pub fn raise_unless_zero(priority: u8) -> Result<Option<Self>, TtyWorkersError> {
+        match priority {
+            0 => Ok(None),
+            p => Self::raise(p).map(Some),
+        }
+    }
+
     /// Raises every time-shared `kworker/u*` thread to SCHED_FIFO `priority`, now and every
     /// [`RESCAN`] until dropped.
     pub fn raise(priority: u8) -> Result<Self, TtyWorkersError> {
