@@ -258,6 +258,10 @@ pub struct LoopRateArgs {
     /// kernel's tty workers outrank the measuring thread (README, "Real-time scheduling").
     #[arg(long, default_value_t = 0, value_name = "US")]
     pub spin_us: u64,
+    /// Send the duty writes one at a time, each waiting for its ack, whatever `[link]
+    /// pipelined_writes` says.
+    #[arg(long)]
+    pub sequential_writes: bool,
 }
 
 /// The vendor library's cycle script, from the repository root.
@@ -308,10 +312,11 @@ impl std::fmt::Display for LoopRateReport {
         )?;
         writeln!(
             f,
-            "  wire limit     {:>9.1} Hz  ({} bytes a cycle = {:.3} ms: {} x (cmd {}: {} + {} B, \
-             cmd {}: {} + {} B), {} bits a byte)",
+            "  wire limit     {:>9.1} Hz  ({} bytes a cycle, {} acks of them sent while a duty \
+             frame goes out = {:.3} ms: {} x (cmd {}: {} + {} B, cmd {}: {} + {} B), {} bits a byte)",
             l.rate_hz,
             l.bytes,
+            l.overlapped,
             ms(l.cycle_s),
             l.controllers,
             READ_COMMAND.number(),
@@ -362,27 +367,10 @@ pub fn run_loop_rate(args: &LoopRateArgs) -> anyhow::Result<LoopRateReport> {
             eprintln!("bench: warning: scheduling: {got}");
         }
     }
-    let duration = Duration::from_secs_f64(args.duration);
-    let clock = WallClock::new();
-    let max_failed = config.safety.max_failed_cycles;
-    let cpu_before = process_cpu_time()?;
-    // The same choice as platform-ctl's binary: one sync client on a shared link, the
-    // concurrent async bus across several ports.
-    let rate = if shared {
-        let port = SerialTransport::open(&first, config.link.baud)
-            .with_context(|| format!("cannot open port {first}"))?
-            .with_spin(Duration::from_micros(args.spin_us));
-        let client = Client::builder()
-            .timeout(Duration::from_millis(config.link.timeout_ms))
-            .retries(config.link.retries)
-            .build(port);
-        let mut bus = ClientBus::new(client, &config)?;
-        measure(&mut bus, &clock, duration, max_failed)?
-    } else {
-        let mut bus = PortsBus::open(&config)?;
-        measure(&mut bus, &clock, duration, max_failed)?
-    };
-    let cpu = process_cpu_time()?.saturating_sub(cpu_before);
+    if args.sequential_writes {
+        config.link.pipelined_writes = false;
+    }
+    let (rate, cpu) = measure_ours(args, &config, shared)?;
     let mut report = LoopRateReport {
         port: args.port.clone(),
         rate,
@@ -392,22 +380,73 @@ pub fn run_loop_rate(args: &LoopRateArgs) -> anyhow::Result<LoopRateReport> {
     };
     print!("{report}");
     if args.beside_vendor {
-        let ours = Side {
-            name: "roboclaw-driver",
-            cpu_per_cycle_s: cpu.as_secs_f64() / report.rate.cycles.max(1) as f64,
+        let per_cycle =
+            |cpu: Duration, rate: &LoopRate| cpu.as_secs_f64() / rate.cycles.max(1) as f64;
+        let mut sides = vec![Side {
+            name: if config.link.pipelined_writes {
+                "roboclaw-driver, writes pipelined"
+            } else {
+                "roboclaw-driver"
+            },
+            cpu_per_cycle_s: per_cycle(cpu, &report.rate),
             rate: report.rate.clone(),
-        };
+            limit: report.limit,
+        }];
+        let mut sequential = config.clone();
+        sequential.link.pipelined_writes = false;
+        let sequential_limit = busiest_link(&sequential);
+        if config.link.pipelined_writes {
+            // The vendor library's cycle, one write at a time, with our driver too.
+            let (rate, cpu) = measure_ours(args, &sequential, shared)?;
+            sides.push(Side {
+                name: "roboclaw-driver, one at a time",
+                cpu_per_cycle_s: per_cycle(cpu, &rate),
+                rate,
+                limit: sequential_limit,
+            });
+        }
         let addresses: Vec<u8> = config.controllers.iter().map(|c| c.address).collect();
-        let vendor = run_vendor(args, &first, config.link.baud, &addresses)?;
+        sides.push(run_vendor(args, &first, config.link.baud, &addresses)?);
         let table = SideBySide {
             port: args.port.clone(),
-            limit: report.limit,
-            sides: vec![ours, vendor],
+            limit: sequential_limit,
+            sides,
         };
         print!("{table}");
         report.beside_vendor = Some(table);
     }
     Ok(report)
+}
+
+/// Our driver's measurement on the ports of `config` (one shared link or one port per
+/// controller) and the CPU time the process spent on it.
+fn measure_ours(
+    args: &LoopRateArgs,
+    config: &Config,
+    shared: bool,
+) -> anyhow::Result<(LoopRate, Duration)> {
+    let duration = Duration::from_secs_f64(args.duration);
+    let clock = WallClock::new();
+    let max_failed = config.safety.max_failed_cycles;
+    let cpu_before = process_cpu_time()?;
+    // The same choice as platform-ctl's binary: one sync client on a shared link, the
+    // concurrent async bus across several ports.
+    let rate = if shared {
+        let first = &config.controllers[0].port;
+        let port = SerialTransport::open(first, config.link.baud)
+            .with_context(|| format!("cannot open port {first}"))?
+            .with_spin(Duration::from_micros(args.spin_us));
+        let client = Client::builder()
+            .timeout(Duration::from_millis(config.link.timeout_ms))
+            .retries(config.link.retries)
+            .build(port);
+        let mut bus = ClientBus::new(client, config)?;
+        measure(&mut bus, &clock, duration, max_failed)?
+    } else {
+        let mut bus = PortsBus::open(config)?;
+        measure(&mut bus, &clock, duration, max_failed)?
+    };
+    Ok((rate, process_cpu_time()?.saturating_sub(cpu_before)))
 }
 
 /// CPU time (user and system) this process has used so far.
@@ -432,14 +471,16 @@ pub struct Side {
     pub rate: LoopRate,
     /// CPU time of the client's process per cycle, s.
     pub cpu_per_cycle_s: f64,
+    /// The wire-time limit of the cycle as this client runs it.
+    pub limit: WireLimit,
 }
 
-/// Our driver and the vendor's library on the same link, beside its wire limit.
+/// Our driver and the vendor's library on the same link, each beside its cycle's wire limit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SideBySide {
     /// The port measured.
     pub port: String,
-    /// The wire-time limit of the link.
+    /// The wire-time limit of the cycle with every transaction waiting for its reply.
     pub limit: WireLimit,
     /// The measurements, in the order they ran.
     pub sides: Vec<Side>,
@@ -450,7 +491,8 @@ impl std::fmt::Display for SideBySide {
         let l = &self.limit;
         writeln!(
             f,
-            "side by side on {} at {} baud: wire limit {:.1} Hz ({} bytes, {:.3} ms a cycle)",
+            "side by side on {} at {} baud: wire limit {:.1} Hz with each transaction waiting for \
+             its reply ({} bytes, {:.3} ms a cycle); each row against its own cycle's limit",
             self.port,
             l.baud,
             l.rate_hz,
@@ -459,9 +501,10 @@ impl std::fmt::Display for SideBySide {
         )?;
         writeln!(
             f,
-            "  {:<18} {:>8} {:>9} {:>10} {:>8} {:>13} {:>7} {:>6}",
+            "  {:<34} {:>8} {:>9} {:>9} {:>10} {:>8} {:>13} {:>7} {:>6}",
             "client",
             "rate Hz",
+            "limit Hz",
             "of limit",
             "median ms",
             "p99 ms",
@@ -473,10 +516,11 @@ impl std::fmt::Display for SideBySide {
             let r = &side.rate;
             writeln!(
                 f,
-                "  {:<18} {:>8.1} {:>8.1}% {:>10.3} {:>8.3} {:>13.3} {:>7} {:>6}",
+                "  {:<34} {:>8.1} {:>9.1} {:>8.1}% {:>10.3} {:>8.3} {:>13.3} {:>7} {:>6}",
                 side.name,
                 r.rate_hz,
-                r.rate_hz / l.rate_hz * 100.0,
+                side.limit.rate_hz,
+                r.rate_hz / side.limit.rate_hz * 100.0,
                 r.median_s * 1e3,
                 r.p99_s * 1e3,
                 side.cpu_per_cycle_s * 1e3,
@@ -504,6 +548,8 @@ fn run_vendor(
         .output()
         .map_err(|e| LoopRateError::VendorStart(args.python.clone(), e))?;
     let stdout = String::from_utf8_lossy(&out.stdout);
+    // The library waits for each reply before the next request.
+    let limit = WireLimit::new(addresses.len(), baud, false);
     if !out.status.success() {
         return Err(LoopRateError::VendorFailed(format!(
             "{}: {}{}",
@@ -512,11 +558,12 @@ fn run_vendor(
             String::from_utf8_lossy(&out.stderr).trim()
         )));
     }
-    parse_vendor_line(&stdout)
+    parse_vendor_line(&stdout, limit)
 }
 
-/// Reads the script's `key=value` line (see tests/vendor/basicmicro_loop_rate.py).
-pub fn parse_vendor_line(text: &str) -> Result<Side, LoopRateError> {
+/// Reads the script's `key=value` line (see tests/vendor/basicmicro_loop_rate.py), a cycle
+/// whose wire-time limit is `limit`.
+pub fn parse_vendor_line(text: &str, limit: WireLimit) -> Result<Side, LoopRateError> {
     let line = text
         .lines()
         .rev()
@@ -562,6 +609,7 @@ pub fn parse_vendor_line(text: &str) -> Result<Side, LoopRateError> {
         name: "basicmicro 2.0.10",
         cpu_per_cycle_s: number("cpu_s")? / cycles as f64,
         rate,
+        limit,
     })
 }
 
@@ -573,6 +621,7 @@ mod tests {
     fn the_vendor_line_gives_the_rate_spread_and_cpu_per_cycle() {
         let side = parse_vendor_line(
             "cycles=4 failed=1 elapsed_s=0.02 cpu_s=0.008 stopped=1 times=0.005,0.004,0.006,0.005\n",
+            WireLimit::new(3, 115_200, false),
         )
         .expect("parses");
         assert_eq!(side.rate.cycles, 4);
@@ -585,10 +634,14 @@ mod tests {
 
     #[test]
     fn a_vendor_line_whose_count_disagrees_with_its_times_is_refused() {
-        let err = parse_vendor_line("cycles=3 failed=0 elapsed_s=1 cpu_s=0 times=0.1,0.2")
-            .expect_err("3 cycles, 2 times");
+        let err = parse_vendor_line(
+            "cycles=3 failed=0 elapsed_s=1 cpu_s=0 times=0.1,0.2",
+            WireLimit::new(3, 115_200, false),
+        )
+        .expect_err("3 cycles, 2 times");
         assert_eq!(err.kind(), LoopRateErrorKind::Vendor);
-        let err = parse_vendor_line("Traceback ...").expect_err("no result line");
+        let err = parse_vendor_line("Traceback ...", WireLimit::new(3, 115_200, false))
+            .expect_err("no result line");
         assert_eq!(err.kind(), LoopRateErrorKind::Vendor);
     }
 }

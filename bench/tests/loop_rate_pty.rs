@@ -41,6 +41,7 @@ fn a_second_against_the_emulator_counts_cycles_and_gives_ordered_finite_figures(
         vendor_script: PathBuf::from(VENDOR_SCRIPT),
         rt_priority: 0,
         spin_us: 0,
+        sequential_writes: false,
     })
     .expect("loop-rate runs");
     let r = &report.rate;
@@ -99,16 +100,19 @@ fn beside_the_vendor_library_both_run_the_cycle_and_neither_beats_the_wire() {
         vendor_script: PathBuf::from(VENDOR_SCRIPT),
         rt_priority: 0,
         spin_us: 0,
+        sequential_writes: false,
     })
     .expect("loop-rate runs beside the vendor library");
     let table = report.beside_vendor.expect("the side-by-side table");
-    assert_eq!(table.sides.len(), 2);
+    // Ours with the shipped config's pipelined writes, ours one at a time, the vendor's.
+    assert_eq!(table.sides.len(), 3);
+    assert!(table.sides[0].limit.cycle_s < table.limit.cycle_s);
     for side in &table.sides {
         let r = &side.rate;
         assert!(r.cycles > 0, "{}: {r:?}", side.name);
         assert_eq!(r.failed_cycles, 0, "{}: {r:?}", side.name);
         // However each client splits its writes, a cycle takes at least its bytes' wire time.
-        assert!(r.min_s >= table.limit.cycle_s, "{}: {r:?}", side.name);
+        assert!(r.min_s >= side.limit.cycle_s, "{}: {r:?}", side.name);
         assert!(side.cpu_per_cycle_s > 0.0, "{}", side.name);
     }
     let text = table.to_string();

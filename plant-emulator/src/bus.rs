@@ -8,14 +8,14 @@
 //! its writes), and the emulator's frame decoder sees each at its landing time; a write returns
 //! when its last byte has landed. Each reply starts `latency` after its request's last byte
 //! landed and its bytes follow one per byte time
-//! (a stall adds its pause mid-reply). A read waits in virtual time: it returns the bytes that
+//! (a stall adds its pause mid-reply); replies of controllers sharing the bus that overlap
+//! collide on the wire ([`ReplyLine`]). A read waits in virtual time: it returns the bytes that
 //! arrive back to back from the first one on (advancing the time to the last of them), or,
 //! when nothing arrives within the timeout, advances the time by the whole timeout and returns
 //! 0 bytes. The bus's [`Transport::now`] is the virtual time, so the driver's client measures
 //! its reply deadlines and drain intervals in it and asks each read for exactly what is left:
 //! the bus waits exactly that, and a run is the same, to the nanosecond, for a given seed.
 
-use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -23,7 +23,7 @@ use std::time::Duration;
 use roboclaw_driver::{Transport, TransportError};
 
 use crate::emulator::Emulator;
-use crate::line::UartLine;
+use crate::line::{ReplyLine, UartLine};
 
 /// 8N1 framing and its wire time, as the driver states them for the ports it opens.
 pub use roboclaw_driver::{wire_time, BITS_PER_BYTE};
@@ -65,7 +65,7 @@ pub struct SimBus {
     /// The host's side of the line: when each request byte lands.
     line: UartLine,
     /// Reply bytes not yet read, each with the virtual time it has fully arrived.
-    pending: VecDeque<(Duration, u8)>,
+    pending: ReplyLine,
     /// Replies that came back so far, and of those the ones dropped.
     replies: u64,
     dropped: u64,
@@ -80,7 +80,7 @@ impl SimBus {
             baud,
             latency: Duration::ZERO,
             line: UartLine::new(baud),
-            pending: VecDeque::new(),
+            pending: ReplyLine::new(baud),
             replies: 0,
             dropped: 0,
         }
@@ -117,33 +117,23 @@ impl SimBus {
         (self.replies, self.dropped)
     }
 
+    /// Replies of different controllers that met on the wire so far.
+    pub fn collisions(&self) -> u64 {
+        self.pending.collisions()
+    }
+
     fn byte_time(&self) -> Duration {
         wire_time(1, self.baud)
     }
 
-    /// Queues `reply` to a request whose last byte landed at `landed`: it starts `latency`
-    /// later, after any reply still going out (the line is half duplex), one byte time a byte.
+    /// Puts `reply` to a request whose last byte landed at `landed` on the line.
     fn queue(&mut self, reply: crate::faults::OutFrame, landed: Duration) {
         self.replies += 1;
         if reply.wire.is_empty() {
             self.dropped += 1;
             return;
         }
-        let byte_time = self.byte_time();
-        let mut t = self
-            .pending
-            .back()
-            .map_or(landed, |&(last, _)| last.max(landed))
-            + self.latency;
-        for (i, &byte) in reply.wire.iter().enumerate() {
-            if let Some((at, pause)) = reply.stall {
-                if i == at {
-                    t += pause;
-                }
-            }
-            t += byte_time;
-            self.pending.push_back((t, byte));
-        }
+        self.pending.send(&reply, landed, self.latency);
     }
 }
 
@@ -170,14 +160,14 @@ impl Transport for SimBus {
         let start = self.time.now();
         let deadline = start.saturating_add(timeout);
         match self.pending.front() {
-            Some(&(first, _)) if first <= deadline && !buf.is_empty() => {
+            Some((first, _)) if first <= deadline && !buf.is_empty() => {
                 let byte_time = self.byte_time();
                 let mut n = 0;
                 let mut last = first;
                 while n < buf.len() {
                     match self.pending.front() {
                         // Bytes already there, or following back to back.
-                        Some(&(t, byte)) if t <= start || t <= last + byte_time => {
+                        Some((t, byte)) if t <= start || t <= last + byte_time => {
                             buf[n] = byte;
                             n += 1;
                             last = last.max(t);
@@ -199,7 +189,7 @@ impl Transport for SimBus {
 
     fn discard_input(&mut self) -> Result<(), TransportError> {
         let now = self.time.now();
-        while matches!(self.pending.front(), Some(&(t, _)) if t <= now) {
+        while matches!(self.pending.front(), Some((t, _)) if t <= now) {
             self.pending.pop_front();
         }
         Ok(())

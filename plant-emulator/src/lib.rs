@@ -32,7 +32,7 @@ pub use device_config::{ControllerConfig, EmulatorConfig, EmulatorSettings};
 pub use devices::{Devices, VERSION};
 pub use emulator::{Emulator, EmulatorError, EmulatorErrorKind, Wiring};
 pub use faults::{Fault, FaultConfig, Faults, OutFrame};
-pub use line::UartLine;
+pub use line::{ReplyLine, UartLine};
 pub use plant::{LegId, LegReading, Plant, PlantError, PlantErrorKind, LEG_COUNT};
 // Duty full scale is the platform model's (duty ↔ volts); re-exported for the emulator's users.
 pub use platform_model::DUTY_FULL_SCALE;

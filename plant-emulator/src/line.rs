@@ -1,4 +1,5 @@
-//! The receive side of a UART line: when each byte a client wrote has fully landed.
+//! The two sides of a UART line: when each byte a client wrote has fully landed
+//! ([`UartLine`]), and when each reply byte has fully gone out ([`ReplyLine`]).
 //!
 //! A UART shifts one byte out at a time, start bit, eight data bits, stop bit (8N1), so a byte
 //! can land no earlier than one byte time after the previous one landed, nor earlier than one
@@ -6,9 +7,11 @@
 //! matter: four 2-byte writes take as long on the wire as one 8-byte write. A pty (or the
 //! in-memory bus) hands bytes over at once; this model gives each the time it would land.
 
+use std::collections::VecDeque;
 use std::time::Duration;
 
-use crate::bus::wire_time;
+use crate::bus::{wire_time, BITS_PER_BYTE};
+use crate::faults::OutFrame;
 
 /// One direction of a link at a baud, or with no wire time at all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,6 +56,153 @@ impl UartLine {
     /// When the latest byte landed, if any has.
     pub fn last_landed(&self) -> Option<Duration> {
         self.last
+    }
+}
+
+/// The controllers' side of a link: the reply bytes on their way, each with the time its
+/// last bit has gone out.
+///
+/// A controller answers one request after another through its own UART, so its replies queue
+/// behind each other. Controllers sharing a bus drive one wire: in the manual's multi-unit
+/// packet serial wiring their S2 outputs are joined, each pulling the line low for a 0 bit.
+/// A reply that starts while another controller's is still going out therefore meets it on
+/// the wire: the line carries the AND of both bit streams, and the host's UART reads whatever
+/// bytes that makes (a host that does not wait for each reply before the next request gets
+/// garbage, as from the board, instead of the emulator queueing for it).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReplyLine {
+    byte_time: Duration,
+    /// Bytes on their way: when each has fully gone out, the byte, the controller sending it.
+    queue: VecDeque<(Duration, u8, u8)>,
+    collisions: u64,
+}
+
+impl ReplyLine {
+    /// The reply side of a line at `baud`, 10 bits a byte.
+    pub fn new(baud: u32) -> Self {
+        Self::with_byte_time(wire_time(1, baud))
+    }
+
+    /// A reply side whose replies go out whole at once (no baud modelled; nothing collides).
+    pub fn instant() -> Self {
+        Self::with_byte_time(Duration::ZERO)
+    }
+
+    fn with_byte_time(byte_time: Duration) -> Self {
+        Self {
+            byte_time,
+            queue: VecDeque::new(),
+            collisions: 0,
+        }
+    }
+
+    /// Puts `reply` on the line: it starts `latency` after its request landed at `landed`
+    /// (behind its own controller's earlier replies), its bytes one byte time each, a stall
+    /// adding its pause; over another controller's reply it collides.
+    pub fn send(&mut self, reply: &OutFrame, landed: Duration, latency: Duration) {
+        if reply.wire.is_empty() {
+            return;
+        }
+        let start = landed + latency;
+        let (t0, collides) = match self.queue.back() {
+            Some(&(end, _, from)) if from == reply.address => (end.max(start), false),
+            Some(&(end, _, _)) => (start, end > start && !self.byte_time.is_zero()),
+            None => (start, false),
+        };
+        let mut t = t0;
+        let mut bytes = Vec::with_capacity(reply.wire.len());
+        for (i, &byte) in reply.wire.iter().enumerate() {
+            if let Some((at, pause)) = reply.stall {
+                if i == at {
+                    t += pause;
+                }
+            }
+            t += self.byte_time;
+            bytes.push((t, byte, reply.address));
+        }
+        if collides {
+            self.collide(bytes);
+        } else {
+            self.queue.extend(bytes);
+        }
+    }
+
+    /// Merges `bytes` with the queued ones they overlap, bit by bit on the wire.
+    fn collide(&mut self, bytes: Vec<(Duration, u8, u8)>) {
+        self.collisions += 1;
+        let first_start = bytes[0].0 - self.byte_time;
+        let split = self
+            .queue
+            .partition_point(|&(end, _, _)| end <= first_start);
+        let mut sending: Vec<(Duration, u8)> = self
+            .queue
+            .drain(split..)
+            .map(|(end, byte, _)| (end, byte))
+            .collect();
+        sending.extend(bytes.iter().map(|&(end, byte, _)| (end, byte)));
+        let address = bytes[0].2;
+        let bit = (self.byte_time.as_nanos() / u128::from(BITS_PER_BYTE)).max(1);
+        let origin = sending
+            .iter()
+            .map(|&(end, _)| end - self.byte_time)
+            .min()
+            .unwrap_or(first_start);
+        let offset = |end: Duration| ((end - self.byte_time - origin).as_nanos() + bit / 2) / bit;
+        let bits = BITS_PER_BYTE as usize;
+        let len = sending
+            .iter()
+            .map(|&(end, _)| offset(end) as usize + bits)
+            .max()
+            .unwrap_or(0);
+        // Idle high; a start bit, eight data bits LSB first, a stop bit.
+        let mut line = vec![true; len];
+        for &(end, byte) in &sending {
+            let at = offset(end) as usize;
+            line[at] = false;
+            for b in 0..8 {
+                line[at + 1 + b] &= byte >> b & 1 == 1;
+            }
+        }
+        // The host's UART: a falling edge starts a byte; a low stop bit is a framing error,
+        // which a raw tty without INPCK delivers as the byte read.
+        let mut at = 0;
+        while at < len {
+            if line[at] {
+                at += 1;
+                continue;
+            }
+            let byte = (0..8).fold(0u8, |acc, b| {
+                acc | (u8::from(*line.get(at + 1 + b).unwrap_or(&true)) << b)
+            });
+            let end = origin + Duration::from_nanos(((at + bits) as u128 * bit) as u64);
+            self.queue.push_back((end, byte, address));
+            at += bits;
+        }
+    }
+
+    /// The next byte on its way and when it has gone out.
+    pub fn front(&self) -> Option<(Duration, u8)> {
+        self.queue.front().map(|&(t, byte, _)| (t, byte))
+    }
+
+    /// Takes the next byte off the line.
+    pub fn pop_front(&mut self) -> Option<(Duration, u8)> {
+        self.queue.pop_front().map(|(t, byte, _)| (t, byte))
+    }
+
+    /// Whether no reply byte is on its way.
+    pub fn is_empty(&self) -> bool {
+        self.queue.is_empty()
+    }
+
+    /// Time of one byte on this line.
+    pub fn byte_time(&self) -> Duration {
+        self.byte_time
+    }
+
+    /// How many replies met another controller's on the wire.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
     }
 }
 
@@ -106,5 +256,104 @@ mod tests {
         let mut line = UartLine::instant();
         assert_eq!(line.land(us(7)), us(7));
         assert_eq!(line.land(us(7)), us(7));
+    }
+}
+
+#[cfg(test)]
+mod reply_tests {
+    use super::*;
+    use crate::faults::Fault;
+
+    const BAUD: u32 = 115_200;
+
+    fn reply(address: u8, wire: &[u8]) -> OutFrame {
+        OutFrame {
+            address,
+            command: 78,
+            sent: wire.to_vec(),
+            wire: wire.to_vec(),
+            stall: None,
+            garbage: 0,
+            fault: Fault::None,
+        }
+    }
+
+    fn drain(line: &mut ReplyLine) -> Vec<(Duration, u8)> {
+        std::iter::from_fn(|| line.pop_front()).collect()
+    }
+
+    #[test]
+    fn one_controllers_replies_queue_behind_each_other_byte_by_byte() {
+        let mut line = ReplyLine::new(BAUD);
+        let bt = line.byte_time();
+        line.send(&reply(0x80, &[1, 2]), Duration::ZERO, Duration::ZERO);
+        line.send(&reply(0x80, &[3]), bt, Duration::ZERO);
+        assert_eq!(drain(&mut line), vec![(bt, 1), (bt * 2, 2), (bt * 3, 3)]);
+        assert_eq!(line.collisions(), 0);
+    }
+
+    #[test]
+    fn another_controller_answering_after_the_line_is_free_is_clean() {
+        let mut line = ReplyLine::new(BAUD);
+        let bt = line.byte_time();
+        line.send(&reply(0x80, &[0xFF]), Duration::ZERO, Duration::ZERO);
+        // An ack each, one 8-byte frame apart: a burst of duty writes.
+        line.send(&reply(0x81, &[0xFF]), bt * 8, Duration::ZERO);
+        assert_eq!(drain(&mut line), vec![(bt, 0xFF), (bt * 9, 0xFF)]);
+        assert_eq!(line.collisions(), 0);
+    }
+
+    #[test]
+    fn two_controllers_answering_at_once_garble_each_other_on_a_shared_wire() {
+        let mut line = ReplyLine::new(BAUD);
+        let bt = line.byte_time();
+        let first = [0x00, 0x00, 0x3C, 0xC3, 0x12, 0x34];
+        let second = [0xA5, 0x5A, 0xC3, 0x3C, 0xAB, 0xCD];
+        line.send(&reply(0x80, &first), Duration::ZERO, Duration::ZERO);
+        // The second request landed two bytes into the first reply.
+        line.send(&reply(0x81, &second), bt * 2, Duration::ZERO);
+        let got: Vec<u8> = drain(&mut line).into_iter().map(|(_, b)| b).collect();
+        assert_eq!(line.collisions(), 1);
+        assert_ne!(
+            got,
+            [first, second].concat(),
+            "no queueing on a shared wire"
+        );
+        assert!(
+            !got.windows(second.len()).any(|w| w == second),
+            "the second reply does not come through whole: {got:02X?}"
+        );
+        assert!(
+            !got.windows(first.len()).any(|w| w == first),
+            "nor the first: {got:02X?}"
+        );
+    }
+
+    #[test]
+    fn an_ack_over_another_reply_flips_its_bits_where_its_start_bit_falls() {
+        let mut line = ReplyLine::new(BAUD);
+        let bt = line.byte_time();
+        line.send(&reply(0x80, &[0xFF, 0xFF]), Duration::ZERO, Duration::ZERO);
+        // Half a byte into the second 0xFF: the ack's start bit pulls a data bit low.
+        line.send(&reply(0x81, &[0xFF]), bt + bt / 2, Duration::ZERO);
+        let got: Vec<u8> = drain(&mut line).into_iter().map(|(_, b)| b).collect();
+        assert_eq!(got[0], 0xFF, "the byte before the overlap is untouched");
+        assert_ne!(got[1], 0xFF, "{got:02X?}");
+    }
+
+    #[test]
+    fn an_instant_line_sends_replies_whole_and_never_collides() {
+        let mut line = ReplyLine::instant();
+        line.send(&reply(0x80, &[1, 2]), Duration::ZERO, Duration::ZERO);
+        line.send(&reply(0x81, &[3]), Duration::ZERO, Duration::ZERO);
+        assert_eq!(
+            drain(&mut line),
+            vec![
+                (Duration::ZERO, 1),
+                (Duration::ZERO, 2),
+                (Duration::ZERO, 3)
+            ]
+        );
+        assert_eq!(line.collisions(), 0);
     }
 }

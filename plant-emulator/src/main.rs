@@ -5,7 +5,6 @@
 //! stale link), keeps the slave open so clients can come and go, prints `ready <PATH>` (or
 //! `ready A,B,C`) once it answers, and removes the links on SIGINT/SIGTERM.
 
-use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::os::fd::{AsFd, OwnedFd};
@@ -23,9 +22,7 @@ use nix::poll::{ppoll, PollFd, PollFlags};
 use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
 use nix::sys::time::TimeSpec;
 
-use plant_emulator::{
-    wire_time, Emulator, EmulatorConfig, FaultConfig, Faults, OutFrame, UartLine, Wiring,
-};
+use plant_emulator::{Emulator, EmulatorConfig, FaultConfig, Faults, ReplyLine, UartLine, Wiring};
 
 /// Longest wait of the poll loop, so the plant and the watchdog advance without traffic.
 const POLL_PERIOD: Duration = Duration::from_millis(1);
@@ -103,13 +100,13 @@ struct Pty {
     master: OwnedFd,
     _slave: OwnedFd,
     link: PathBuf,
-    /// Bytes to send and when (after any configured delay).
-    outgoing: VecDeque<(Instant, u8)>,
+    /// Reply bytes to send and when (since the loop's start), after any configured delay.
+    outgoing: ReplyLine,
     /// The client's side of the line: when each byte it wrote lands (since the loop's start).
     incoming: UartLine,
 }
 
-fn open_pty(link: &Path, incoming: UartLine) -> Result<Pty> {
+fn open_pty(link: &Path, incoming: UartLine, outgoing: ReplyLine) -> Result<Pty> {
     let pty = nix::pty::openpty(None, None).context("openpty")?;
     for fd in [&pty.slave, &pty.master] {
         let mut t = tcgetattr(fd.as_fd()).context("tcgetattr")?;
@@ -135,7 +132,7 @@ fn open_pty(link: &Path, incoming: UartLine) -> Result<Pty> {
         master: pty.master,
         _slave: pty.slave,
         link: link.to_path_buf(),
-        outgoing: VecDeque::new(),
+        outgoing,
         incoming,
     })
 }
@@ -217,8 +214,9 @@ fn run(args: Args) -> Result<()> {
     }
     let mut ptys = Vec::with_capacity(paths.len());
     for path in &paths {
-        let line = args.baud.map_or_else(UartLine::instant, UartLine::new);
-        match open_pty(path, line) {
+        let incoming = args.baud.map_or_else(UartLine::instant, UartLine::new);
+        let outgoing = args.baud.map_or_else(ReplyLine::instant, ReplyLine::new);
+        match open_pty(path, incoming, outgoing) {
             Ok(pty) => ptys.push(pty),
             Err(e) => {
                 remove_links(&ptys);
@@ -226,21 +224,15 @@ fn run(args: Args) -> Result<()> {
             }
         }
     }
-    let delay = args
-        .baud
-        .map(|b| (b, Duration::from_micros(args.latency_us)));
-    let latency_only = Duration::from_micros(args.latency_us);
+    let latency = Duration::from_micros(args.latency_us);
     let spin = Duration::from_micros(args.spin_us);
-    let result = serve(
-        &mut emulator,
-        &mut ptys,
-        delay,
-        latency_only,
-        spin,
-        &stop,
-        &paths,
-    );
+    let result = serve(&mut emulator, &mut ptys, latency, spin, &stop, &paths);
     remove_links(&ptys);
+    let collisions: u64 = ptys.iter().map(|p| p.outgoing.collisions()).sum();
+    if collisions > 0 {
+        // A client that sends before the previous reply is out gets garbage, as on a board.
+        eprintln!("plant-emulator: {collisions} replies met another controller's on the wire");
+    }
     let flushed = emulator.flush_trace();
     result?;
     flushed?;
@@ -260,7 +252,6 @@ fn remove_links(ptys: &[Pty]) {
 fn serve(
     emulator: &mut Emulator,
     ptys: &mut [Pty],
-    baud: Option<(u32, Duration)>,
     latency: Duration,
     spin: Duration,
     stop: &AtomicBool,
@@ -280,7 +271,7 @@ fn serve(
         let now = Instant::now();
         let next_send = ptys
             .iter()
-            .filter_map(|p| p.outgoing.front().map(|&(t, _)| t))
+            .filter_map(|p| p.outgoing.front().map(|(t, _)| start + t))
             .min();
         let wait = match next_send {
             // Sleep to the start of the spin window, then poll without sleeping.
@@ -320,7 +311,7 @@ fn serve(
                             for &byte in &buf[..n] {
                                 let landed = pty.incoming.land(read_at);
                                 if let Some(reply) = emulator.feed_byte(link, byte, landed)? {
-                                    schedule(pty, reply, start + landed, baud, latency);
+                                    pty.outgoing.send(&reply, landed, latency);
                                 }
                             }
                         }
@@ -330,7 +321,7 @@ fn serve(
                 }
             }
             let was_sending = !pty.outgoing.is_empty();
-            send_due(pty)?;
+            send_due(pty, start)?;
             if was_sending && pty.outgoing.is_empty() && !spin.is_zero() {
                 listen_until = Instant::now() + spin;
             }
@@ -341,39 +332,11 @@ fn serve(
     Ok(())
 }
 
-/// Queues a reply to a request whose last byte landed at `landed`: all at once without --baud
-/// (after --latency-us), else each byte at its wire time after the latency and any reply still
-/// going out; a stall adds its pause.
-fn schedule(
-    pty: &mut Pty,
-    reply: OutFrame,
-    landed: Instant,
-    baud: Option<(u32, Duration)>,
-    latency: Duration,
-) {
-    let mut t = pty
-        .outgoing
-        .back()
-        .map_or(landed, |&(last, _)| last.max(landed))
-        + baud.map_or(latency, |(_, l)| l);
-    for (i, &byte) in reply.wire.iter().enumerate() {
-        if let Some((at, pause)) = reply.stall {
-            if i == at {
-                t += pause;
-            }
-        }
-        if let Some((b, _)) = baud {
-            t += wire_time(1, b);
-        }
-        pty.outgoing.push_back((t, byte));
-    }
-}
-
 /// Writes every queued byte that is due, in as few writes as possible.
-fn send_due(pty: &mut Pty) -> Result<()> {
-    let now = Instant::now();
+fn send_due(pty: &mut Pty, start: Instant) -> Result<()> {
+    let now = start.elapsed();
     let mut chunk = Vec::new();
-    while let Some(&(t, byte)) = pty.outgoing.front() {
+    while let Some((t, byte)) = pty.outgoing.front() {
         if t > now {
             break;
         }

@@ -672,3 +672,70 @@ fn firmware_4_1_33_answers_cmd_90_in_16_bits_and_names_its_version() {
         StatusWord::Bits32(c.read_status(0x80).expect("status"))
     );
 }
+
+#[test]
+fn two_reads_sent_together_to_two_controllers_garble_each_other_on_the_shared_bus() {
+    use roboclaw_driver::{parse_reply, Command, Transport};
+    let (mut c, _) = client();
+    // Counts with ones in every byte: zeros would survive the wired AND unchanged.
+    c.set_encoder_m1(0x80, 0x3C5A_A53C).expect("set");
+    c.set_encoder_m2(0x80, 0x5AA5_C33C).expect("set");
+    c.set_encoder_m1(0x81, 0x7E81_18E7).expect("set");
+    c.set_encoder_m2(0x81, 0x6699_0FF0).expect("set");
+    // The second controller hears its request land two bytes into the first one's reply.
+    let bus = c.transport_mut();
+    bus.write_all(&[0x80, 78, 0x81, 78]).expect("write");
+    let mut got = Vec::new();
+    let mut buf = [0u8; 64];
+    loop {
+        let n = bus.read(&mut buf, TIMEOUT).expect("read");
+        if n == 0 {
+            break;
+        }
+        got.extend_from_slice(&buf[..n]);
+    }
+    assert_eq!(c.transport().collisions(), 1);
+    assert!(
+        got.len() >= 10,
+        "the line carried bytes all along: {got:02X?}"
+    );
+    let first = parse_reply(0x80, Command::ReadEncoders, &got[..10]);
+    let second = parse_reply(0x81, Command::ReadEncoders, &got[got.len() - 10..]);
+    assert!(
+        first.is_err() && second.is_err(),
+        "neither reply checks: {first:?} {second:?} from {got:02X?}"
+    );
+}
+
+#[test]
+fn a_burst_of_duty_writes_to_three_controllers_is_acknowledged_whole_and_applied() {
+    let (mut c, _) = client();
+    let writes: Vec<(u8, Request)> = [(0x80, 1000), (0x81, -2000), (0x82, 3000)]
+        .into_iter()
+        .map(|(address, duty)| {
+            (
+                address,
+                Request::DutyM1M2 {
+                    m1: duty,
+                    m2: -duty,
+                },
+            )
+        })
+        .collect();
+    c.write_pipelined(&writes).expect("acknowledged");
+    assert_eq!(c.transport().collisions(), 0);
+    assert_eq!(c.stats().retries, 0);
+    assert_eq!(c.stats().transactions, 3);
+    // The duty ramps at the default duty acceleration; after 100 ms every one is there.
+    c.transport().time().advance(Duration::from_millis(100));
+    for (address, request) in &writes {
+        let Request::DutyM1M2 { m1, m2 } = *request else {
+            unreachable!()
+        };
+        assert_eq!(
+            c.read_pwms(*address).expect("pwms"),
+            (m1, m2),
+            "{address:#04X}"
+        );
+    }
+}

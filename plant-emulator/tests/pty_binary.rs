@@ -279,3 +279,40 @@ fn spinning_on_both_sides_keeps_every_reply_behind_its_wire_time() {
     assert_eq!(client.stats().retries, 0);
     assert!(common::terminate(emu));
 }
+
+#[test]
+fn at_a_baud_two_controllers_answering_at_once_garble_each_other_and_a_write_burst_does_not() {
+    use roboclaw_driver::{parse_reply, Command};
+    let dir = scratch_dir("collide");
+    let config = write_config(&dir, &[]);
+    let link = dir.join("tty");
+    let emu = spawn_on(&config, &link, &["--baud", "115200"]);
+    let mut port = open(&link);
+    // Counts with ones in every byte: zeros would come through the wired AND unchanged.
+    for (address, count) in [(0x80, 0x3C5A_A53C), (0x81, 0x7E81_18E7)] {
+        assert_eq!(
+            request(&mut port, address, Request::SetEncoderM1(count)),
+            [0xFF]
+        );
+        assert_eq!(
+            request(&mut port, address, Request::SetEncoderM2(!count)),
+            [0xFF]
+        );
+    }
+    // The second request lands two bytes into the first controller's 10-byte reply.
+    let got = common::exchange(&mut port, &[0x80, 78, 0x81, 78]);
+    assert!(got.len() >= 10, "{got:02X?}");
+    let first = parse_reply(0x80, Command::ReadEncoders, &got[..10]);
+    let second = parse_reply(0x81, Command::ReadEncoders, &got[got.len() - 10..]);
+    assert!(
+        first.is_err() && second.is_err(),
+        "neither reply checks: {first:?} {second:?} from {got:02X?}"
+    );
+    // Duty writes back to back: each ack goes out a whole frame before the next is due.
+    let mut burst = Vec::new();
+    for address in [0x80, 0x81, 0x82] {
+        Request::DutyM1M2 { m1: 0, m2: 0 }.encode(address, &mut burst);
+    }
+    assert_eq!(common::exchange(&mut port, &burst), [0xFF; 3]);
+    assert!(common::terminate(emu));
+}

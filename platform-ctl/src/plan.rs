@@ -114,7 +114,7 @@ pub enum PlanError {
     /// The control rate asks more of the busiest link than its baud rate carries.
     #[error(
         "control.rate_hz {rate_hz} Hz is above the {limit_hz:.1} Hz that {baud} baud carries for \
-         the {bytes} bytes a cycle puts on the busiest link ({controllers} controllers)"
+         the {byte_times} byte times a cycle needs on the busiest link ({controllers} controllers)"
     )]
     LinkTooSlow {
         /// The config's rate, Hz.
@@ -123,8 +123,8 @@ pub enum PlanError {
         limit_hz: f64,
         /// The link's baud rate.
         baud: u32,
-        /// Bytes a cycle puts on it.
-        bytes: usize,
+        /// Byte times a cycle needs on it (acks sent while a duty frame goes out count none).
+        byte_times: usize,
         /// Controllers on it.
         controllers: usize,
     },
@@ -346,7 +346,7 @@ pub fn check_link(config: &Config) -> Result<(), PlanError> {
             rate_hz: config.control.rate_hz,
             limit_hz: limit.rate_hz,
             baud: limit.baud,
-            bytes: limit.bytes,
+            byte_times: limit.bytes - limit.overlapped,
             controllers: limit.controllers,
         });
     }
@@ -500,16 +500,24 @@ mod tests {
             .err()
             .expect("refused");
         let PlanError::LinkTooSlow {
-            limit_hz, bytes, ..
+            limit_hz,
+            byte_times,
+            ..
         } = err
         else {
             panic!("{err}");
         };
-        // 3 × (cmd 78: 2 + 10 bytes, cmd 34: 8 + 1) = 63 bytes = 5.47 ms at 115200 baud.
-        assert_eq!(bytes, 63);
-        assert!((limit_hz - 182.86).abs() < 0.01, "{limit_hz}");
+        // 3 × (cmd 78: 2 + 10 bytes, cmd 34: 8 + 1) = 63 bytes, of which the first two acks
+        // travel while the next duty frame goes out: 61 byte times = 5.30 ms at 115200 baud.
+        assert_eq!(byte_times, 61);
+        assert!((limit_hz - 188.85).abs() < 0.01, "{limit_hz}");
         let text = err.to_string();
-        assert!(text.contains("1000000") && text.contains("182.9"), "{text}");
+        assert!(text.contains("1000000") && text.contains("188.9"), "{text}");
+        // One write at a time, every byte costs its own time.
+        let mut sequential = config.clone();
+        sequential.link.pipelined_writes = false;
+        let err = check_link(&sequential).expect_err("refused");
+        assert!(err.to_string().contains("182.9"), "{err}");
         // One controller per port carries three times the rate.
         let mut config = config;
         config.set_ports("/dev/a,/dev/b,/dev/c").unwrap();

@@ -61,19 +61,10 @@ fn a_silent_controller_is_named_with_its_legs_after_its_retries() {
     assert_eq!(bus.retries(), 2);
 }
 
-#[test]
-fn write_duties_sends_one_cmd_34_per_controller_with_its_legs_duties() {
-    let mut mock = MockTransport::new();
-    for _ in 0..3 {
-        mock.reply(vec![ACK]);
-    }
-    let mut bus = bus(mock);
-    let duties: [i16; LEGS] = [100, -200, 300, -400, 500, -600];
-    bus.write_duties(&duties).unwrap();
-    let writes = bus.client_mut().transport().writes().to_vec();
-    assert_eq!(writes.len(), 3);
-    let decoded: Vec<(u8, u8, i16, i16)> = writes
-        .iter()
+/// Each cmd 34 frame of `bytes` as (address, command, m1, m2).
+fn duty_frames(bytes: &[u8]) -> Vec<(u8, u8, i16, i16)> {
+    bytes
+        .chunks(8)
         .map(|w| {
             (
                 w[0],
@@ -82,15 +73,57 @@ fn write_duties_sends_one_cmd_34_per_controller_with_its_legs_duties() {
                 i16::from_be_bytes([w[4], w[5]]),
             )
         })
-        .collect();
-    assert_eq!(
-        decoded,
-        vec![
-            (0x80, 34, 100, -200),
-            (0x81, 34, -400, 300),
-            (0x82, 34, 500, -600)
-        ]
-    );
+        .collect()
+}
+
+const DUTIES: [i16; LEGS] = [100, -200, 300, -400, 500, -600];
+const FRAMES: [(u8, u8, i16, i16); 3] = [
+    (0x80, 34, 100, -200),
+    (0x81, 34, -400, 300),
+    (0x82, 34, 500, -600),
+];
+
+#[test]
+fn write_duties_sends_one_cmd_34_per_controller_with_its_legs_duties() {
+    let mut mock = MockTransport::new();
+    for _ in 0..3 {
+        mock.reply(vec![ACK]);
+    }
+    let mut config = config();
+    config.link.pipelined_writes = false;
+    let client = Client::builder().retries(2).build(mock);
+    let mut bus = ClientBus::new(client, &config).unwrap();
+    bus.write_duties(&DUTIES).unwrap();
+    let writes = bus.client_mut().transport().writes().to_vec();
+    assert_eq!(writes.len(), 3);
+    let decoded: Vec<_> = writes.iter().flat_map(|w| duty_frames(w)).collect();
+    assert_eq!(decoded, FRAMES);
+}
+
+#[test]
+fn pipelined_write_duties_send_the_three_frames_in_one_write_and_take_three_acks() {
+    let mut mock = MockTransport::new();
+    mock.reply(vec![ACK; 3]);
+    let mut bus = bus(mock);
+    bus.write_duties(&DUTIES).unwrap();
+    let writes = bus.client_mut().transport().writes().to_vec();
+    assert_eq!(writes.len(), 1, "one burst");
+    assert_eq!(duty_frames(&writes[0]), FRAMES);
+    assert_eq!(bus.retries(), 0);
+}
+
+#[test]
+fn a_pipelined_write_that_fails_names_the_controller_the_one_at_a_time_retry_found() {
+    let mut mock = MockTransport::new();
+    // The burst gets two acks; sent again one at a time, 0x81 stays silent.
+    mock.reply(vec![ACK; 2]).reply(vec![ACK]);
+    mock.silence().silence();
+    let mut bus = bus(mock);
+    let err = bus.write_duties(&DUTIES).unwrap_err();
+    assert_eq!(err.address(), Some(0x81));
+    assert_eq!(err.legs(), Some([4, 3]));
+    assert_eq!(err.kind(), BusErrorKind::Link);
+    assert!(err.to_string().contains("writing duties"), "{err}");
 }
 
 #[test]

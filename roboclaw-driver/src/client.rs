@@ -42,8 +42,8 @@ mod tests;
 
 use core::time::Duration;
 
-use crate::command::Command;
-use crate::error::Error;
+use crate::command::{Command, ReplyLen, ACK};
+use crate::error::{CodecError, Error};
 use crate::frame::{ReplyReader, MAX_REPLY_LEN};
 use crate::reply::{Reply, Response};
 use crate::request::Request;
@@ -70,6 +70,23 @@ impl ClientBuilder {
     /// Opens a serial port (raw 8N1 at `baud`) and builds a client over it.
     pub fn open(self, path: &str, baud: u32) -> Result<Client<SerialTransport>, Error> {
         Ok(self.build(SerialTransport::open(path, baud)?))
+    }
+}
+
+/// A write of [`Client::write_pipelined`] that failed after its retries: which one, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("write {index} of a burst: {source}")]
+pub struct BurstError {
+    /// Its index in the burst.
+    pub index: usize,
+    /// Why it failed.
+    #[source]
+    pub source: Error,
+}
+
+impl BurstError {
+    fn new(index: usize, source: Error) -> Self {
+        Self { index, source }
     }
 }
 
@@ -138,7 +155,7 @@ impl<T: Transport> Client<T> {
     /// failed attempt the line is drained until quiet (see the module docs), and once more
     /// after a retry that succeeded.
     pub fn transact(&mut self, address: u8, request: &Request) -> Result<Response, Error> {
-        self.transact_sized(address, request, None)
+        self.transact_sized(address, request, None, 0)
     }
 
     /// [`Client::transact`], expecting `data_len` data bytes when given instead of the
@@ -148,9 +165,10 @@ impl<T: Transport> Client<T> {
         address: u8,
         request: &Request,
         data_len: Option<usize>,
+        first_attempt: u32,
     ) -> Result<Response, Error> {
         let command = self.core.start(address, request)?;
-        let mut attempt = 0;
+        let mut attempt = first_attempt;
         loop {
             self.core.count_attempt();
             let result = self.attempt(address, command, data_len);
@@ -235,6 +253,128 @@ impl<T: Transport> Client<T> {
         }
     }
 
+    /// Sends every write of `writes` (address, request) back to back, then reads their acks:
+    /// on a shared bus each ack travels while the next frame goes out, so the writes cost one
+    /// round trip together instead of one each (docs/architecture.md, "One control cycle").
+    ///
+    /// A controller answers only once its own frame has landed, so the acks come one frame
+    /// apart and cannot meet on a shared line unless a controller's turnaround exceeds the
+    /// next one's by more than a frame less one byte. The acks are all 0xFF and name no
+    /// controller, so a burst that is not acknowledged whole is drained and every write is
+    /// sent again one at a time, as a retry of that attempt, which names the one that fails:
+    /// only for writes that may be repeated (set-points, not buffered motion).
+    pub fn write_pipelined(&mut self, writes: &[(u8, Request)]) -> Result<(), BurstError> {
+        if writes.is_empty() {
+            return Ok(());
+        }
+        let mut burst = Vec::new();
+        for (index, (address, request)) in writes.iter().enumerate() {
+            if request.command().spec().reply != ReplyLen::Ack {
+                let not_a_write = CodecError::Mismatch {
+                    command: request.command(),
+                    reply: "the acks of a burst of writes",
+                };
+                return Err(BurstError::new(index, Error::InvalidArgument(not_a_write)));
+            }
+            request
+                .validate()
+                .map_err(|e| BurstError::new(index, Error::InvalidArgument(e)))?;
+            request.encode(*address, &mut burst);
+        }
+        let n = writes.len() as u64;
+        self.core.stats.attempts += n;
+        let acked = match self.burst_attempt(&burst, writes) {
+            Ok(()) => {
+                self.core.stats.transactions += n;
+                return Ok(());
+            }
+            Err((acked, e)) if !e.is_retryable() || self.core.settings.retries == 0 => {
+                return Err(self.burst_failed(writes, acked, e));
+            }
+            Err((acked, e)) => {
+                tracing::debug!(error = %e, acked, "burst of writes not acknowledged whole; one at a time");
+                acked
+            }
+        };
+        let (address, request) = &writes[acked];
+        if let Err(e) = self.drain(*address, request.command()) {
+            return Err(self.burst_failed(writes, acked, e));
+        }
+        for (index, (address, request)) in writes.iter().enumerate() {
+            // The burst was each write's first attempt; this is its first retry.
+            self.core.stats.retries += 1;
+            let result = match self.transact_sized(*address, request, None, 1) {
+                Ok(Response::Ack) => Ok(()),
+                Ok(Response::Data(reply)) => {
+                    Err(mismatch(*address, request.command(), reply.name()))
+                }
+                Err(e) => Err(e),
+            };
+            if let Err(e) = result {
+                // The writes after it are not sent again: they fail with it.
+                let abandoned = (writes.len() - index - 1) as u64;
+                self.core.stats.transactions += abandoned;
+                self.core.stats.failures += abandoned;
+                return Err(BurstError::new(index, e));
+            }
+        }
+        Ok(())
+    }
+
+    /// A burst that ends without a retry: every write of it is a failed transaction, and the
+    /// error is the one met at write `index`.
+    fn burst_failed(&mut self, writes: &[(u8, Request)], index: usize, e: Error) -> BurstError {
+        let n = writes.len() as u64;
+        self.core.stats.transactions += n;
+        self.core.stats.failures += n - 1;
+        let (address, request) = &writes[index];
+        BurstError::new(index, self.core.fail(*address, request.command(), e))
+    }
+
+    /// One attempt at a burst: its frames written at once, then one 0xFF per write, each
+    /// within the timeout of the one before. On failure, how many were acknowledged and why.
+    fn burst_attempt(
+        &mut self,
+        burst: &[u8],
+        writes: &[(u8, Request)],
+    ) -> Result<(), (usize, Error)> {
+        self.transport.discard_input().map_err(|e| (0, e.into()))?;
+        self.transport.write_all(burst).map_err(|e| (0, e.into()))?;
+        let mut acked = 0;
+        let mut buf = [0u8; MAX_REPLY_LEN];
+        while acked < writes.len() {
+            let (address, request) = &writes[acked];
+            let command = request.command();
+            let want = (writes.len() - acked).min(buf.len());
+            let n = self
+                .transport
+                .read(&mut buf[..want], self.core.settings.timeout)
+                .map_err(|e| (acked, e.into()))?;
+            if n == 0 {
+                return Err((
+                    acked,
+                    Error::Timeout {
+                        address: *address,
+                        command,
+                        received: 0,
+                        expected: 1,
+                    },
+                ));
+            }
+            for &byte in &buf[..n] {
+                if byte != ACK {
+                    let (address, request) = &writes[acked];
+                    return Err((
+                        acked,
+                        Error::from_reply(*address, request.command(), CodecError::BadAck(byte)),
+                    ));
+                }
+                acked += 1;
+            }
+        }
+        Ok(())
+    }
+
     /// Sends a read and returns its typed reply.
     pub fn read(&mut self, address: u8, request: &Request) -> Result<Reply, Error> {
         match self.transact(address, request)? {
@@ -251,7 +391,7 @@ impl<T: Transport> Client<T> {
         width: StatusWidth,
     ) -> Result<StatusWord, Error> {
         let request = Request::ReadStatus;
-        let response = self.transact_sized(address, &request, Some(width.data_len()))?;
+        let response = self.transact_sized(address, &request, Some(width.data_len()), 0)?;
         match (width, response) {
             (StatusWidth::Bits16, Response::Data(Reply::LegacyStatus(s))) => {
                 Ok(StatusWord::Bits16(s))

@@ -31,7 +31,7 @@ mod wire;
 
 #[cfg(feature = "async")]
 pub use async_client::{AsyncClient, AsyncClientBuilder};
-pub use client::{Client, ClientBuilder, DrainStats, Stats};
+pub use client::{BurstError, Client, ClientBuilder, DrainStats, Stats};
 pub use command::{Access, Command, CommandSpec, ReplyLen, ACK, NVM_KEY};
 pub use device::{encode_response, DeviceSide, Frame, FrameDecoder, Handler};
 pub use error::{CodecError, Error, ErrorKind};

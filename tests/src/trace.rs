@@ -151,12 +151,28 @@ pub fn duty_pairs(sent: &[Sent]) -> BTreeMap<u8, Vec<(i16, i16)>> {
     out
 }
 
-/// Requests that repeat the one before them byte for byte: the host's retries (a control
-/// cycle addresses each controller once per command, so a true repeat is always a retry).
+/// Requests sent again byte for byte: the host's retries. A control cycle addresses each
+/// controller once per command, so a request equal to the one before it is a retry; and a
+/// duty write (cmd 34) equal to one sent since the cycle's last encoder read is one too (a
+/// burst of pipelined writes sent again, whole or one write at a time).
 pub fn resends(sent: &[Sent]) -> u64 {
-    sent.windows(2)
-        .filter(|w| w[0].addr == w[1].addr && w[0].bytes == w[1].bytes)
-        .count() as u64
+    let mut count = 0;
+    let mut writes_since_read: Vec<&Sent> = Vec::new();
+    let mut previous: Option<&Sent> = None;
+    for s in sent {
+        let same = |o: &&Sent| o.addr == s.addr && o.bytes == s.bytes;
+        let is_write = matches!(s.request, Request::DutyM1M2 { .. });
+        if previous.is_some_and(|p| same(&p)) || (is_write && writes_since_read.iter().any(same)) {
+            count += 1;
+        }
+        if is_write {
+            writes_since_read.push(s);
+        } else {
+            writes_since_read.clear();
+        }
+        previous = Some(s);
+    }
+    count
 }
 
 /// Replies by fault name.

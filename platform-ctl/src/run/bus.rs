@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use encoder_io::{Channel, DualEncoderCounter, RoboClawEncoders};
-use roboclaw_driver::{AsyncClient, Client, Firmware, Motor, Transport};
+use roboclaw_driver::{AsyncClient, Client, Firmware, Motor, Request, Transport};
 use thiserror::Error;
 
 use crate::config::{Config, ControllerConfig};
@@ -323,6 +323,8 @@ pub fn slots_from_config(config: &Config) -> Result<Vec<ControllerSlot>, BusErro
 pub struct ClientBus<T> {
     client: Client<T>,
     slots: Vec<ControllerSlot>,
+    /// `[link] pipelined_writes`: a cycle's duty writes go out as one burst.
+    pipelined: bool,
 }
 
 impl<T: Transport> ClientBus<T> {
@@ -331,6 +333,7 @@ impl<T: Transport> ClientBus<T> {
         Ok(Self {
             client,
             slots: slots_from_config(config)?,
+            pipelined: config.link.pipelined_writes,
         })
     }
 
@@ -365,6 +368,21 @@ impl<T: Transport> LegBus for ClientBus<T> {
     }
 
     fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        if self.pipelined {
+            // Duty set-points may be sent again, as a failed burst is.
+            let writes: Vec<(u8, Request)> = self
+                .slots
+                .iter()
+                .map(|slot| {
+                    let (m1, m2) = slot.pair(duties);
+                    (slot.address, Request::DutyM1M2 { m1, m2 })
+                })
+                .collect();
+            return self
+                .client
+                .write_pipelined(&writes)
+                .map_err(|e| self.slots[e.index].error(BusOp::WriteDuties, e.source));
+        }
         for slot in &self.slots {
             let (m1, m2) = slot.pair(duties);
             self.client

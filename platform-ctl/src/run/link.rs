@@ -45,6 +45,9 @@ pub struct WireLimit {
     pub controllers: usize,
     /// Bytes a cycle puts on that link, both directions.
     pub bytes: usize,
+    /// Of those, the acks that travel while the next duty frame goes out (pipelined writes,
+    /// `[link] pipelined_writes`): they cost the cycle no time of their own.
+    pub overlapped: usize,
     /// Of those, the bytes the controllers send back (replies and acks).
     pub reply_bytes: usize,
     /// Baud rate of the link.
@@ -63,15 +66,24 @@ impl WireLimit {
 }
 
 impl WireLimit {
-    /// The limit for `controllers` on one link at `baud`: each costs one cmd 78 and one cmd 34.
-    pub fn new(controllers: usize, baud: u32) -> Self {
+    /// The limit for `controllers` on one link at `baud`: each costs one cmd 78 and one cmd 34,
+    /// the writes one at a time or, `pipelined`, back to back with all acks but the last
+    /// travelling while the next frame goes out.
+    pub fn new(controllers: usize, baud: u32, pipelined: bool) -> Self {
         let (read_req, read_reply) = transaction_bytes(READ_COMMAND);
         let (write_req, write_ack) = transaction_bytes(WRITE_COMMAND);
         let bytes = controllers * (read_req + read_reply + write_req + write_ack);
-        let cycle_s = (bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(baud.max(1));
+        let overlapped = if pipelined {
+            controllers.saturating_sub(1) * write_ack
+        } else {
+            0
+        };
+        let cycle_s =
+            ((bytes - overlapped) as f64) * f64::from(BITS_PER_BYTE) / f64::from(baud.max(1));
         Self {
             controllers,
             bytes,
+            overlapped,
             reply_bytes: controllers * (read_reply + write_ack),
             baud,
             cycle_s,
@@ -98,5 +110,5 @@ pub fn busiest_link(config: &Config) -> WireLimit {
         })
         .max()
         .unwrap_or(0);
-    WireLimit::new(most, config.link.baud)
+    WireLimit::new(most, config.link.baud, config.link.pipelined_writes)
 }

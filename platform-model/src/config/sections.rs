@@ -77,6 +77,15 @@ pub struct LinkConfig {
     pub timeout_ms: u64,
     /// Extra attempts after the first.
     pub retries: u32,
+    /// Whether a cycle's duty writes to the controllers sharing a port go out back to back,
+    /// their acks read after the last (one round trip instead of one per controller).
+    #[serde(default = "pipelined_writes_default")]
+    pub pipelined_writes: bool,
+}
+
+/// `[link] pipelined_writes` when the config does not say.
+fn pipelined_writes_default() -> bool {
+    true
 }
 
 /// The per-leg controller (`[control]`, eq. 17).

@@ -449,3 +449,132 @@ fn default_duty_accel_goes_to_the_motor_s_command_and_reads_back_per_motor() {
         .reply([0x00, 0x0A, 0x00, 0x00, 0x00, 0x00, 0x80, 0x00, 0xEB, 0xE6]);
     assert_eq!(c.read_default_duty_accels(0x80).unwrap(), (655_360, 32_768));
 }
+
+/// Duty writes to three controllers, as a control cycle sends them.
+fn three_duty_writes() -> Vec<(u8, Request)> {
+    (0..3u8)
+        .map(|k| {
+            let duty = 100 * i16::from(k);
+            (
+                0x80 + k,
+                Request::DutyM1M2 {
+                    m1: duty,
+                    m2: -duty,
+                },
+            )
+        })
+        .collect()
+}
+
+fn framed(writes: &[(u8, Request)]) -> Vec<Vec<u8>> {
+    writes
+        .iter()
+        .map(|(address, request)| {
+            let mut frame = Vec::new();
+            request.encode(*address, &mut frame);
+            frame
+        })
+        .collect()
+}
+
+#[test]
+fn a_burst_of_writes_goes_out_in_one_write_and_is_done_by_one_ack_each() {
+    let mut c = client(2);
+    c.transport_mut().reply([0xFF, 0xFF, 0xFF]);
+    let writes = three_duty_writes();
+    c.write_pipelined(&writes).unwrap();
+    assert_eq!(c.transport().writes(), [framed(&writes).concat()]);
+    assert_eq!(
+        c.stats(),
+        Stats {
+            transactions: 3,
+            attempts: 3,
+            retries: 0,
+            failures: 0
+        }
+    );
+    assert_eq!(c.transport().pending(), 0);
+}
+
+#[test]
+fn a_burst_short_of_an_ack_is_sent_again_one_write_at_a_time() {
+    let mut c = client(2);
+    // The third ack never comes: it is not known which controller missed its frame.
+    c.transport_mut()
+        .reply([0xFF, 0xFF])
+        .reply([0xFF])
+        .reply([0xFF])
+        .reply([0xFF]);
+    let writes = three_duty_writes();
+    c.write_pipelined(&writes).unwrap();
+    let frames = framed(&writes);
+    let mut expected = vec![frames.concat()];
+    expected.extend(frames);
+    assert_eq!(c.transport().writes(), expected);
+    assert_eq!(
+        c.stats(),
+        Stats {
+            transactions: 3,
+            attempts: 6,
+            retries: 3,
+            failures: 0
+        }
+    );
+    assert!(c.drain_stats().drains >= 1, "the failed burst is drained");
+}
+
+#[test]
+fn a_bad_ack_in_a_burst_fails_it_and_the_one_at_a_time_retry_names_the_dead_controller() {
+    let mut c = client(1);
+    c.transport_mut()
+        .reply([0xFF, 0x00, 0xFF])
+        .reply([0xFF])
+        .silence();
+    let err = c.write_pipelined(&three_duty_writes()).unwrap_err();
+    assert_eq!(err.index, 1);
+    assert_eq!(timeout_bytes(&err.source), (0, 1));
+    assert!(
+        matches!(err.source, Error::Timeout { address: 0x81, .. }),
+        "{err}"
+    );
+    // Write 1 used up its one retry; write 2 was never sent again and fails with it.
+    assert_eq!(c.transport().writes().len(), 3);
+    let stats = c.stats();
+    assert_eq!((stats.transactions, stats.failures), (3, 2));
+}
+
+#[test]
+fn a_burst_without_retries_fails_at_the_first_missing_ack() {
+    let mut c = client(0);
+    c.transport_mut().reply([0xFF]);
+    let err = c.write_pipelined(&three_duty_writes()).unwrap_err();
+    assert_eq!(err.index, 1);
+    assert_eq!(err.source.kind(), ErrorKind::Timeout);
+    assert_eq!(c.transport().writes().len(), 1);
+    let stats = c.stats();
+    assert_eq!((stats.transactions, stats.failures), (3, 3));
+}
+
+#[test]
+fn a_burst_holding_a_read_or_a_bad_value_is_refused_before_anything_is_sent() {
+    let mut c = client(2);
+    let mut writes = three_duty_writes();
+    writes.insert(1, (0x80, Request::ReadEncoders));
+    let err = c.write_pipelined(&writes).unwrap_err();
+    assert_eq!(
+        (err.index, err.source.kind()),
+        (1, ErrorKind::InvalidArgument)
+    );
+    let mut writes = three_duty_writes();
+    writes[2].1 = Request::DutyM1M2 {
+        m1: i16::MIN,
+        m2: 0,
+    };
+    let err = c.write_pipelined(&writes).unwrap_err();
+    assert_eq!(
+        (err.index, err.source.kind()),
+        (2, ErrorKind::InvalidArgument)
+    );
+    assert!(c.transport().writes().is_empty());
+    assert_eq!(c.stats(), Stats::default());
+}
