@@ -267,7 +267,20 @@ impl<T: Transport> Client<T> {
         if writes.is_empty() {
             return Ok(());
         }
-        let mut burst = Vec::new();
+        // Kept between bursts, so a control cycle does not allocate.
+        let mut burst = std::mem::take(&mut self.core.burst);
+        burst.clear();
+        let result = self.write_burst(writes, &mut burst);
+        self.core.burst = burst;
+        result
+    }
+
+    /// [`Client::write_pipelined`] with `burst` as the buffer its frames are encoded into.
+    fn write_burst(
+        &mut self,
+        writes: &[(u8, Request)],
+        burst: &mut Vec<u8>,
+    ) -> Result<(), BurstError> {
         for (index, (address, request)) in writes.iter().enumerate() {
             if request.command().spec().reply != ReplyLen::Ack {
                 let not_a_write = CodecError::Mismatch {
@@ -279,11 +292,11 @@ impl<T: Transport> Client<T> {
             request
                 .validate()
                 .map_err(|e| BurstError::new(index, Error::InvalidArgument(e)))?;
-            request.encode(*address, &mut burst);
+            request.encode(*address, burst);
         }
         let n = writes.len() as u64;
         self.core.stats.attempts += n;
-        let acked = match self.burst_attempt(&burst, writes) {
+        let acked = match self.burst_attempt(burst, writes) {
             Ok(()) => {
                 self.core.stats.transactions += n;
                 return Ok(());

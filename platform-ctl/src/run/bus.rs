@@ -325,14 +325,18 @@ pub struct ClientBus<T> {
     slots: Vec<ControllerSlot>,
     /// `[link] pipelined_writes`: a cycle's duty writes go out as one burst.
     pipelined: bool,
+    /// The burst's writes, kept so a cycle does not allocate.
+    writes: Vec<(u8, Request)>,
 }
 
 impl<T: Transport> ClientBus<T> {
     /// A bus over `client` for the controllers and leg mapping of `config`.
     pub fn new(client: Client<T>, config: &Config) -> Result<Self, BusError> {
+        let slots = slots_from_config(config)?;
         Ok(Self {
             client,
-            slots: slots_from_config(config)?,
+            writes: Vec::with_capacity(slots.len()),
+            slots,
             pipelined: config.link.pipelined_writes,
         })
     }
@@ -370,17 +374,14 @@ impl<T: Transport> LegBus for ClientBus<T> {
     fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
         if self.pipelined {
             // Duty set-points may be sent again, as a failed burst is.
-            let writes: Vec<(u8, Request)> = self
-                .slots
-                .iter()
-                .map(|slot| {
-                    let (m1, m2) = slot.pair(duties);
-                    (slot.address, Request::DutyM1M2 { m1, m2 })
-                })
-                .collect();
+            self.writes.clear();
+            self.writes.extend(self.slots.iter().map(|slot| {
+                let (m1, m2) = slot.pair(duties);
+                (slot.address, Request::DutyM1M2 { m1, m2 })
+            }));
             return self
                 .client
-                .write_pipelined(&writes)
+                .write_pipelined(&self.writes)
                 .map_err(|e| self.slots[e.index].error(BusOp::WriteDuties, e.source));
         }
         for slot in &self.slots {

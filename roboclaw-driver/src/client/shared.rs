@@ -165,6 +165,8 @@ impl<K> Builder<K> {
             stats: Stats::default(),
             drain_stats: DrainStats::default(),
             tx: Vec::with_capacity(MAX_REQUEST_LEN),
+            // Room for a cycle's writes to three controllers before the first cycle.
+            burst: Vec::with_capacity(3 * MAX_REQUEST_LEN),
         }
     }
 }
@@ -181,6 +183,8 @@ pub(crate) struct Core {
     pub(crate) drain_stats: DrainStats,
     /// The framed request of the current transaction.
     pub(crate) tx: Vec<u8>,
+    /// The framed requests of the current burst of writes (sync client only).
+    pub(crate) burst: Vec<u8>,
 }
 
 impl Core {
