@@ -19,7 +19,7 @@ use hil_cli::realtime::DEFAULT_PRIORITY;
 use platform_ctl::run::PrintedCounters;
 use platform_ctl::StepMetrics;
 
-use crate::hil::{locate_binaries, run_one_with, HilExtra};
+use crate::hil::{locate_binaries, run_one_with, HilError, HilExtra};
 use crate::record::DEFAULT_CONFIG;
 use crate::scenario::{Scenario, Setup};
 use crate::tty_workers::RaisedTtyWorkers;
@@ -99,9 +99,31 @@ impl Drop for Hogs {
 }
 
 /// What one run showed: hogs, the scheduling platform-ctl printed, its cycle and
-/// missed-deadline counts, and pose z's step figures.
+/// missed-deadline counts, and pose z's step figures; or why platform-ctl stopped it.
 struct BusyRun {
     hogs: usize,
+    outcome: Result<Completed, String>,
+}
+
+impl BusyRun {
+    /// The run's figures, unless platform-ctl stopped it.
+    fn completed(&self) -> Option<&Completed> {
+        self.outcome.as_ref().ok()
+    }
+
+    /// Pose z's settling time, when the run completed and settled.
+    fn settling(&self) -> Option<f64> {
+        self.completed()?.pose.as_ref()?.settling_time
+    }
+
+    /// Missed deadlines of a completed run.
+    fn missed(&self) -> Option<u64> {
+        self.completed().map(|c| c.counts.missed_deadlines)
+    }
+}
+
+/// A run that platform-ctl completed.
+struct Completed {
     scheduling: String,
     counts: PrintedCounters,
     pose: Option<StepMetrics>,
@@ -138,17 +160,22 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
             &extra,
         );
         drop(load);
-        let (record, stdout) = result?;
-        runs.push(BusyRun {
-            hogs,
-            scheduling: stdout
-                .lines()
-                .find_map(|l| l.strip_prefix("scheduling: "))
-                .unwrap_or("not printed")
-                .to_owned(),
-            counts: PrintedCounters::parse(&stdout)?,
-            pose: record.summary.pose.and_then(|p| p.metrics.ok()),
-        });
+        let outcome = match result {
+            Ok((record, stdout)) => Ok(Completed {
+                scheduling: stdout
+                    .lines()
+                    .find_map(|l| l.strip_prefix("scheduling: "))
+                    .unwrap_or("not printed")
+                    .to_owned(),
+                counts: PrintedCounters::parse(&stdout)?,
+                pose: record.summary.pose.and_then(|p| p.metrics.ok()),
+            }),
+            // A run the loop's guards stopped is a result of the measurement, not a failure
+            // of the bench: it is shown and fails the verdict, and the rounds go on.
+            Err(HilError::RunFailed { stderr, .. }) => Err(stderr.trim().to_owned()),
+            Err(e) => return Err(e.into()),
+        };
+        runs.push(BusyRun { hogs, outcome });
     }
     let workers_line = match workers {
         None => "kernel tty workers (kworker/u*) left time-shared".to_owned(),
@@ -164,36 +191,130 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
     };
     std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
     println!("designed dz=50 through the binaries at 115200 baud, 10 s each; {workers_line}:");
-    let settling = |r: &BusyRun| r.pose.as_ref().and_then(|m| m.settling_time);
     for r in &runs {
-        println!(
-            "  {} hogs: {} cycles, {} missed deadlines, pose z settling {}, overshoot {}; {}",
-            r.hogs,
-            r.counts.cycles,
-            r.counts.missed_deadlines,
-            settling(r).map_or("never".to_owned(), |s| format!("{s:.3} s")),
-            r.pose
-                .as_ref()
-                .map_or("-".to_owned(), |m| format!("{:.3} mm", m.overshoot)),
-            r.scheduling
-        );
+        match &r.outcome {
+            Ok(c) => println!(
+                "  {} hogs: {} cycles, {} missed deadlines, pose z settling {}, overshoot {}; {}",
+                r.hogs,
+                c.counts.cycles,
+                c.counts.missed_deadlines,
+                r.settling()
+                    .map_or("never".to_owned(), |s| format!("{s:.3} s")),
+                c.pose
+                    .as_ref()
+                    .map_or("-".to_owned(), |m| format!("{:.3} mm", m.overshoot)),
+                c.scheduling
+            ),
+            Err(reason) => println!("  {} hogs: stopped by platform-ctl: {reason}", r.hogs),
+        }
     }
-    let meets = |r: &BusyRun| {
-        r.counts.missed_deadlines <= MAX_MISSED_DEADLINES
-            && settling(r).is_some_and(|s| s <= MAX_SETTLING_S)
-    };
-    let mut loaded: Vec<&BusyRun> = runs.iter().skip(1).step_by(2).collect();
-    loaded.sort_by_key(|r| r.counts.missed_deadlines);
-    let median = loaded.get(loaded.len() / 2).context("no loaded run")?;
-    let met = meets(median) && loaded.iter().all(|r| settling(r).is_some());
+    let v = Verdict::of(&runs)?;
     println!(
         "with {} hogs: {} of {} runs with at most {MAX_MISSED_DEADLINES} missed deadlines and \
-         settling within {MAX_SETTLING_S} s; the median run ({} missed): {}",
+         settling within {MAX_SETTLING_S} s{}; the median run ({}): {}",
         args.hogs,
-        loaded.iter().filter(|r| meets(r)).count(),
-        loaded.len(),
-        median.counts.missed_deadlines,
-        if met { "met" } else { "NOT met" }
+        v.meeting,
+        v.loaded,
+        match v.stopped {
+            0 => String::new(),
+            n => format!(", {n} stopped"),
+        },
+        v.median_missed
+            .map_or("stopped".to_owned(), |m| format!("{m} missed")),
+        if v.met { "met" } else { "NOT met" }
     );
-    Ok(met)
+    Ok(v.met)
+}
+
+/// The loaded runs' verdict: the median run (a stopped run ranking after every completed one)
+/// within [`MAX_MISSED_DEADLINES`] and [`MAX_SETTLING_S`], and every loaded run settled.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Verdict {
+    met: bool,
+    /// Loaded runs within both limits.
+    meeting: usize,
+    /// Loaded runs.
+    loaded: usize,
+    /// Loaded runs platform-ctl stopped.
+    stopped: usize,
+    /// The median loaded run's missed deadlines, `None` when it was stopped.
+    median_missed: Option<u64>,
+}
+
+impl Verdict {
+    /// The verdict on the loaded runs of `runs` (calm and loaded alternate, calm first).
+    fn of(runs: &[BusyRun]) -> anyhow::Result<Self> {
+        let meets = |r: &BusyRun| {
+            r.missed().is_some_and(|m| m <= MAX_MISSED_DEADLINES)
+                && r.settling().is_some_and(|s| s <= MAX_SETTLING_S)
+        };
+        let mut loaded: Vec<&BusyRun> = runs.iter().skip(1).step_by(2).collect();
+        loaded.sort_by_key(|r| r.missed().unwrap_or(u64::MAX));
+        let median = loaded.get(loaded.len() / 2).context("no loaded run")?;
+        Ok(Self {
+            met: meets(median) && loaded.iter().all(|r| r.settling().is_some()),
+            meeting: loaded.iter().filter(|r| meets(r)).count(),
+            loaded: loaded.len(),
+            stopped: loaded.iter().filter(|r| r.outcome.is_err()).count(),
+            median_missed: median.missed(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(hogs: usize, missed: Option<u64>) -> BusyRun {
+        let outcome = match missed {
+            None => Err("stopped: 171.9 ms without a duty command".to_owned()),
+            Some(m) => Ok(Completed {
+                scheduling: "SCHED_FIFO priority 50".to_owned(),
+                counts: PrintedCounters {
+                    cycles: 1000,
+                    failed_cycles: 0,
+                    retries: 0,
+                    missed_deadlines: m,
+                },
+                pose: Some(StepMetrics {
+                    settling_time: Some(0.947),
+                    overshoot: 0.3,
+                    steady_state_error: 0.0,
+                    peak_abs: 370.0,
+                    rise_time: Some(0.5),
+                }),
+            }),
+        };
+        BusyRun { hogs, outcome }
+    }
+
+    #[test]
+    fn the_median_loaded_run_decides_and_a_stopped_run_fails_the_verdict_and_ranks_last() {
+        let calm = || run(0, Some(0));
+        let runs = [
+            calm(),
+            run(3, Some(0)),
+            calm(),
+            run(3, Some(2)),
+            calm(),
+            run(3, Some(9)),
+        ];
+        let v = Verdict::of(&runs).unwrap();
+        assert_eq!((v.met, v.meeting, v.loaded, v.stopped), (true, 2, 3, 0));
+        assert_eq!(v.median_missed, Some(2));
+        let runs = [
+            calm(),
+            run(3, Some(0)),
+            calm(),
+            run(3, None),
+            calm(),
+            run(3, Some(1)),
+        ];
+        let v = Verdict::of(&runs).unwrap();
+        // The median (1 missed) is within the limits, but not every run completed.
+        assert_eq!((v.met, v.meeting, v.stopped), (false, 2, 1));
+        assert_eq!(v.median_missed, Some(1));
+        let runs = [calm(), run(3, None)];
+        assert_eq!(Verdict::of(&runs).unwrap().median_missed, None);
+    }
 }
