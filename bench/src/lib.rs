@@ -18,4 +18,5 @@ pub mod robustness;
 pub mod scenario;
 pub mod soak;
 pub mod tty_workers;
+pub mod virtual_clock;
 pub mod virtual_speed;

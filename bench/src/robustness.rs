@@ -320,6 +320,7 @@ impl Sample {
                 max: Duration::from_secs_f64(self.late_max_ms * 1e-3),
                 seed: self.late_seed,
             }),
+            replay: None,
         };
         (setup, link)
     }

@@ -13,15 +13,15 @@ use platform_ctl::control::Gains;
 use platform_ctl::motion::TrajectoryError;
 use platform_ctl::run::telemetry::{read_all, TelemetryError};
 use platform_ctl::{
-    plan, plan_trajectory, run, ClientBus, Clock, Config, ControllerChoice, LegLimits, Motion,
-    PlanError, Pose, RunError, RunOptions, RunReport, RunRequest, TelemetryRow, TelemetryWriter,
-    Trajectory, LEGS,
+    plan, plan_trajectory, run, ClientBus, Config, ControllerChoice, LegLimits, Motion, PlanError,
+    Pose, RunError, RunOptions, RunReport, RunRequest, TelemetryRow, TelemetryWriter, Trajectory,
+    LEGS,
 };
 use platform_model::{ActuatorConfig, ActuatorModel, PlantConfig};
-use rand::{RngExt as _, SeedableRng as _};
-use rand_xorshift::XorShiftRng;
 use roboclaw_driver::ClientBuilder;
 use thiserror::Error;
+
+pub use crate::virtual_clock::{LateWakeups, LinkOptions, VirtualClock, WakeReplay};
 
 /// Size of the paper's steps, mm.
 pub const STEP_MM: f64 = 50.0;
@@ -479,70 +479,6 @@ impl Setup {
     }
 }
 
-/// How the in-memory link and the host differ from ideal ones, beyond the config's `[link]`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LinkOptions {
-    /// Fixed delay before every reply ([`SimBus::with_latency`]).
-    pub latency: Duration,
-    /// Host wake-ups that come late, as a busy or virtualised host's do.
-    pub late_wakeups: Option<LateWakeups>,
-}
-
-/// A share of the loop's sleeps that overrun their deadline by up to a bound: what a host
-/// that is not real-time does to the loop (on this project's 2-core VM, 2-5 % of cycles late
-/// by up to 15-20 ms).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LateWakeups {
-    /// Share of the sleeps that wake late, 0-1.
-    pub share: f64,
-    /// The longest overrun; each late one is drawn uniformly up to it.
-    pub max: Duration,
-    /// Seed of the draws: the same seed wakes the same cycles late by the same amounts.
-    pub seed: u64,
-}
-
-/// The runner's clock in virtual time: reads the bus's [`VirtualTime`], and sleeping moves it.
-#[derive(Debug, Clone)]
-pub struct VirtualClock {
-    time: VirtualTime,
-    late: Option<(LateWakeups, XorShiftRng)>,
-}
-
-impl VirtualClock {
-    /// A clock reading (and advancing) `time`, waking on time.
-    pub fn new(time: VirtualTime) -> Self {
-        Self { time, late: None }
-    }
-
-    /// The same clock, waking late as `late` says.
-    pub fn with_late_wakeups(mut self, late: LateWakeups) -> Self {
-        self.late = Some((late, XorShiftRng::seed_from_u64(late.seed)));
-        self
-    }
-}
-
-impl Clock for VirtualClock {
-    fn now(&self) -> Duration {
-        self.time.now()
-    }
-
-    fn sleep_until(&mut self, deadline: Duration) {
-        let overrun = match &mut self.late {
-            Some((late, rng)) => {
-                let late_now = rng.random_bool(late.share.clamp(0.0, 1.0));
-                let by = rng.random_range(0.0..=1.0);
-                if late_now {
-                    late.max.mul_f64(by)
-                } else {
-                    Duration::ZERO
-                }
-            }
-            None => Duration::ZERO,
-        };
-        self.time.advance_to(deadline + overrun);
-    }
-}
-
 /// One finished run of a scenario.
 #[derive(Debug)]
 pub struct ScenarioRun {
@@ -567,36 +503,36 @@ pub fn run_virtual(
     controller: &Controller,
     duration_s: f64,
 ) -> Result<ScenarioRun, ScenarioError> {
+    run_virtual_linked(
+        setup,
+        scenario,
+        controller,
+        duration_s,
+        &LinkOptions::default(),
+    )
+}
+
+/// [`run_virtual`] over a link and host changed by `link_options`.
+pub fn run_virtual_linked(
+    setup: &Setup,
+    scenario: Scenario,
+    controller: &Controller,
+    duration_s: f64,
+    link_options: &LinkOptions,
+) -> Result<ScenarioRun, ScenarioError> {
     let (trajectory, options) = setup.plan(scenario, controller, duration_s)?;
-    run_virtual_with(
+    run_virtual_on_link(
         setup,
         scenario,
         controller.kind(),
         trajectory.as_ref(),
         &options,
+        link_options,
     )
 }
 
 /// Runs `trajectory` with `options` on the in-memory bus in virtual time, labelled as
-/// `scenario` and `controller`.
-pub fn run_virtual_with(
-    setup: &Setup,
-    scenario: Scenario,
-    controller: ControllerKind,
-    trajectory: &dyn Trajectory,
-    options: &RunOptions,
-) -> Result<ScenarioRun, ScenarioError> {
-    run_virtual_on_link(
-        setup,
-        scenario,
-        controller,
-        trajectory,
-        options,
-        &LinkOptions::default(),
-    )
-}
-
-/// [`run_virtual_with`] over a link changed by `link_options` (e.g. a reply latency); a run a
+/// `scenario` and `controller`, over a link changed by `link_options`; a run a
 /// safety rule stopped is an error.
 pub fn run_virtual_on_link(
     setup: &Setup,
@@ -669,6 +605,9 @@ pub fn run_in_virtual_time_on(
     let mut clock = VirtualClock::new(time);
     if let Some(late) = link_options.late_wakeups {
         clock = clock.with_late_wakeups(late);
+    }
+    if let Some(replay) = &link_options.replay {
+        clock = clock.with_replay(replay.clone());
     }
     let mut telemetry = TelemetryWriter::new(Vec::new())?;
     let never = AtomicBool::new(false);

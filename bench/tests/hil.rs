@@ -19,7 +19,10 @@ use std::path::{Path, PathBuf};
 use bench::hil::{locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY};
 use bench::identify::{ActuatorModel, DeadZone, ModelFile};
 use bench::mismatch::{mismatch_hil_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
-use bench::scenario::{run_virtual, Controller, PlantMismatch, Scenario, Setup, DURATION_S};
+use bench::scenario::{
+    run_virtual_linked, Controller, LinkOptions, PlantMismatch, Scenario, Setup, WakeReplay,
+    DURATION_S,
+};
 use plant_emulator::process::{newer_source, EmulatorProcess, StderrTo};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{Config, Summary};
@@ -42,8 +45,8 @@ fn rig() -> (PathBuf, HilBinaries, Setup) {
 }
 
 /// Runs `controller` on both scenarios through the binaries and compares each pose figure
-/// with the same run in virtual time: settling within `settling_s`, overshoot within
-/// `overshoot_mm`.
+/// with the same run in virtual time, its late cycles replayed: settling within
+/// `settling_s`, overshoot within `overshoot_mm`.
 fn hil_matches_virtual(controller: Controller, settling_s: f64, overshoot_mm: f64) {
     let (config, bins, setup) = rig();
     let mut done = Vec::new();
@@ -71,7 +74,31 @@ fn hil_matches_virtual(controller: Controller, settling_s: f64, overshoot_mm: f6
         );
         let hil = record.summary.pose.as_ref().expect("pose").metrics.clone();
         let hil = hil.expect("figures");
-        let virt = run_virtual(&setup, record.scenario, &controller, DURATION_S).expect("run");
+        // The virtual twin lives the HIL run's late cycles too (a host stall mid-move is
+        // part of what the run did, not a difference of the link).
+        let times: Vec<f64> = record.rows.iter().map(|r| r.time_s).collect();
+        let replay = WakeReplay::from_cycle_times(&times, 1.0 / setup.config.control.rate_hz);
+        // What a failure needs to be read: the host's late cycles and the link's retries.
+        let host = format!(
+            "{} late cycles {:?}, {} retries",
+            replay.late_cycles().len(),
+            replay
+                .late_cycles()
+                .iter()
+                .map(|(due, began)| format!(
+                    "{:.3}+{:.1}ms",
+                    due.as_secs_f64(),
+                    (*began - *due).as_secs_f64() * 1e3
+                ))
+                .collect::<Vec<_>>(),
+            last.retries
+        );
+        let link = LinkOptions {
+            replay: Some(replay),
+            ..LinkOptions::default()
+        };
+        let virt = run_virtual_linked(&setup, record.scenario, &controller, DURATION_S, &link)
+            .expect("run");
         let virt = virt
             .report
             .summary
@@ -85,12 +112,12 @@ fn hil_matches_virtual(controller: Controller, settling_s: f64, overshoot_mm: f6
         );
         assert!(
             (th - tv).abs() < settling_s,
-            "{}: {th} s vs {tv} s",
+            "{}: {th} s vs {tv} s; {host}",
             record.stem()
         );
         assert!(
             (hil.overshoot - virt.overshoot).abs() < overshoot_mm,
-            "{}: {} mm vs {} mm",
+            "{}: {} mm vs {} mm; {host}",
             record.stem(),
             hil.overshoot,
             virt.overshoot

@@ -7,8 +7,12 @@
 use std::path::PathBuf;
 
 use bench::bound::physical_bound;
-use bench::scenario::{run_virtual, Scenario, ScenarioRun, Setup, DURATION_S, STEP_MM};
+use bench::scenario::{
+    run_virtual, run_virtual_linked, LateWakeups, LinkOptions, Scenario, ScenarioRun, Setup,
+    WakeReplay, DURATION_S, STEP_MM,
+};
 use platform_ctl::StepMetrics;
+use std::time::Duration;
 
 fn setup() -> Setup {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/platform.toml");
@@ -50,6 +54,42 @@ fn two_virtual_runs_of_each_scenario_give_identical_telemetry() {
             "{scenario}: telemetry differs between two runs"
         );
     }
+}
+
+#[test]
+fn a_run_replaying_another_runs_late_cycles_lives_them_again_cycle_for_cycle() {
+    // What the HIL comparison relies on: the virtual twin of a real-time run, given that run's
+    // cycle start times, wakes where it woke, so a stall mid-move shows in both.
+    let setup = setup();
+    let controller = setup.designed().expect("design");
+    let late = LinkOptions {
+        late_wakeups: Some(LateWakeups {
+            share: 0.05,
+            max: Duration::from_millis(30),
+            seed: 7,
+        }),
+        ..LinkOptions::default()
+    };
+    let run = |link: &LinkOptions| {
+        run_virtual_linked(&setup, Scenario::Dz, &controller, DURATION_S, link).expect("run")
+    };
+    let original = run(&late);
+    let times: Vec<f64> = original.rows.iter().map(|r| r.time_s).collect();
+    let replay = WakeReplay::from_cycle_times(&times, 1.0 / setup.config.control.rate_hz);
+    assert!(
+        replay.late_cycles().len() > 20,
+        "{:?}",
+        replay.late_cycles()
+    );
+    let again = run(&LinkOptions {
+        replay: Some(replay),
+        ..LinkOptions::default()
+    });
+    let on_time = run(&LinkOptions::default());
+    let starts = |r: &ScenarioRun| r.rows.iter().map(|r| r.time_s).collect::<Vec<_>>();
+    assert_eq!(starts(&again), times);
+    assert_ne!(starts(&on_time), times);
+    assert_eq!(pose_metrics(&again), pose_metrics(&original));
 }
 
 #[test]
