@@ -1,9 +1,9 @@
 //! The `near-limit` controller: a per-leg time-optimal step servo re-planned every cycle from
 //! the measured state. A leg that must move drives at full supply voltage, brakes when the
 //! model (eqs. 9 and 14, the board's duty ramp and the cycle's latency) says the braking must
-//! start, solves each braking cycle anew for the constant voltage that brings it to rest on the
-//! target, and hands over to eq. 17 (the designed gains with dead-zone compensation) once it
-//! has nearly stopped. Because every braking cycle starts from the measured position and speed,
+//! start, re-solves each braking cycle for the latest the brake can still wait (or, once it
+//! cannot, for the constant voltage that brings the leg to rest on the target), and hands
+//! over to eq. 17 (the designed gains with dead-zone compensation) once it has nearly stopped. Because every braking cycle starts from the measured position and speed,
 //! a plant that brakes weaker or stronger than the model is corrected within the move, and a
 //! faster plant's speed is used: nothing of the move is fixed in time.
 
@@ -18,6 +18,12 @@ use crate::pose::{PerLeg, LEGS};
 /// with a −25 %). Chosen in virtual time over the mismatch cases of `bench paper`: 0.9 overshoots
 /// on the weak plant, 0.7 costs 10-15 ms of every move.
 pub const BRAKE_SHARE: f64 = 0.8;
+/// The least lateness of the next cycle a braking leg's waiting command is planned to
+/// survive while it still drives the leg on, s: that command stands until the next one lands,
+/// and the board's ramp then needs 100 ms to reverse, so a waiting leg has no margin but this.
+/// 15 ms: the late wake-ups of this project's 2-core VM (`bench/tests/near_limit.rs`); 10 ms
+/// lets a few of them carry a leg 0.3-0.5 mm past its target on a plant with a −25 %.
+pub const WAIT_LATE_RESERVE_S: f64 = 0.015;
 /// Speed toward the target under which a braking leg near its target is handed to eq. 17,
 /// mm/s.
 pub const HOLD_SPEED_MM_S: f64 = 4.0;
@@ -42,7 +48,7 @@ const BRAKE_ITERATIONS: usize = 16;
 
 /// Weight of the model in the estimate of a and k2, in samples of a full-voltage leg: the
 /// leg's own motion outweighs it after a few cycles, and a leg that barely moves keeps it.
-const PRIOR_SAMPLES: f64 = 4.0;
+const PRIOR_SAMPLES: f64 = 2.0;
 /// Speed under which a cycle teaches the estimate nothing, mm/s.
 const ESTIMATE_MIN_SPEED_MM_S: f64 = 5.0;
 /// The estimate stays within these relative corrections of the model.
@@ -315,7 +321,7 @@ impl NearLimitController {
         let after_landing = (dt - p.latency_s).max(0.0);
         for (i, leg) in self.legs.iter_mut().enumerate() {
             let x = measured[i];
-            let wanted = setpoint.length[i];
+            let setpoint_mm = setpoint.length[i];
             // The board's level now, at the encoder read.
             let level_now = nominal.ramped(leg.level_v, leg.goal_v, after_landing);
             let moving = leg.phase != Phase::Hold;
@@ -346,45 +352,61 @@ impl NearLimitController {
                 model: leg.estimate.model(&p.model, full_effective),
                 ..p
             });
-            let moved_on = leg.target.is_nan() || (leg.target - wanted).abs() > MOVE_THRESHOLD_MM;
-            if moved_on && (wanted - x).abs() > MOVE_THRESHOLD_MM {
+            let moved_on =
+                leg.target.is_nan() || (leg.target - setpoint_mm).abs() > MOVE_THRESHOLD_MM;
+            if moved_on && (setpoint_mm - x).abs() > MOVE_THRESHOLD_MM {
                 leg.phase = Phase::Drive;
-                leg.direction = (wanted - x).signum();
+                leg.direction = (setpoint_mm - x).signum();
             }
-            leg.target = wanted;
+            leg.target = setpoint_mm;
+            let wanted = setpoint_mm;
             let state = (x, v, level_now);
             let dir = leg.direction;
             let lag = (leg.goal_v, p.latency_s);
+            // Where the leg stops when `u` stands for `held_s` and then `brake` takes over.
+            let full = supply * dir;
+            let stop = |u: f64, held_s: f64, brake: f64| {
+                predictor.braked_stop(
+                    predictor.stop_state_after(state, lag, (u, held_s)),
+                    dir,
+                    (u, 0.0),
+                    brake,
+                )
+            };
+            // The same with the next cycle late by the reserve, then braking with all the
+            // reverse there is: a late cycle must not carry the leg past the target.
+            let late_plan = |u: f64| stop(u, p.period_s + reserve_s, -full);
+            // The voltage for this period after which braking at the planned share lands on
+            // the target, and after which a next cycle late by the reserve (`forward_s` at
+            // least, for a voltage that still drives the leg on), braking fully, stops short of
+            // it: the latest the brake can wait.
+            let latest = |forward_s: f64| {
+                let on_time = solve_increasing(-supply, supply, wanted, |u| {
+                    stop(u, p.period_s, -BRAKE_SHARE * full)
+                });
+                let late = solve_increasing(-supply, supply, wanted, |u| {
+                    let reserve = if u * dir > 0.0 {
+                        reserve_s.max(forward_s)
+                    } else {
+                        reserve_s
+                    };
+                    stop(u, p.period_s + reserve, -full)
+                });
+                if dir > 0.0 {
+                    on_time.min(late)
+                } else {
+                    on_time.max(late)
+                }
+            };
             // The command of the cycle that switches from drive to brake, when this is it.
             let mut switching = None;
             if leg.phase == Phase::Drive {
-                // Where the leg stops when `u` stands for `held_s` and then `brake` takes over.
-                let full = supply * dir;
-                let stop = |u: f64, held_s: f64, brake: f64| {
-                    predictor.braked_stop(
-                        predictor.stop_state_after(state, lag, (u, held_s)),
-                        dir,
-                        (u, 0.0),
-                        brake,
-                    )
-                };
-                // This period at `u`, then braking at the planned share.
-                let plan = |u: f64| stop(u, p.period_s, -BRAKE_SHARE * full);
-                // The same with the next cycle late by the reserve, then braking with all the
-                // reverse there is: a late cycle must not carry the leg past the target.
-                let late_plan = |u: f64| stop(u, p.period_s + reserve_s, -full);
                 let past = |at: f64| (at - wanted) * dir >= 0.0;
-                if past(plan(full)) || past(late_plan(full)) {
+                if past(stop(full, p.period_s, -BRAKE_SHARE * full)) || past(late_plan(full)) {
                     // Full drive would overshoot: the last drive period gets the voltage that
-                    // lands the planned brake on the target (or the late one short of it), so
-                    // the switch is not a whole period early.
-                    let on_time = solve_increasing(-supply, supply, wanted, plan);
-                    let late = solve_increasing(-supply, supply, wanted, late_plan);
-                    switching = Some(if dir > 0.0 {
-                        on_time.min(late)
-                    } else {
-                        on_time.max(late)
-                    });
+                    // lands the planned brake on the target, so the switch is not a whole
+                    // period early.
+                    switching = Some(latest(0.0));
                     leg.phase = Phase::Brake;
                 }
             }
@@ -406,8 +428,7 @@ impl NearLimitController {
                 (Phase::Brake, None) => {
                     // The braking voltage from now that stops the leg on the target: the
                     // stop point grows with the voltage, whichever way the leg moves. Only
-                    // braking or coasting: a brake that may drive again chatters between the
-                    // supply's ends over the last millimetre, and eq. 17 does the last creep.
+                    // braking or coasting: eq. 17 does the last creep.
                     let coast = if dir > 0.0 {
                         p.dead_zone.high_v
                     } else {
@@ -418,9 +439,20 @@ impl NearLimitController {
                     } else {
                         (coast, supply)
                     };
-                    Some(solve_increasing(lo, hi, wanted, |u| {
+                    let constant = solve_increasing(lo, hi, wanted, |u| {
                         predictor.braked_stop(state, dir, lag, u)
-                    }))
+                    });
+                    // A switch made early (the reserve, the cycle's grid, a plant braking harder
+                    // than the model) would be paid for with a long shallow brake: while the
+                    // planned brake can still wait, this period waits, and the brake comes
+                    // late and hard. The command never rises again once braking has begun: a
+                    // brake that may drive again chatters over the last millimetre.
+                    let wait = latest(WAIT_LATE_RESERVE_S);
+                    Some(if dir > 0.0 {
+                        constant.max(wait.min(leg.goal_v))
+                    } else {
+                        constant.min(wait.max(leg.goal_v))
+                    })
                 }
             };
             let applied = match out {
