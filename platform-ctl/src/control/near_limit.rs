@@ -635,6 +635,54 @@ mod tests {
     }
 
     #[test]
+    fn a_short_move_waits_to_brake_and_never_drives_harder_once_braking() {
+        // A 6.7 mm move (dy's short leg): the switch is early by the reserve and the grid, and
+        // the braking cycles wait instead of creeping in on a shallow brake.
+        let mut c = controller(params());
+        let plant = Predictor::new(params());
+        let (mut x, mut v, mut level, mut goal) = (0.0, 0.0, 0.0, 0.0);
+        let target = 6.7;
+        let mut braking = Vec::new();
+        let mut entered = None;
+        for cycle in 0..60 {
+            let cmd = c
+                .update(&LegSetpoint::lengths([target; LEGS]), &[x; LEGS], DT)
+                .unwrap();
+            if c.phases()[0] == Phase::Brake {
+                braking.push(cmd.applied_v[0]);
+            }
+            for k in 0..10 {
+                if k == 5 {
+                    goal = cmd.applied_v[0];
+                }
+                (x, v, level) = plant.step(x, v, level, goal);
+                if (target - x).abs() > 0.02 * target {
+                    entered = None;
+                } else if entered.is_none() {
+                    entered = Some(f64::from(cycle) * DT + f64::from(k + 1) * PREDICT_STEP_S);
+                }
+            }
+        }
+        assert!(braking.len() > 3, "{braking:?}");
+        // A command may rise only to release the brake into the dead zone, never to drive
+        // the leg on harder than the cycle before.
+        let coast = params().dead_zone.high_v;
+        assert!(
+            braking.windows(2).all(|w| w[1] <= w[0] || w[1] < coast),
+            "a braking command drove harder: {braking:?}"
+        );
+        // Some braking cycles still drive the leg on: the brake waited.
+        assert!(
+            braking.iter().filter(|&&u| u > 2.0).count() >= 2,
+            "{braking:?}"
+        );
+        let entered = entered.expect("settles");
+        // Here it enters the 2 % band at 0.264 s; a constant brake from the early switch on,
+        // which this replaces, crept in at 0.270 s.
+        assert!(entered < 0.267, "band entered at {entered} s");
+    }
+
+    #[test]
     fn a_plant_that_brakes_weaker_than_the_model_is_still_stopped_near_the_target() {
         let mut truth = params();
         truth.model.a *= 0.75;
