@@ -321,7 +321,7 @@ impl NearLimitController {
         let after_landing = (dt - p.latency_s).max(0.0);
         for (i, leg) in self.legs.iter_mut().enumerate() {
             let x = measured[i];
-            let setpoint_mm = setpoint.length[i];
+            let wanted = setpoint.length[i];
             // The board's level now, at the encoder read.
             let level_now = nominal.ramped(leg.level_v, leg.goal_v, after_landing);
             let moving = leg.phase != Phase::Hold;
@@ -352,14 +352,12 @@ impl NearLimitController {
                 model: leg.estimate.model(&p.model, full_effective),
                 ..p
             });
-            let moved_on =
-                leg.target.is_nan() || (leg.target - setpoint_mm).abs() > MOVE_THRESHOLD_MM;
-            if moved_on && (setpoint_mm - x).abs() > MOVE_THRESHOLD_MM {
+            let moved_on = leg.target.is_nan() || (leg.target - wanted).abs() > MOVE_THRESHOLD_MM;
+            if moved_on && (wanted - x).abs() > MOVE_THRESHOLD_MM {
                 leg.phase = Phase::Drive;
-                leg.direction = (setpoint_mm - x).signum();
+                leg.direction = (wanted - x).signum();
             }
-            leg.target = setpoint_mm;
-            let wanted = setpoint_mm;
+            leg.target = wanted;
             let state = (x, v, level_now);
             let dir = leg.direction;
             let lag = (leg.goal_v, p.latency_s);
