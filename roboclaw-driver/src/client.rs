@@ -247,7 +247,18 @@ impl<T: Transport> Client<T> {
 
     /// Sends a write and expects its 0xFF.
     pub fn write(&mut self, address: u8, request: &Request) -> Result<(), Error> {
-        match self.transact(address, request)? {
+        self.write_from(address, request, 0)
+    }
+
+    /// [`Client::write`], its first attempt counted as attempt `first_attempt` (a write sent
+    /// again after a failed burst has had one already).
+    fn write_from(
+        &mut self,
+        address: u8,
+        request: &Request,
+        first_attempt: u32,
+    ) -> Result<(), Error> {
+        match self.transact_sized(address, request, None, first_attempt)? {
             Response::Ack => Ok(()),
             Response::Data(reply) => Err(mismatch(address, request.command(), reply.name())),
         }
@@ -316,14 +327,7 @@ impl<T: Transport> Client<T> {
         for (index, (address, request)) in writes.iter().enumerate() {
             // The burst was each write's first attempt; this is its first retry.
             self.core.stats.retries += 1;
-            let result = match self.transact_sized(*address, request, None, 1) {
-                Ok(Response::Ack) => Ok(()),
-                Ok(Response::Data(reply)) => {
-                    Err(mismatch(*address, request.command(), reply.name()))
-                }
-                Err(e) => Err(e),
-            };
-            if let Err(e) = result {
+            if let Err(e) = self.write_from(*address, request, 1) {
                 // The writes after it are not sent again: they fail with it.
                 let abandoned = (writes.len() - index - 1) as u64;
                 self.core.stats.transactions += abandoned;
