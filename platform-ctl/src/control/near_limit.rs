@@ -3,9 +3,10 @@
 //! model (eqs. 9 and 14, the board's duty ramp and the cycle's latency) says the braking must
 //! start, re-solves each braking cycle for the latest the brake can still wait (or, once it
 //! cannot, for the constant voltage that brings the leg to rest on the target), and hands
-//! over to eq. 17 (the designed gains with dead-zone compensation) once it has nearly stopped. Because every braking cycle starts from the measured position and speed,
-//! a plant that brakes weaker or stronger than the model is corrected within the move, and a
-//! faster plant's speed is used: nothing of the move is fixed in time.
+//! over to eq. 17 (the designed gains with dead-zone compensation) once it has nearly
+//! stopped. Because every braking cycle starts from the measured position and speed, a plant
+//! that brakes weaker or stronger than the model is corrected within the move, and a faster
+//! plant's speed is used: nothing of the move is fixed in time.
 
 use platform_model::{saturate, volts_to_duty, ActuatorModel, DeadZone, DUTY_FULL_SCALE};
 
@@ -371,24 +372,27 @@ impl NearLimitController {
                     brake,
                 )
             };
-            // The same with the next cycle late by the reserve, then braking with all the
+            // This period at `u`, then braking at the planned share.
+            let plan = |u: f64| stop(u, p.period_s, -BRAKE_SHARE * full);
+            // The same with the next cycle late by `reserve`, then braking with all the
             // reverse there is: a late cycle must not carry the leg past the target.
-            let late_plan = |u: f64| stop(u, p.period_s + reserve_s, -full);
-            // The voltage for this period after which braking at the planned share lands on
-            // the target, and after which a next cycle late by the reserve (`forward_s` at
-            // least, for a voltage that still drives the leg on), braking fully, stops short of
-            // it: the latest the brake can wait.
+            let late_plan = |u: f64, reserve: f64| stop(u, p.period_s + reserve, -full);
+            // The voltage for this period after which the planned brake lands on the target,
+            // and after which a next cycle late by the reserve (`forward_s` at least, for a
+            // voltage that still drives the leg on) stops short of it: the latest the brake
+            // can wait.
             let latest = |forward_s: f64| {
-                let on_time = solve_increasing(-supply, supply, wanted, |u| {
-                    stop(u, p.period_s, -BRAKE_SHARE * full)
-                });
+                let on_time = solve_increasing(-supply, supply, wanted, plan);
                 let late = solve_increasing(-supply, supply, wanted, |u| {
-                    let reserve = if u * dir > 0.0 {
-                        reserve_s.max(forward_s)
-                    } else {
-                        reserve_s
-                    };
-                    stop(u, p.period_s + reserve, -full)
+                    let forward = u * dir > 0.0;
+                    late_plan(
+                        u,
+                        if forward {
+                            reserve_s.max(forward_s)
+                        } else {
+                            reserve_s
+                        },
+                    )
                 });
                 if dir > 0.0 {
                     on_time.min(late)
@@ -400,7 +404,7 @@ impl NearLimitController {
             let mut switching = None;
             if leg.phase == Phase::Drive {
                 let past = |at: f64| (at - wanted) * dir >= 0.0;
-                if past(stop(full, p.period_s, -BRAKE_SHARE * full)) || past(late_plan(full)) {
+                if past(plan(full)) || past(late_plan(full, reserve_s)) {
                     // Full drive would overshoot: the last drive period gets the voltage that
                     // lands the planned brake on the target, so the switch is not a whole
                     // period early.
