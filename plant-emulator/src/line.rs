@@ -109,8 +109,8 @@ impl ReplyLine {
             Some(&(end, _, _)) => (start, end > start && !self.byte_time.is_zero()),
             None => (start, false),
         };
+        let queued = self.queue.len();
         let mut t = t0;
-        let mut bytes = Vec::with_capacity(reply.wire.len());
         for (i, &byte) in reply.wire.iter().enumerate() {
             if let Some((at, pause)) = reply.stall {
                 if i == at {
@@ -118,12 +118,11 @@ impl ReplyLine {
                 }
             }
             t += self.byte_time;
-            bytes.push((t, byte, reply.address));
+            self.queue.push_back((t, byte, reply.address));
         }
         if collides {
+            let bytes = self.queue.drain(queued..).collect();
             self.collide(bytes);
-        } else {
-            self.queue.extend(bytes);
         }
     }
 
