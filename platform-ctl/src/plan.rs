@@ -346,7 +346,7 @@ pub fn check_link(config: &Config) -> Result<(), PlanError> {
             rate_hz: config.control.rate_hz,
             limit_hz: limit.rate_hz,
             baud: limit.baud,
-            byte_times: limit.bytes - limit.overlapped,
+            byte_times: limit.byte_times(),
             controllers: limit.controllers,
         });
     }

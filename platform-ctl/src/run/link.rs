@@ -61,8 +61,18 @@ pub struct WireLimit {
 impl WireLimit {
     /// Wire time of the reply bytes alone, s: the controllers' share of a cycle's wire time.
     pub fn reply_s(&self) -> f64 {
-        (self.reply_bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(self.baud.max(1))
+        wire_s(self.reply_bytes, self.baud)
     }
+
+    /// Byte times a cycle takes on the link: its bytes less the acks that travel meanwhile.
+    pub fn byte_times(&self) -> usize {
+        self.bytes - self.overlapped
+    }
+}
+
+/// Wire time of `bytes` bytes at `baud`, s.
+fn wire_s(bytes: usize, baud: u32) -> f64 {
+    (bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(baud.max(1))
 }
 
 impl WireLimit {
@@ -78,8 +88,7 @@ impl WireLimit {
         } else {
             0
         };
-        let cycle_s =
-            ((bytes - overlapped) as f64) * f64::from(BITS_PER_BYTE) / f64::from(baud.max(1));
+        let cycle_s = wire_s(bytes - overlapped, baud);
         Self {
             controllers,
             bytes,
