@@ -1,6 +1,6 @@
 //! The near-limit controller on emulated plants that differ from the config's model, in
-//! virtual time: every leg of the dz step settles within 1.10 times the bang-bang limit of the
-//! plant actually present, and no leg of either step overshoots by more than 0.3 mm.
+//! virtual time: every judged leg of both steps settles within 1.10 times the bang-bang limit
+//! of the plant actually present, and no leg overshoots by more than 0.3 mm.
 
 use bench::mismatch::{mismatch_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
 use std::time::Duration;
@@ -19,7 +19,7 @@ fn setup() -> Setup {
 }
 
 #[test]
-fn near_limit_settles_dz_within_1_1_of_each_plants_limit_with_little_overshoot() {
+fn near_limit_settles_every_leg_within_1_1_of_each_plants_limit_with_little_overshoot() {
     let setup = setup();
     let controllers = [setup.near_limit().expect("near-limit")];
     let rows = mismatch_rows(&setup, &controllers, &PlantMismatch::CASES).expect("rows");
@@ -33,14 +33,13 @@ fn near_limit_settles_dz_within_1_1_of_each_plants_limit_with_little_overshoot()
             r.scenario,
             r.worst_overshoot_mm()
         );
-        if r.scenario == Scenario::Dz {
-            let ratio = r.worst_ratio().expect("every leg settles");
-            assert!(
-                ratio <= LIMIT_RATIO_TARGET,
-                "{} dz: {ratio:.3} of the limit",
-                r.mismatch.name
-            );
-        }
+        let ratio = r.worst_ratio().expect("every leg settles");
+        assert!(
+            ratio <= LIMIT_RATIO_TARGET,
+            "{} {}: {ratio:.3} of the limit",
+            r.mismatch.name,
+            r.scenario
+        );
     }
 }
 

@@ -399,7 +399,7 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     use platform_ctl::follow::{self, FollowLimits, Follower, Ingest, InputKind, Workspace};
     let config = config_with_ports(&args.ports)?;
     // Everything is checked here, before the telemetry file, the socket or a port is opened.
-    platform_ctl::plan::check_link(&config)?;
+    platform_ctl::plan::check_link_writing(&config, args.gains == cli::Gains::NearLimit)?;
     let duration_s = match args.duration {
         Some(d) if d.is_finite() && d > 0.0 => d,
         Some(d) => bail!("--duration {d} must be a finite number of seconds > 0"),

@@ -13,7 +13,7 @@ use crate::motion::{
     CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory, TrajectoryError, MOVE_LIMITS,
 };
 use crate::pose::Pose;
-use crate::run::link::busiest_link;
+use crate::run::link::{busiest_link, busiest_link_with, RAMPED_WRITE_COMMAND, WRITE_COMMAND};
 use crate::run::safety::{check_reachable, Unreachable};
 use crate::run::{RunError, RunOptions};
 
@@ -271,14 +271,15 @@ fn control_law(
 ) -> Result<ControlLaw, PlanError> {
     Ok(match controller {
         ControllerChoice::Designed | ControllerChoice::NearLimit => {
+            let near_limit = controller == ControllerChoice::NearLimit;
+            check_link_writing(config, near_limit)?;
             let d = DesignedController::for_config(config)?;
             ControlLaw {
                 designed: Some(d),
                 gains: d.gains,
                 feed_forward: Some(d.feed_forward()?),
                 default_limits: d.limits,
-                near_limit: (controller == ControllerChoice::NearLimit)
-                    .then(|| near_limit_params(config)),
+                near_limit: near_limit.then(|| near_limit_params(config)),
             }
         }
         ControllerChoice::ConfigGains => {
@@ -340,7 +341,18 @@ fn check_run_length(duration_s: f64) -> Result<(), PlanError> {
 
 /// Refuses a control rate whose cycle bytes take longer than a period on the busiest link.
 pub fn check_link(config: &Config) -> Result<(), PlanError> {
-    let limit = busiest_link(config);
+    check_link_writing(config, false)
+}
+
+/// As [`check_link`], for a cycle whose duty writes may all carry their own duty
+/// accelerations (`ramped`: cmd 54, as `--gains near-limit` brakes).
+pub fn check_link_writing(config: &Config, ramped: bool) -> Result<(), PlanError> {
+    let write = if ramped {
+        RAMPED_WRITE_COMMAND
+    } else {
+        WRITE_COMMAND
+    };
+    let limit = busiest_link_with(config, write);
     if config.control.rate_hz > limit.rate_hz {
         return Err(PlanError::LinkTooSlow {
             rate_hz: config.control.rate_hz,
@@ -518,6 +530,19 @@ mod tests {
         sequential.link.pipelined_writes = false;
         let err = check_link(&sequential).expect_err("refused");
         assert!(err.to_string().contains("182.9"), "{err}");
+        // Near-limit's braking cycles may carry cmd 54 (16 bytes) to every controller: 85 byte
+        // times, 7.38 ms, so 150 Hz fits the designed cycle but not near-limit's.
+        let mut at_150 = shipped();
+        at_150.control.rate_hz = 150.0;
+        assert!(check_link(&at_150).is_ok());
+        let err = check_link_writing(&at_150, true).expect_err("refused");
+        let PlanError::LinkTooSlow { byte_times, .. } = err else {
+            panic!("{err}");
+        };
+        assert_eq!(byte_times, 85);
+        let near_limit = plan(&at_150, &request(dz(50.0), ControllerChoice::NearLimit));
+        assert!(matches!(near_limit, Err(PlanError::LinkTooSlow { .. })));
+        assert!(plan(&at_150, &request(dz(50.0), ControllerChoice::Designed)).is_ok());
         // One controller per port carries three times the rate.
         let mut config = config;
         config.set_ports("/dev/a,/dev/b,/dev/c").unwrap();

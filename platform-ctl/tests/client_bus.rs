@@ -151,3 +151,35 @@ fn a_config_with_a_leg_mapped_twice_is_refused() {
     let err = ClientBus::new(client, &config).unwrap_err();
     assert_eq!(err.kind(), BusErrorKind::Config);
 }
+
+#[test]
+fn a_leg_with_its_own_duty_acceleration_sends_cmd_54_to_its_controller_and_cmd_34_elsewhere() {
+    let mut mock = MockTransport::new();
+    mock.reply(vec![ACK; 3]);
+    let mut bus = bus(mock);
+    // Leg 3 (0x81's M2 in this mapping) brakes on a ramp of its own; its neighbour, leg 4,
+    // keeps the default duty acceleration start-up set (the config's).
+    let mut accels = [None; LEGS];
+    accels[2] = Some(120_000);
+    bus.write_ramped_duties(&DUTIES, &accels).unwrap();
+    let writes = bus.client_mut().transport().writes().to_vec();
+    assert_eq!(writes.len(), 1, "one burst");
+    let burst = &writes[0];
+    assert_eq!(burst.len(), 8 + 16 + 8);
+    assert_eq!(duty_frames(&burst[..8]), FRAMES[..1]);
+    assert_eq!(duty_frames(&burst[24..]), FRAMES[2..]);
+    let cmd54 = &burst[8..24];
+    assert_eq!((cmd54[0], cmd54[1]), (0x81, 54));
+    let default = config().control.duty_accel;
+    // Manual, cmd 54: M1 duty, M1 accel, M2 duty, M2 accel.
+    assert_eq!(i16::from_be_bytes([cmd54[2], cmd54[3]]), -400);
+    assert_eq!(
+        u32::from_be_bytes([cmd54[4], cmd54[5], cmd54[6], cmd54[7]]),
+        default
+    );
+    assert_eq!(i16::from_be_bytes([cmd54[8], cmd54[9]]), 300);
+    assert_eq!(
+        u32::from_be_bytes([cmd54[10], cmd54[11], cmd54[12], cmd54[13]]),
+        120_000
+    );
+}

@@ -166,7 +166,12 @@ impl platform_ctl::LegBus for FakeBus {
             (self.true_count(i) + self.count_offset[i]) as i32
         }))
     }
-    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+    // This plant steps to each duty at once, whatever ramp the command asks for.
+    fn write_ramped_duties(
+        &mut self,
+        duties: &[i16; LEGS],
+        _accels: &[Option<u32>; LEGS],
+    ) -> Result<(), BusError> {
         self.integrate();
         self.duty = *duties;
         self.writes.push(*duties);

@@ -57,6 +57,9 @@ pub struct LegCommand {
     pub duty: [i16; LEGS],
     /// Whether each leg's PID output hit its limit.
     pub saturated: [bool; LEGS],
+    /// The duty acceleration each leg's duty is to ramp at (cmds 52-54), duty counts/s; `None`:
+    /// the board's default one (cmds 32-34).
+    pub duty_accel: [Option<u32>; LEGS],
 }
 
 /// Six independent leg controllers (the paper applies one design to every actuator).

@@ -10,18 +10,23 @@
 
 use platform_model::{saturate, volts_to_duty, ActuatorModel, DeadZone, DUTY_FULL_SCALE};
 
+/// The largest duty acceleration cmds 52-54 take (user manual: −100 % to +100 % in 100 ms).
+pub const MAX_DUTY_ACCEL: u32 = 655_359;
+
 use super::legs::{LegCommand, LegController, LegSetpoint};
 use super::ControlError;
 use crate::pose::{PerLeg, LEGS};
 
-/// Share of the full reverse voltage the brake decision plans with: the rest is the reserve
-/// that lets a braking cycle stop a plant braking up to ~20 % weaker than the model (k2 −15 %
-/// with a −25 %). Chosen in virtual time over the mismatch cases of `bench paper`: 0.9 overshoots
-/// on the weak plant, 0.7 costs 10-15 ms of every move.
+/// Share of the full reverse voltage the planned brake ramps toward: the rest is a reserve
+/// for a plant braking weaker than the model. The planned brake is a ramp at the board's rate,
+/// so only moves long enough to ramp that deep meet it: in virtual time over the mismatch
+/// cases of `bench paper`, 1.0 and 0.8 settle alike (within 0.1 %), and 0.8 overshoots less on
+/// a plant damped 25 % less than the model (0.108 against 0.160 mm).
 pub const BRAKE_SHARE: f64 = 0.8;
 /// The least lateness of the next cycle a braking leg's waiting command is planned to
-/// survive while it still drives the leg on, s: that command stands until the next one lands,
-/// and the board's ramp then needs 100 ms to reverse, so a waiting leg has no margin but this.
+/// survive while it holds a level that drives the leg on, s: that command stands until the
+/// next one lands, and the board's ramp then needs 100 ms to reverse. A command ramping toward
+/// the reverse needs no such margin: a late next cycle finds the leg braking harder.
 /// 15 ms: the late wake-ups of this project's 2-core VM (`bench/tests/near_limit.rs`); 10 ms
 /// lets a few of them carry a leg 0.3-0.5 mm past its target on a plant with a −25 %.
 pub const WAIT_LATE_RESERVE_S: f64 = 0.015;
@@ -48,8 +53,15 @@ const PREDICT_HORIZON_S: f64 = 2.0;
 const BRAKE_ITERATIONS: usize = 16;
 
 /// Weight of the model in the estimate of a and k2, in samples of a full-voltage leg: the
-/// leg's own motion outweighs it after a few cycles, and a leg that barely moves keeps it.
-const PRIOR_SAMPLES: f64 = 2.0;
+/// leg's own motion outweighs it within a cycle or two, and a leg that barely moves keeps it.
+/// Traced on a plant damped 25 % less than the model: with 1-2 samples the estimate is still
+/// a 11.4-12.1 at the switch (true 9.6), with 0.25 it is nearer.
+const PRIOR_SAMPLES: f64 = 0.25;
+/// Share of the estimated damping a (eq. 9) the predictions use. Chosen in virtual time over
+/// the mismatch cases of `bench paper`: 0.95 carries the 6.7 mm leg of a plant damped 25 %
+/// less than the model out of its band (1.41 of its limit), 0.9 is at that cliff's edge, and
+/// every 0.05 below costs about 1 % of each move.
+const DAMPING_SHARE: f64 = 0.85;
 /// Speed under which a cycle teaches the estimate nothing, mm/s.
 const ESTIMATE_MIN_SPEED_MM_S: f64 = 5.0;
 /// The estimate stays within these relative corrections of the model.
@@ -171,14 +183,14 @@ struct LegServo {
     direction: f64,
     /// The board's applied voltage where the last command landed, V (host-side ramp model).
     level_v: f64,
-    /// The voltage last commanded, V.
-    goal_v: f64,
+    /// The command last sent.
+    goal: Ramp,
     /// Last measured length, mm.
     last_mm: Option<f64>,
     /// The board's level at the last read, V, and the command in force until the last one
     /// landed.
     read_level_v: f64,
-    prev_goal_v: f64,
+    prev_goal: Ramp,
     /// Mean speed and mean effective voltage over the last period, and its length, when that
     /// period was one of full drive or braking.
     last_interval: Option<(f64, f64, f64)>,
@@ -188,11 +200,21 @@ struct LegServo {
     slow_cycles: u32,
 }
 
+/// A command as the board runs it until the next one lands: the applied voltage ramps toward
+/// `goal` at `rate` V/s (cmds 32-34 at the default duty acceleration, or cmds 52-54 at their
+/// own).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ramp {
+    /// Voltage the ramp ends at, V.
+    goal: f64,
+    /// Ramp rate, V/s.
+    rate: f64,
+}
+
 /// The plant as the predictions see it: eq. 9's first-order part through eq. 14, the ramp.
 #[derive(Debug, Clone, Copy)]
 struct Predictor {
     params: NearLimitParams,
-    ramp_step_v: f64,
     decay: f64,
     gain: f64,
 }
@@ -203,24 +225,31 @@ impl Predictor {
         let decay = (-a * PREDICT_STEP_S).exp();
         Self {
             params,
-            ramp_step_v: params.ramp_v_per_s() * PREDICT_STEP_S,
             decay,
             // Exact zero-order hold of v' = −a v + k2 U_E over one step.
             gain: params.model.k2 / a * (1.0 - decay),
         }
     }
 
-    /// One step: the board ramps toward `goal`, the leg responds; returns the new state.
-    fn step(&self, x: f64, v: f64, level: f64, goal: f64) -> (f64, f64, f64) {
-        let level = ramp_toward(level, goal, self.ramp_step_v);
+    /// The board's default ramp toward `goal`.
+    fn default_ramp(&self, goal: f64) -> Ramp {
+        Ramp {
+            goal,
+            rate: self.params.ramp_v_per_s(),
+        }
+    }
+
+    /// One step: the board ramps as `command` says, the leg responds; returns the new state.
+    fn step(&self, x: f64, v: f64, level: f64, command: Ramp) -> (f64, f64, f64) {
+        let level = ramp_toward(level, command.goal, command.rate * PREDICT_STEP_S);
         let u_e = self.params.dead_zone.effective(level);
         let v_next = v * self.decay + self.gain * u_e;
         (x + 0.5 * (v + v_next) * PREDICT_STEP_S, v_next, level)
     }
 
-    /// The board's level after `dt` more of ramping from `level` toward `goal`.
-    fn ramped(&self, level: f64, goal: f64, dt: f64) -> f64 {
-        ramp_toward(level, goal, self.params.ramp_v_per_s() * dt)
+    /// The board's level after `dt` more of `command` from `level`.
+    fn ramped(&self, level: f64, command: Ramp, dt: f64) -> f64 {
+        ramp_toward(level, command.goal, command.rate * dt)
     }
 }
 
@@ -269,10 +298,16 @@ impl NearLimitController {
                 target: f64::NAN,
                 direction: 1.0,
                 level_v: 0.0,
-                goal_v: 0.0,
+                goal: Ramp {
+                    goal: 0.0,
+                    rate: params.ramp_v_per_s(),
+                },
                 last_mm: None,
                 read_level_v: 0.0,
-                prev_goal_v: 0.0,
+                prev_goal: Ramp {
+                    goal: 0.0,
+                    rate: params.ramp_v_per_s(),
+                },
                 last_interval: None,
                 estimate: Estimate::default(),
                 slow_cycles: 0,
@@ -312,10 +347,11 @@ impl NearLimitController {
         let mut command = self.hold.update(setpoint, measured, dt)?;
         let p = self.predictor_params;
         self.late_s = (dt - p.period_s).max(self.late_s * LATE_DECAY).max(0.0);
-        // How long past its period a drive command may stand if the next cycle is late.
+        // How long past its period a command may stand if the next cycle is late.
         let reserve_s = self.late_s.max(p.late_reserve_s);
         let supply = p.supply_v;
         let nominal = Predictor::new(p);
+        let full_rate = p.ramp_v_per_s();
         let full_effective = p.dead_zone.max_effective(supply);
         // The last command has been ramping since it landed, one latency after the previous
         // read.
@@ -324,15 +360,15 @@ impl NearLimitController {
             let x = measured[i];
             let wanted = setpoint.length[i];
             // The board's level now, at the encoder read.
-            let level_now = nominal.ramped(leg.level_v, leg.goal_v, after_landing);
+            let level_now = nominal.ramped(leg.level_v, leg.goal, after_landing);
             let moving = leg.phase != Phase::Hold;
             let mut v = 0.0;
             if let Some(last) = leg.last_mm {
                 let mean = (x - last) / dt;
                 let u_mean = nominal.mean_effective(
                     leg.read_level_v,
-                    (leg.prev_goal_v, dt - after_landing),
-                    (leg.goal_v, after_landing),
+                    (leg.prev_goal, dt - after_landing),
+                    (leg.goal, after_landing),
                 );
                 if let Some((v0, u0, dt0)) = leg.last_interval.filter(|_| moving) {
                     let speed = 0.5 * (mean + v0);
@@ -349,8 +385,15 @@ impl NearLimitController {
             }
             leg.last_mm = Some(x);
             leg.read_level_v = level_now;
+            // The plant's own damping is the part of eq. 9 a short drive identifies worst (a
+            // less damped plant looks like a stronger one): the predictions take less of it
+            // than the estimate, so a leg that coasts further than estimated is still stopped.
+            let estimate = leg.estimate.model(&p.model, full_effective);
             let predictor = Predictor::new(NearLimitParams {
-                model: leg.estimate.model(&p.model, full_effective),
+                model: ActuatorModel {
+                    a: estimate.a * DAMPING_SHARE,
+                    ..estimate
+                },
                 ..p
             });
             let moved_on = leg.target.is_nan() || (leg.target - wanted).abs() > MOVE_THRESHOLD_MM;
@@ -359,162 +402,173 @@ impl NearLimitController {
                 leg.direction = (wanted - x).signum();
             }
             leg.target = wanted;
-            let state = (x, v, level_now);
             let dir = leg.direction;
-            let lag = (leg.goal_v, p.latency_s);
-            // Where the leg stops when `u` stands for `held_s` and then `brake` takes over.
             let full = supply * dir;
-            let stop = |u: f64, held_s: f64, brake: f64| {
+            let state = (x, v, level_now);
+            let lag = (leg.goal, p.latency_s);
+            // Where this cycle's command lands, and the levels it can bring the board to by the
+            // next landing: braking toward the full reverse at up to the board's rate, or (once
+            // the drive is at or below the dead zone) easing the brake off.
+            let landing = nominal.ramped(level_now, leg.goal, p.latency_s);
+            let reach = full_rate * p.period_s;
+            let deepest = landing - reach * dir;
+            let release_edge = if dir > 0.0 {
+                landing.max(0.0).min(landing + reach)
+            } else {
+                landing.min(0.0).max(landing - reach)
+            };
+            // The command that brings the board to `end` at the next landing. A level past the
+            // landing one in the braking direction is a ramp toward the full reverse (cmds
+            // 52-54): a next cycle that comes late finds the leg braking harder, never driven on.
+            let toward = |end: f64| -> Ramp {
+                let brake_by = (landing - end) * dir;
+                if brake_by > 0.0 {
+                    Ramp {
+                        goal: -full,
+                        rate: (brake_by / p.period_s).min(full_rate),
+                    }
+                } else {
+                    Ramp {
+                        goal: end,
+                        rate: full_rate,
+                    }
+                }
+            };
+            // Where the leg rests when `first` stands for `held_s` and the brake then ramps at
+            // the board's rate toward `brake`, released when it has nearly stopped the leg.
+            let rest = |first: Ramp, held_s: f64, brake: Ramp| {
                 predictor.braked_stop(
-                    predictor.stop_state_after(state, lag, (u, held_s)),
+                    predictor.state_after(state, lag, (first, held_s)),
                     dir,
-                    (u, 0.0),
                     brake,
                 )
             };
-            // This period at `u`, then braking at the planned share.
-            let plan = |u: f64| stop(u, p.period_s, -BRAKE_SHARE * full);
-            // The same with the next cycle late by `reserve`, then braking with all the
-            // reverse there is: a late cycle must not carry the leg past the target.
-            let late_plan = |u: f64, reserve: f64| stop(u, p.period_s + reserve, -full);
-            // The voltage for this period after which the planned brake lands on the target,
-            // and after which a next cycle late by the reserve (`forward_s` at least, for a
-            // voltage that still drives the leg on) stops short of it: the latest the brake
-            // can wait.
-            let latest = |forward_s: f64| {
-                let on_time = solve_increasing(-supply, supply, wanted, plan);
-                let late = solve_increasing(-supply, supply, wanted, |u| {
-                    let forward = u * dir > 0.0;
-                    late_plan(
-                        u,
-                        if forward {
-                            reserve_s.max(forward_s)
-                        } else {
-                            reserve_s
-                        },
-                    )
-                });
+            let planned_brake = predictor.default_ramp(-BRAKE_SHARE * full);
+            let all_brake = predictor.default_ramp(-full);
+            // This period toward `end`, then braking at the planned share.
+            let plan = |end: f64| rest(toward(end), p.period_s, planned_brake);
+            // The same with the next cycle late by the reserve (15 ms at least while the
+            // command still drives the leg on), then braking with all the reverse there is.
+            let late_plan = |end: f64| {
+                let forward =
+                    p.dead_zone.effective(end) * dir > 0.0 && (landing - end) * dir <= 0.0;
+                let late = if forward {
+                    reserve_s.max(WAIT_LATE_RESERVE_S)
+                } else {
+                    reserve_s
+                };
+                rest(toward(end), p.period_s + late, all_brake)
+            };
+            let past = |at: f64| (at - wanted) * dir >= 0.0;
+            // The level for the next landing after which the planned brake lands on the
+            // target, and a late next cycle stops short of it: the latest the brake can wait.
+            let latest = |hi: f64| {
+                let (lo, hi) = if dir > 0.0 {
+                    (deepest, hi)
+                } else {
+                    (hi, deepest)
+                };
+                let on_time = solve_increasing(lo, hi, wanted, plan);
+                let late = solve_increasing(lo, hi, wanted, late_plan);
                 if dir > 0.0 {
                     on_time.min(late)
                 } else {
                     on_time.max(late)
                 }
             };
-            // The command of the cycle that switches from drive to brake, when this is it.
-            let mut switching = None;
+            let mut out: Option<Ramp> = None;
             if leg.phase == Phase::Drive {
-                let past = |at: f64| (at - wanted) * dir >= 0.0;
-                if past(plan(full)) || past(late_plan(full, reserve_s)) {
-                    // Full drive would overshoot: the last drive period gets the voltage that
-                    // lands the planned brake on the target, so the switch is not a whole
-                    // period early.
-                    switching = Some(latest(0.0));
+                let drive = predictor.default_ramp(full);
+                let drives_past = past(rest(drive, p.period_s, planned_brake))
+                    || past(rest(drive, p.period_s + reserve_s, all_brake));
+                if drives_past {
                     leg.phase = Phase::Brake;
+                    out = Some(toward(latest(full)));
+                } else {
+                    out = Some(drive);
                 }
-            }
-            if leg.phase == Phase::Brake {
+            } else if leg.phase == Phase::Brake {
                 let slow = v * dir < HOLD_SPEED_MM_S;
                 leg.slow_cycles = if slow { leg.slow_cycles + 1 } else { 0 };
                 let close = (wanted - x).abs() < HOLD_DISTANCE_MM;
                 let passed = (wanted - x) * dir <= 0.0;
                 if passed || (slow && close) || leg.slow_cycles > MAX_SLOW_CYCLES {
                     leg.phase = Phase::Hold;
+                } else {
+                    // Braking never drives the leg harder than the board does now: the level
+                    // may only fall toward the reverse or ease back to the dead zone.
+                    out = Some(toward(latest(release_edge)));
                 }
-            } else {
+            }
+            if leg.phase != Phase::Brake {
                 leg.slow_cycles = 0;
             }
-            let out = match (leg.phase, switching) {
-                (Phase::Hold, _) => None,
-                (Phase::Drive, _) => Some(supply * dir),
-                (Phase::Brake, Some(u)) => Some(u),
-                (Phase::Brake, None) => {
-                    // The braking voltage from now that stops the leg on the target: the
-                    // stop point grows with the voltage, whichever way the leg moves. Only
-                    // braking or coasting: eq. 17 does the last creep.
-                    let coast = if dir > 0.0 {
-                        p.dead_zone.high_v
-                    } else {
-                        p.dead_zone.low_v
-                    };
-                    let (lo, hi) = if dir > 0.0 {
-                        (-supply, coast)
-                    } else {
-                        (coast, supply)
-                    };
-                    let constant = solve_increasing(lo, hi, wanted, |u| {
-                        predictor.braked_stop(state, dir, lag, u)
-                    });
-                    // A switch made early (the reserve, the cycle's grid, a plant braking harder
-                    // than the model) would be paid for with a long shallow brake: while the
-                    // planned brake can still wait, this period waits, and the brake comes
-                    // late and hard. The command never rises again once braking has begun: a
-                    // brake that may drive again chatters over the last millimetre.
-                    let wait = latest(WAIT_LATE_RESERVE_S);
-                    Some(if dir > 0.0 {
-                        constant.max(wait.min(leg.goal_v))
-                    } else {
-                        constant.min(wait.max(leg.goal_v))
-                    })
-                }
-            };
-            let applied = match out {
-                None => command.applied_v[i],
-                Some(u) => {
+            let sent = match out {
+                None => nominal.default_ramp(command.applied_v[i]),
+                Some(ramp) => {
                     // The hold law starts afresh when the leg is handed to it.
                     self.hold.reset_leg(i);
-                    let applied = saturate(u, supply);
+                    let applied = saturate(ramp.goal, supply);
                     command.applied_v[i] = applied;
                     command.effective_v[i] = p.dead_zone.effective(applied);
                     command.duty[i] = volts_to_duty(applied, supply);
                     command.saturated[i] = applied.abs() >= supply;
-                    applied
+                    let ramp = Ramp {
+                        goal: applied,
+                        ..ramp
+                    };
+                    if ramp.rate < full_rate {
+                        command.duty_accel[i] = Some(rate_to_duty_accel(ramp.rate, supply));
+                    }
+                    ramp
                 }
             };
-            leg.level_v = predictor.ramped(leg.level_v, leg.goal_v, dt);
-            leg.prev_goal_v = leg.goal_v;
-            leg.goal_v = applied;
+            leg.level_v = predictor.ramped(leg.level_v, leg.goal, dt);
+            leg.prev_goal = leg.goal;
+            leg.goal = sent;
         }
         Ok(command)
     }
 }
 
+/// The duty acceleration (cmds 52-54) of a ramp of `rate` V/s, at least 1: 0 would step at
+/// once.
+fn rate_to_duty_accel(rate: f64, supply_v: f64) -> u32 {
+    let counts = rate / supply_v * f64::from(DUTY_FULL_SCALE);
+    counts.round().clamp(1.0, f64::from(MAX_DUTY_ACCEL)) as u32
+}
+
 impl Predictor {
-    /// Where the leg comes to rest when `lag.0` is held for `lag.1`, then `brake` until the
-    /// release point, then 0: the release starts when the speed left is what the braking
-    /// removes while the board ramps the level back into the dead zone (half the deceleration
-    /// over the ramp's time), so the leg comes to rest with the drive off and eq. 17 takes over
-    /// a leg at rest instead of one the brake is pushing back.
+    /// Where the leg comes to rest when `brake` ramps the board from the state on, released
+    /// at the release point, then 0: the release starts when the speed left is what the
+    /// braking removes while the board ramps the level back into the dead zone (half the
+    /// deceleration over the ramp's time), so the leg comes to rest with the drive off and eq.
+    /// 17 takes over a leg at rest instead of one the brake is pushing back.
     fn braked_stop(
         &self,
         (mut x, mut v, mut level): (f64, f64, f64),
         direction: f64,
-        (first, first_s): (f64, f64),
-        brake: f64,
+        brake: Ramp,
     ) -> f64 {
-        let first_steps = (first_s / PREDICT_STEP_S).round() as usize;
         let horizon = (PREDICT_HORIZON_S / PREDICT_STEP_S) as usize;
         let rate = self.params.ramp_v_per_s();
-        let hold_steps = (self.params.period_s / PREDICT_STEP_S).round() as usize;
-        let mut goal = brake;
-        for k in 0..horizon {
-            if k < first_steps {
-                (x, v, level) = self.step(x, v, level, first);
-                continue;
-            }
-            // A command holds until the next one lands: the release cannot start within
-            // the period the brake is commanded for.
-            if goal != 0.0 && k >= first_steps + hold_steps {
-                let u_e = self.params.dead_zone.effective(level);
-                let decel = (self.params.model.a * v - self.params.model.k2 * u_e) * direction;
-                let release_s = level.abs() / rate;
-                // Released at the release point, or at once if the brake already stopped it.
-                if v * direction <= 0.0 || (decel > 0.0 && v * direction <= 0.5 * decel * release_s)
-                {
-                    goal = 0.0;
+        let mut command = brake;
+        let (a, k2) = (self.params.model.a, self.params.model.k2);
+        for _ in 0..horizon {
+            if command.goal != 0.0 {
+                // Released now, the board ramps the brake's effective voltage E₀ to 0 in
+                // τ = E₀/rate, and the first-order part of eq. 9 leaves the leg a speed of
+                // v₀e^(−aτ) − k2·rate·(1 − e^(−aτ)(1 + aτ))/a²: release once that is 0, so the
+                // leg stops as the drive leaves the dead zone, neither coasting nor pushed back.
+                let braking_v = -self.params.dead_zone.effective(level) * direction;
+                let tau = braking_v.max(0.0) / rate;
+                let removed = k2 * rate * ((a * tau).exp() - 1.0 - a * tau) / (a * a);
+                if v * direction <= 0.0 || (tau > 0.0 && v * direction <= removed) {
+                    command = self.default_ramp(0.0);
                 }
             }
-            (x, v, level) = self.step(x, v, level, goal);
-            if goal == 0.0 && self.params.dead_zone.effective(level) == 0.0 {
+            (x, v, level) = self.step(x, v, level, command);
+            if command.goal == 0.0 && self.params.dead_zone.effective(level) == 0.0 {
                 // No drive from here on: eq. 9's first-order part coasts v/a further, back
                 // the way it came if the brake outlasted the stop. Where it rests, not where
                 // it first stopped, is what must be the target: a leg stopped on the target
@@ -526,13 +580,13 @@ impl Predictor {
     }
 
     /// Mean effective voltage (eq. 14) over `first.1 + second.1` seconds from board level
-    /// `level`, ramping toward `first.0` and then `second.0`.
-    fn mean_effective(&self, mut level: f64, first: (f64, f64), second: (f64, f64)) -> f64 {
+    /// `level`, running `first.0` and then `second.0`.
+    fn mean_effective(&self, mut level: f64, first: (Ramp, f64), second: (Ramp, f64)) -> f64 {
         let mut sum = 0.0;
         let mut n = 0_usize;
-        for (goal, span) in [first, second] {
+        for (command, span) in [first, second] {
             for _ in 0..(span / PREDICT_STEP_S).round() as usize {
-                level = self.ramped(level, goal, PREDICT_STEP_S);
+                level = self.ramped(level, command, PREDICT_STEP_S);
                 sum += self.params.dead_zone.effective(level);
                 n += 1;
             }
@@ -544,18 +598,18 @@ impl Predictor {
         }
     }
 
-    /// The state after holding `first` for `first_s` and then `second` for `second_s`.
-    fn stop_state_after(
+    /// The state after running `first` for `first_s` and then `second` for `second_s`.
+    fn state_after(
         &self,
         (mut x, mut v, mut level): (f64, f64, f64),
-        (first, first_s): (f64, f64),
-        (second, second_s): (f64, f64),
+        (first, first_s): (Ramp, f64),
+        (second, second_s): (Ramp, f64),
     ) -> (f64, f64, f64) {
         let n1 = (first_s / PREDICT_STEP_S).round() as usize;
         let n2 = (second_s / PREDICT_STEP_S).round() as usize;
         for k in 0..n1 + n2 {
-            let goal = if k < n1 { first } else { second };
-            (x, v, level) = self.step(x, v, level, goal);
+            let command = if k < n1 { first } else { second };
+            (x, v, level) = self.step(x, v, level, command);
         }
         (x, v, level)
     }
@@ -597,13 +651,25 @@ mod tests {
         NearLimitController::new(params, hold).unwrap()
     }
 
+    /// The ramp the board runs for leg 1's command.
+    fn board_ramp(cmd: &LegCommand, plant: &Predictor) -> Ramp {
+        let rate = cmd.duty_accel[0].map_or(plant.params.ramp_v_per_s(), |a| {
+            f64::from(a) * plant.params.supply_v / f64::from(DUTY_FULL_SCALE)
+        });
+        Ramp {
+            goal: cmd.applied_v[0],
+            rate,
+        }
+    }
+
     /// Every leg from `start` toward `target` on a plant of `truth` (eq. 9's first-order part
     /// through eq. 14 and the board's ramp, 1 ms steps, commands landing 5 ms after the read);
     /// returns each cycle's leg-1 length and the phases seen.
     fn simulate(truth: NearLimitParams, target: f64, cycles: usize) -> (Vec<f64>, Vec<Phase>) {
         let mut c = controller(params());
         let plant = Predictor::new(truth);
-        let (mut x, mut v, mut level, mut goal) = (0.0, 0.0, 0.0, 0.0);
+        let (mut x, mut v, mut level) = (0.0, 0.0, 0.0);
+        let mut goal = plant.default_ramp(0.0);
         let (mut path, mut phases) = (Vec::new(), Vec::new());
         for _ in 0..cycles {
             path.push(x);
@@ -613,7 +679,7 @@ mod tests {
             phases.push(c.phases()[0]);
             for k in 0..10 {
                 if k == 5 {
-                    goal = cmd.applied_v[0];
+                    goal = board_ramp(&cmd, &plant);
                 }
                 (x, v, level) = plant.step(x, v, level, goal);
             }
@@ -637,27 +703,37 @@ mod tests {
     }
 
     #[test]
-    fn a_short_move_waits_to_brake_and_never_drives_harder_once_braking() {
-        // A 6.7 mm move (dy's short leg): the switch is early by the reserve and the grid, and
-        // the braking cycles wait instead of creeping in on a shallow brake.
+    fn a_short_move_brakes_on_a_ramp_of_its_own_and_never_drives_harder_once_braking() {
+        // A 6.7 mm move (dy's short leg): the brake is a ramp toward the full reverse at the
+        // rate the plan needs (cmds 52-54), released so the leg stops as the drive leaves the
+        // dead zone.
         let mut c = controller(params());
         let plant = Predictor::new(params());
-        let (mut x, mut v, mut level, mut goal) = (0.0, 0.0, 0.0, 0.0);
+        let (mut x, mut v, mut level) = (0.0, 0.0, 0.0);
+        let mut goal = plant.default_ramp(0.0);
         let target = 6.7;
-        let mut braking = Vec::new();
+        let mut own_ramps = 0;
+        let mut braking_levels = Vec::new();
         let mut entered = None;
+        let mut peak = f64::MIN;
         for cycle in 0..60 {
             let cmd = c
                 .update(&LegSetpoint::lengths([target; LEGS]), &[x; LEGS], DT)
                 .unwrap();
-            if c.phases()[0] == Phase::Brake {
-                braking.push(cmd.applied_v[0]);
+            let braking = c.phases()[0] == Phase::Brake;
+            if braking && cmd.duty_accel[0].is_some() {
+                assert_eq!(cmd.applied_v[0], -12.0, "an own ramp heads for the reverse");
+                own_ramps += 1;
             }
             for k in 0..10 {
                 if k == 5 {
-                    goal = cmd.applied_v[0];
+                    goal = board_ramp(&cmd, &plant);
                 }
                 (x, v, level) = plant.step(x, v, level, goal);
+                if braking {
+                    braking_levels.push(level);
+                }
+                peak = peak.max(x);
                 if (target - x).abs() > 0.02 * target {
                     entered = None;
                 } else if entered.is_none() {
@@ -665,23 +741,23 @@ mod tests {
                 }
             }
         }
-        assert!(braking.len() > 3, "{braking:?}");
-        // A command may rise only to release the brake into the dead zone, never to drive
-        // the leg on harder than the cycle before.
+        assert!(
+            own_ramps >= 2,
+            "{own_ramps} braking commands ramped at their own rate"
+        );
+        // While it still drives the leg on, the board's level only falls.
         let coast = params().dead_zone.high_v;
         assert!(
-            braking.windows(2).all(|w| w[1] <= w[0] || w[1] < coast),
-            "a braking command drove harder: {braking:?}"
+            braking_levels
+                .windows(2)
+                .all(|w| w[1] <= w[0] + 1e-9 || w[1] < coast),
+            "a braking command drove harder"
         );
-        // Some braking cycles still drive the leg on: the brake waited.
-        assert!(
-            braking.iter().filter(|&&u| u > 2.0).count() >= 2,
-            "{braking:?}"
-        );
+        assert!(peak < target + 0.05, "overshoot {}", peak - target);
         let entered = entered.expect("settles");
-        // Here it enters the 2 % band at 0.264 s; a constant brake from the early switch on,
-        // which this replaces, crept in at 0.270 s.
-        assert!(entered < 0.267, "band entered at {entered} s");
+        // Here it enters the 2 % band at 0.249 s; the level brake re-solved each cycle that
+        // this replaces entered it at 0.264 s.
+        assert!(entered < 0.255, "band entered at {entered} s");
     }
 
     #[test]

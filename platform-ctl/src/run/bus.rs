@@ -145,8 +145,17 @@ impl BusError {
 pub trait LegBus {
     /// Reads every leg's encoder count.
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError>;
-    /// Commands every leg's duty (±32767 = ±supply).
-    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError>;
+    /// Commands every leg's duty (±32767 = ±supply) at the boards' default duty acceleration.
+    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+        self.write_ramped_duties(duties, &[None; LEGS])
+    }
+    /// Commands every leg's duty, ramped at its own duty acceleration where one is given
+    /// (cmd 54 to a controller with one, cmd 34 to the others).
+    fn write_ramped_duties(
+        &mut self,
+        duties: &[i16; LEGS],
+        accels: &[Option<u32>; LEGS],
+    ) -> Result<(), BusError>;
     /// Sends duty 0 to every channel; tries every controller even when one fails and reports
     /// the first failure.
     fn stop_all(&mut self) -> Result<(), BusError>;
@@ -220,8 +229,12 @@ impl<B: LegBus + ?Sized> LegBus for &mut B {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
         (**self).read_counts()
     }
-    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
-        (**self).write_duties(duties)
+    fn write_ramped_duties(
+        &mut self,
+        duties: &[i16; LEGS],
+        accels: &[Option<u32>; LEGS],
+    ) -> Result<(), BusError> {
+        (**self).write_ramped_duties(duties, accels)
     }
     fn stop_all(&mut self) -> Result<(), BusError> {
         (**self).stop_all()
@@ -289,6 +302,26 @@ impl ControllerSlot {
     fn pair<T: Copy>(&self, values: &[T; LEGS]) -> (T, T) {
         (values[self.legs[0]], values[self.legs[1]])
     }
+
+    /// This controller's duty write: cmd 34 when both its legs ramp at the default duty
+    /// acceleration, else cmd 54 with `default_accel` for a leg that gives none.
+    fn duty_request(
+        &self,
+        duties: &[i16; LEGS],
+        accels: &[Option<u32>; LEGS],
+        default_accel: u32,
+    ) -> Request {
+        let (m1, m2) = self.pair(duties);
+        match self.pair(accels) {
+            (None, None) => Request::DutyM1M2 { m1, m2 },
+            (a1, a2) => Request::DutyAccelM1M2 {
+                m1_duty: m1,
+                m1_accel: a1.unwrap_or(default_accel),
+                m2_duty: m2,
+                m2_accel: a2.unwrap_or(default_accel),
+            },
+        }
+    }
 }
 
 /// The controllers of `config`, checked to cover every leg exactly once.
@@ -327,6 +360,9 @@ pub struct ClientBus<T> {
     pipelined: bool,
     /// The burst's writes, kept so a cycle does not allocate.
     writes: Vec<(u8, Request)>,
+    /// The default duty acceleration start-up sets (`[control] duty_accel`), sent with cmd 54
+    /// for a leg that ramps at it beside one that does not.
+    duty_accel: u32,
 }
 
 impl<T: Transport> ClientBus<T> {
@@ -338,6 +374,7 @@ impl<T: Transport> ClientBus<T> {
             writes: Vec::with_capacity(slots.len()),
             slots,
             pipelined: config.link.pipelined_writes,
+            duty_accel: config.control.duty_accel,
         })
     }
 
@@ -371,13 +408,20 @@ impl<T: Transport> LegBus for ClientBus<T> {
         Ok(counts)
     }
 
-    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+    fn write_ramped_duties(
+        &mut self,
+        duties: &[i16; LEGS],
+        accels: &[Option<u32>; LEGS],
+    ) -> Result<(), BusError> {
+        let default_accel = self.duty_accel;
         if self.pipelined {
             // Duty set-points may be sent again, as a failed burst is.
             self.writes.clear();
             self.writes.extend(self.slots.iter().map(|slot| {
-                let (m1, m2) = slot.pair(duties);
-                (slot.address, Request::DutyM1M2 { m1, m2 })
+                (
+                    slot.address,
+                    slot.duty_request(duties, accels, default_accel),
+                )
             }));
             return self
                 .client
@@ -385,9 +429,9 @@ impl<T: Transport> LegBus for ClientBus<T> {
                 .map_err(|e| self.slots[e.index].error(BusOp::WriteDuties, e.source));
         }
         for slot in &self.slots {
-            let (m1, m2) = slot.pair(duties);
+            let request = slot.duty_request(duties, accels, default_accel);
             self.client
-                .duty_m1m2(slot.address, m1, m2)
+                .write(slot.address, &request)
                 .map_err(|e| slot.error(BusOp::WriteDuties, e))?;
         }
         Ok(())
@@ -460,6 +504,8 @@ impl<T: Transport> LegBus for ClientBus<T> {
 struct PortGroup {
     client: AsyncClient,
     slots: Vec<ControllerSlot>,
+    /// As [`ClientBus`]'s: the default duty acceleration start-up sets.
+    duty_accel: u32,
 }
 
 impl PortGroup {
@@ -476,11 +522,15 @@ impl PortGroup {
         Ok(())
     }
 
-    async fn write(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
+    async fn write(
+        &mut self,
+        duties: &[i16; LEGS],
+        accels: &[Option<u32>; LEGS],
+    ) -> Result<(), BusError> {
         for slot in &self.slots {
-            let (m1, m2) = slot.pair(duties);
+            let request = slot.duty_request(duties, accels, self.duty_accel);
             self.client
-                .duty_m1m2(slot.address, m1, m2)
+                .write(slot.address, &request)
                 .await
                 .map_err(|e| slot.error(BusOp::WriteDuties, e))?;
         }
@@ -638,7 +688,11 @@ impl PortsBus {
                     .open(&port, config.link.baud)
             });
             let client = client.map_err(|e| slots[0].error(BusOp::Open, e))?;
-            groups.push(PortGroup { client, slots });
+            groups.push(PortGroup {
+                client,
+                slots,
+                duty_accel: config.control.duty_accel,
+            });
         }
         Ok(Self { runtime, groups })
     }
@@ -664,8 +718,12 @@ impl LegBus for PortsBus {
         Ok(counts)
     }
 
-    fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
-        on_all_ports!(self, |g| g.write(duties))
+    fn write_ramped_duties(
+        &mut self,
+        duties: &[i16; LEGS],
+        accels: &[Option<u32>; LEGS],
+    ) -> Result<(), BusError> {
+        on_all_ports!(self, |g| g.write(duties, accels))
     }
 
     fn stop_all(&mut self) -> Result<(), BusError> {

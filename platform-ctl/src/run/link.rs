@@ -1,6 +1,7 @@
 //! The link budget of one control cycle: the bytes a cycle puts on a link (one cmd 78 and one
-//! cmd 34 per controller, sizes from the driver's command table) and the rate their wire time
-//! allows, so a config asking for more is refused before the port opens.
+//! duty write per controller, cmd 34 or, for a controller braking on a ramp of its own, cmd 54;
+//! sizes from the driver's command table) and the rate their wire time allows, so a config
+//! asking for more is refused before the port opens.
 
 use roboclaw_driver::command::{Access, ReplyLen, CRC_LEN};
 use roboclaw_driver::Command;
@@ -18,6 +19,10 @@ pub const READ_COMMAND: Command = Command::ReadEncoders;
 
 /// The command that writes both duties of a controller in one cycle.
 pub const WRITE_COMMAND: Command = Command::DutyM1M2;
+
+/// The command that writes both duties of a controller with their own duty accelerations
+/// (`--gains near-limit` brakes with it).
+pub const RAMPED_WRITE_COMMAND: Command = Command::DutyAccelM1M2;
 
 /// Bytes of one transaction of `command`, from the driver's command table: (request, reply).
 pub fn transaction_bytes(command: Command) -> (usize, usize) {
@@ -80,8 +85,13 @@ impl WireLimit {
     /// the writes one at a time or, `pipelined`, back to back with all acks but the last
     /// travelling while the next frame goes out.
     pub fn new(controllers: usize, baud: u32, pipelined: bool) -> Self {
+        Self::with_write(controllers, baud, pipelined, WRITE_COMMAND)
+    }
+
+    /// As [`WireLimit::new`], with `write` as every controller's duty write.
+    pub fn with_write(controllers: usize, baud: u32, pipelined: bool, write: Command) -> Self {
         let (read_req, read_reply) = transaction_bytes(READ_COMMAND);
-        let (write_req, write_ack) = transaction_bytes(WRITE_COMMAND);
+        let (write_req, write_ack) = transaction_bytes(write);
         let bytes = controllers * (read_req + read_reply + write_req + write_ack);
         let overlapped = if pipelined {
             controllers.saturating_sub(1) * write_ack
@@ -107,6 +117,11 @@ impl WireLimit {
 
 /// The wire-time limit of the busiest link of `config`: the port shared by the most controllers.
 pub fn busiest_link(config: &Config) -> WireLimit {
+    busiest_link_with(config, WRITE_COMMAND)
+}
+
+/// As [`busiest_link`], with `write` as every controller's duty write.
+pub fn busiest_link_with(config: &Config, write: Command) -> WireLimit {
     let most = config
         .controllers
         .iter()
@@ -119,5 +134,5 @@ pub fn busiest_link(config: &Config) -> WireLimit {
         })
         .max()
         .unwrap_or(0);
-    WireLimit::new(most, config.link.baud, config.link.pipelined_writes)
+    WireLimit::with_write(most, config.link.baud, config.link.pipelined_writes, write)
 }

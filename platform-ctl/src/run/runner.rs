@@ -508,15 +508,17 @@ impl<'a> Cycle<'a> {
                     });
                     last_update = Some(now);
                     match controller.update(&setpoint, &strokes, dt) {
-                        Ok(command) => match bus.write_duties(&command.duty) {
-                            Ok(()) => {
-                                last = command;
-                                let acked = clock.now();
-                                last_command = Some(acked);
-                                controller.observe_latency(acked.saturating_sub(now));
+                        Ok(command) => {
+                            match bus.write_ramped_duties(&command.duty, &command.duty_accel) {
+                                Ok(()) => {
+                                    last = command;
+                                    let acked = clock.now();
+                                    last_command = Some(acked);
+                                    controller.observe_latency(acked.saturating_sub(now));
+                                }
+                                Err(e) => failure = Some(e),
                             }
-                            Err(e) => failure = Some(e),
-                        },
+                        }
                         Err(e) => return self.stop(t, StopReason::Control(e)),
                     }
                     self.estimate = self.estimate_pose(&strokes);

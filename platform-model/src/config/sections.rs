@@ -124,10 +124,11 @@ impl ControlConfig {
         DEFAULT_DUTY_ACCEL
     }
 
-    /// 5 ms: enough, in virtual time, for 2 % of cycles late by up to 15 ms (this project's
-    /// 2-core VM under its own test suite) to leave every leg within 0.3 mm of overshoot.
+    /// 10 ms: enough, in virtual time, for 2 % of cycles late by up to 15 ms (this project's
+    /// 2-core VM under its own test suite) to leave every leg within 0.3 mm of overshoot; with
+    /// 5 or 7.5 ms one of 600 such runs carries the 6.7 mm leg of dy 0.34 mm past its target.
     pub fn default_late_reserve_ms() -> f64 {
-        5.0
+        10.0
     }
 }
 

@@ -199,7 +199,7 @@ const REJECTED: &[(&str, &str, &str)] = &[
     ("kd = 0.05", "kd = -0.05", "control.kd"),
     ("derivative_filter_s = 0.01", "derivative_filter_s = -0.01", "control.derivative_filter_s"),
     ("integral_limit_v = 3.0", "integral_limit_v = inf", "control.integral_limit_v"),
-    ("late_reserve_ms = 5.0", "late_reserve_ms = -1.0", "control.late_reserve_ms"),
+    ("late_reserve_ms = 10.0", "late_reserve_ms = -1.0", "control.late_reserve_ms"),
     ("max_failed_cycles = 3", "max_failed_cycles = 0", "safety.max_failed_cycles"),
     ("max_missed_deadlines = 10", "max_missed_deadlines = 0", "safety.max_missed_deadlines"),
     // Cmd 14 takes 100 ms units up to 255.
