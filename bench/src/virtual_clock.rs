@@ -35,40 +35,39 @@ pub struct LateWakeups {
 /// Lateness under which a real-time cycle counts as on time: the jitter of a wake-up.
 const REPLAY_ON_TIME: Duration = Duration::from_millis(1);
 
-/// The late cycles of a real-time run, to be lived again in virtual time: a run through the
-/// real binaries and its virtual twin then see the same host, and differ only by the link.
+/// The wake-ups of a real-time run, to be lived again in virtual time: a run through the real
+/// binaries and its virtual twin then see the same host, and differ only by the link.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WakeReplay {
     period: Duration,
-    /// (the period boundary a cycle was due at, when it started), from the run's start, for
-    /// every cycle that started later than [`REPLAY_ON_TIME`] after its boundary.
-    late: Vec<(Duration, Duration)>,
+    /// When each of the run's cycles started, from the run's start.
+    starts: Vec<Duration>,
 }
 
 impl WakeReplay {
     /// From the start times of a run's cycles (s from its start, as its telemetry has them)
-    /// at a loop period of `period_s`: each cycle was due at the first boundary after the one
-    /// before it began (the runner re-phases after an overrun, so a stall shows as one late
-    /// cycle).
+    /// at a loop period of `period_s`.
     pub fn from_cycle_times(times_s: &[f64], period_s: f64) -> Self {
-        let period = Duration::from_secs_f64(period_s);
-        let late = times_s
-            .windows(2)
-            .filter_map(|w| {
-                // The boundary the earlier cycle belongs to; its start is never before it, so
-                // a hair of rounding must not put it one slot back.
-                let slot = (w[0] / period_s + 1e-6).floor();
-                let due = Duration::from_secs_f64((slot + 1.0) * period_s);
-                let began = Duration::from_secs_f64(w[1]);
-                (began > due + REPLAY_ON_TIME).then_some((due, began))
-            })
-            .collect();
-        Self { period, late }
+        Self {
+            period: Duration::from_secs_f64(period_s),
+            starts: times_s
+                .iter()
+                .map(|&t| Duration::from_secs_f64(t))
+                .collect(),
+        }
     }
 
-    /// The late cycles: (due, started), from the run's start.
-    pub fn late_cycles(&self) -> &[(Duration, Duration)] {
-        &self.late
+    /// The late cycles: (due, started), from the run's start. A cycle is due a period after
+    /// the one before it started (the runner lays its grid afresh after an overrun, so a
+    /// stall shows as one late cycle and the next is due a period after it).
+    pub fn late_cycles(&self) -> Vec<(Duration, Duration)> {
+        self.starts
+            .windows(2)
+            .filter_map(|w| {
+                let due = w[0] + self.period;
+                (w[1] > due + REPLAY_ON_TIME).then_some((due, w[1]))
+            })
+            .collect()
     }
 }
 
@@ -80,7 +79,8 @@ pub struct VirtualClock {
     replay: Option<Replaying>,
 }
 
-/// A replay under way: the loop's start (known at its first sleep) and the next late cycle.
+/// A replay under way: the loop's start (known at its first sleep) and the cycle the next
+/// wake-up starts.
 #[derive(Debug, Clone)]
 struct Replaying {
     replay: WakeReplay,
@@ -115,22 +115,17 @@ impl VirtualClock {
         self
     }
 
-    /// When the replayed run started the cycle due at `deadline`, if it was late.
+    /// When the replayed run started the cycle this wake-up at `deadline` starts, if that
+    /// was later than the deadline by more than a wake-up's jitter: the n-th sleep of the loop
+    /// starts its (n+1)-th cycle, in both runs.
     fn replayed_wake(&mut self, deadline: Duration) -> Option<Duration> {
         let r = self.replay.as_mut()?;
-        let period = r.replay.period;
-        let start = *r.start.get_or_insert(deadline.saturating_sub(period));
-        let due = deadline.saturating_sub(start);
-        let half = period / 2;
-        let late = &r.replay.late;
-        while r.next < late.len() && late[r.next].0 + half < due {
-            r.next += 1;
-        }
-        let &(at, began) = late.get(r.next)?;
-        (at <= due + half).then(|| {
-            r.next += 1;
-            start + began
-        })
+        let start = *r
+            .start
+            .get_or_insert(deadline.saturating_sub(r.replay.period));
+        r.next += 1;
+        let began = start + *r.replay.starts.get(r.next)?;
+        (began > deadline + REPLAY_ON_TIME).then_some(began)
     }
 }
 
@@ -167,25 +162,38 @@ mod tests {
 
     #[test]
     fn a_replay_keeps_the_late_cycles_of_a_run_and_when_each_was_due() {
-        // On time, on time, a cycle stalled until 62 ms (due at 30), then re-phased to 70.
-        let replay = WakeReplay::from_cycle_times(&[0.0, 0.0101, 0.0200, 0.062, 0.070], 0.01);
-        assert_eq!(replay.late_cycles(), &[(ms(30), ms(62))]);
+        // On time, on time, a cycle stalled until 62 ms (due at 30), then one started at once
+        // after it overran, and the grid laid from there.
+        let replay =
+            WakeReplay::from_cycle_times(&[0.0, 0.0101, 0.0200, 0.062, 0.0673, 0.0773], 0.01);
+        assert_eq!(replay.late_cycles(), vec![(ms(30), ms(62))]);
     }
 
     #[test]
     fn the_clock_wakes_where_the_replayed_run_did_and_on_time_elsewhere() {
-        let replay = WakeReplay::from_cycle_times(&[0.0, 0.01, 0.02, 0.062, 0.070, 0.085], 0.01);
-        assert_eq!(replay.late_cycles(), &[(ms(30), ms(62)), (ms(80), ms(85))]);
+        // Woken 32 ms late at 62 ms; that cycle overran, so the next began at once (67.3 ms)
+        // and the grid was laid from it; later a wake-up 2.7 ms late (90 ms, due 87.3).
+        let starts = [0.0, 0.01, 0.02, 0.062, 0.0673, 0.0773, 0.09];
+        let replay = WakeReplay::from_cycle_times(&starts, 0.01);
+        let us = Duration::from_micros;
+        assert_eq!(
+            replay.late_cycles(),
+            vec![(ms(30), ms(62)), (us(87_300), ms(90))]
+        );
         let time = VirtualTime::new();
         // The loop starts 7 ms into virtual time (start-up traffic before it).
         time.advance_to(ms(7));
         let mut clock = VirtualClock::new(time.clone()).with_replay(replay);
         let mut wakes = Vec::new();
-        // The runner's deadlines: each period boundary after the last wake.
-        for slot in [1, 2, 3, 7, 8] {
-            clock.sleep_until(ms(7) + ms(10 * slot));
+        // The twin's runner asks for the same deadlines: each boundary, and at once after the
+        // overrun.
+        for deadline in [ms(10), ms(20), ms(30), us(67_300), us(77_300), us(87_300)] {
+            clock.sleep_until(ms(7) + deadline);
             wakes.push(clock.now() - ms(7));
         }
-        assert_eq!(wakes, [ms(10), ms(20), ms(62), ms(70), ms(85)]);
+        assert_eq!(
+            wakes,
+            [ms(10), ms(20), ms(62), us(67_300), us(77_300), ms(90)]
+        );
     }
 }

@@ -144,7 +144,7 @@ fn hil_designed_runs_follow_the_same_planned_move_as_virtual_time() {
 
 #[test]
 #[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
-fn hil_near_limit_settles_dz_within_1_1_of_a_faster_plants_limit() {
+fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
     // The emulator's plant coasts 33 % farther than the model (a −25 %): the servo must use
     // its speed and still stop on the target, over the real pty link in real time.
     let (config, bins, setup) = rig();
@@ -158,13 +158,14 @@ fn hil_near_limit_settles_dz_within_1_1_of_a_faster_plants_limit() {
     let rows =
         mismatch_hil_rows(&setup, &config, &controllers, &[case], &bins, &work).expect("HIL runs");
     std::fs::remove_dir_all(&work).expect("removing the work dir");
-    let dz = rows
-        .iter()
-        .find(|r| r.scenario == Scenario::Dz)
-        .expect("dz row");
-    let ratio = dz.worst_ratio().expect("every leg settles");
-    assert!(ratio <= LIMIT_RATIO_TARGET, "dz at {ratio:.3} of the limit");
+    assert_eq!(rows.len(), Scenario::ALL.len());
     for r in &rows {
+        let ratio = r.worst_ratio().expect("every leg settles");
+        assert!(
+            ratio <= LIMIT_RATIO_TARGET,
+            "{} at {ratio:.3} of the limit",
+            r.scenario
+        );
         assert!(
             r.worst_overshoot_mm() <= NEAR_LIMIT_OVERSHOOT_MM,
             "{}: overshoot {:.3} mm",

@@ -574,11 +574,12 @@ fn one_slow_cycle_costs_one_missed_deadline_not_a_stop() {
     let ran = run_step(&mut bus, &config, 10.0, &options(&config, 1.0));
     let report = completed(&ran);
     assert_eq!(report.end.counters.missed_deadlines, 1);
-    // The slots the slow cycle overran are skipped, not run late.
-    assert_eq!(report.end.counters.cycles, 100 - 6);
+    // The next cycle starts as the slow one ends (65.5 ms after it began), not on the
+    // boundary after it (70 ms), and the grid is laid from there: the slots the slow cycle
+    // overran are not run late.
+    assert_eq!(report.end.counters.cycles, 31 + 64);
     let gap = ran.rows[31].time_s - ran.rows[30].time_s;
-    assert!(
-        (gap - 0.07).abs() < 1e-9,
-        "next cycle on the next boundary: {gap}"
-    );
+    assert!(gap > 0.065 && gap < 0.0699, "next cycle at once: {gap}");
+    let next = ran.rows[32].time_s - ran.rows[31].time_s;
+    assert!((next - 0.01).abs() < 1e-9, "then a period on: {next}");
 }

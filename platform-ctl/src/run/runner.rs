@@ -453,7 +453,8 @@ impl<'a> Cycle<'a> {
         // armed serial timeout stops the run before the controllers stop on their own.
         let mut last_command: Option<Duration> = None;
         let mut last_update: Option<Duration> = None;
-        // Index of the period slot the current cycle belongs to.
+        // Where the period grid starts, and the index of the slot the current cycle belongs to.
+        let mut grid = start;
         let mut slot: u64 = 0;
         loop {
             let now = clock.now();
@@ -562,14 +563,16 @@ impl<'a> Cycle<'a> {
             self.counters.max_cycle_s = self.counters.max_cycle_s.max(cycle_s);
             self.counters.total_cycle_s += cycle_s;
             slot += 1;
-            let mut next = start + Duration::from_nanos(period_ns.saturating_mul(slot));
+            let mut next = grid + Duration::from_nanos(period_ns.saturating_mul(slot));
             if worked > next {
-                // Re-phase to the next period boundary after now: one slow cycle costs one
-                // missed deadline, not a burst of late catch-up cycles. (u64 nanoseconds
-                // cover 584 years of run.)
-                let behind = worked.saturating_sub(start).as_nanos() / u128::from(period_ns);
-                slot = (behind as u64).saturating_add(1);
-                next = start + Duration::from_nanos(period_ns.saturating_mul(slot));
+                // The next cycle starts at once and the period grid is laid afresh from it:
+                // one slow cycle costs one missed deadline, not a burst of late catch-up
+                // cycles, and a loop whose cycle outgrows its period runs at the rate its
+                // cycle allows instead of skipping to the next boundary (half the rate for a
+                // cycle just over a period).
+                grid = worked;
+                slot = 0;
+                next = worked;
                 self.counters.missed_deadlines += 1;
                 tracing::warn!("cycle overran its period");
             }
