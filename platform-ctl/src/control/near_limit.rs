@@ -1,10 +1,10 @@
 //! The `near-limit` controller: a per-leg time-optimal step servo re-planned every cycle from
 //! the measured state. A leg that must move drives at full supply voltage, brakes when the
 //! model (eqs. 9 and 14, the board's duty ramp and the cycle's latency) says the braking must
-//! start, re-solves each braking cycle for the latest the brake can still wait (or, once it
-//! cannot, for the constant voltage that brings the leg to rest on the target), and hands
-//! over to eq. 17 (the designed gains with dead-zone compensation) once it has nearly
-//! stopped. Because every braking cycle starts from the measured position and speed, a plant
+//! start, re-solves each braking cycle for the latest the brake can still wait (a ramp toward
+//! the full reverse that the board runs by itself, cmds 52-54, released where ramping back
+//! into the dead zone brings the leg to rest on the target), and hands over to eq. 17 (the
+//! designed gains with dead-zone compensation) once it has nearly stopped. Because every braking cycle starts from the measured position and speed, a plant
 //! that brakes weaker or stronger than the model is corrected within the move, and a faster
 //! plant's speed is used: nothing of the move is fixed in time.
 
@@ -418,8 +418,9 @@ impl NearLimitController {
                 landing.min(0.0).max(landing - reach)
             };
             // The command that brings the board to `end` at the next landing. A level past the
-            // landing one in the braking direction is a ramp toward the full reverse (cmds
-            // 52-54): a next cycle that comes late finds the leg braking harder, never driven on.
+            // landing one in the braking direction is a ramp toward the full reverse (cmd 54 at
+            // a rate of its own, cmd 34 at the board's): a next cycle that comes late finds the
+            // leg braking harder, never driven on. Any other level is ramped to and held.
             let toward = |end: f64| -> Ramp {
                 let brake_by = (landing - end) * dir;
                 if brake_by > 0.0 {
@@ -434,8 +435,8 @@ impl NearLimitController {
                     }
                 }
             };
-            // Where the leg rests when `first` stands for `held_s` and the brake then ramps at
-            // the board's rate toward `brake`, released when it has nearly stopped the leg.
+            // Where the leg rests when `first` stands for `held_s` and then `brake` runs until
+            // its release.
             let rest = |first: Ramp, held_s: f64, brake: Ramp| {
                 predictor.braked_stop(
                     predictor.state_after(state, lag, (first, held_s)),
@@ -447,8 +448,8 @@ impl NearLimitController {
             let all_brake = predictor.default_ramp(-full);
             // This period toward `end`, then braking at the planned share.
             let plan = |end: f64| rest(toward(end), p.period_s, planned_brake);
-            // The same with the next cycle late by the reserve (15 ms at least while the
-            // command still drives the leg on), then braking with all the reverse there is.
+            // The same with the next cycle late by the reserve (15 ms at least for a level held
+            // while it still drives the leg on), then braking with all the reverse there is.
             let late_plan = |end: f64| {
                 let forward =
                     p.dead_zone.effective(end) * dir > 0.0 && (landing - end) * dir <= 0.0;
@@ -540,10 +541,9 @@ fn rate_to_duty_accel(rate: f64, supply_v: f64) -> u32 {
 
 impl Predictor {
     /// Where the leg comes to rest when `brake` ramps the board from the state on, released
-    /// at the release point, then 0: the release starts when the speed left is what the
-    /// braking removes while the board ramps the level back into the dead zone (half the
-    /// deceleration over the ramp's time), so the leg comes to rest with the drive off and eq.
-    /// 17 takes over a leg at rest instead of one the brake is pushing back.
+    /// (ramped back to 0 V at the board's rate) at the point where that release stops the leg
+    /// as the drive leaves the dead zone: eq. 17 then takes over a leg at rest, neither one
+    /// still coasting in nor one the brake is pushing back.
     fn braked_stop(
         &self,
         (mut x, mut v, mut level): (f64, f64, f64),
