@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use platform_ctl::run::metrics::MetricsError;
-use platform_ctl::StepMetrics;
+use platform_ctl::{StepMetrics, TelemetryRow};
 
 use crate::bound::{limit_ratio, physical_bound, Bound, BoundError};
 use crate::hil::{run_one_with, HilBinaries, HilError, HilExtra, RT_PRIORITY};
@@ -38,6 +38,9 @@ pub struct MismatchRow {
     pub legs: Vec<(Option<f64>, f64, bool)>,
     /// Limit of the farthest leg on this plant, s.
     pub limit_s: f64,
+    /// Through the binaries: the most any cycle of the move (its first two limits' time)
+    /// started later than a period after the one before it, ms; `None` in virtual time.
+    pub host_late_ms: Option<f64>,
 }
 
 impl MismatchRow {
@@ -161,7 +164,17 @@ fn row_of(
         controller,
         legs,
         limit_s: bound.farthest().time_s,
+        host_late_ms: None,
     }
+}
+
+/// The most a cycle of `rows` within the first `window_s` started later than `period_s` after
+/// the one before it, ms (0 for a run on time).
+pub fn host_late_ms(rows: &[TelemetryRow], period_s: f64, window_s: f64) -> f64 {
+    rows.windows(2)
+        .take_while(|w| w[1].time_s <= window_s)
+        .map(|w| (w[1].time_s - w[0].time_s - period_s) * 1e3)
+        .fold(0.0, f64::max)
 }
 
 /// [`mismatch_rows`] through the real binaries in real time: each case's emulator reads a
@@ -207,13 +220,19 @@ pub fn mismatch_hil_rows(
                             case: mismatch.name,
                             source,
                         })?;
-                rows.push(row_of(
+                let mut row = row_of(
                     mismatch,
                     scenario,
                     controller.kind(),
                     &bound,
                     &record.summary.legs,
+                );
+                row.host_late_ms = Some(host_late_ms(
+                    &record.rows,
+                    setup.config.control_period_s(),
+                    2.0 * row.limit_s,
                 ));
+                rows.push(row);
             }
         }
     }
@@ -256,6 +275,33 @@ pub fn render_text(rows: &[MismatchRow]) -> String {
                 "  (target missed)"
             }
         );
+        if let Some(late) = r.host_late_ms.filter(|&ms| ms >= 1.0) {
+            let _ = writeln!(
+                out,
+                "{:<9} a cycle of the move started {late:.1} ms late",
+                ""
+            );
+        }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn host_lateness_is_the_longest_gap_past_a_period_within_the_window() {
+        let rows: Vec<TelemetryRow> = [0.0, 0.01, 0.02, 0.0416, 0.0516, 0.09, 0.1]
+            .into_iter()
+            .map(|time_s| TelemetryRow {
+                time_s,
+                ..TelemetryRow::default()
+            })
+            .collect();
+        // 0.02 → 0.0416 is 11.6 ms late; 0.0516 → 0.09 (28.4 ms) lies past a 0.06 s window.
+        assert!((host_late_ms(&rows, 0.01, 0.06) - 11.6).abs() < 1e-9);
+        assert!((host_late_ms(&rows, 0.01, 0.1) - 28.4).abs() < 1e-9);
+        assert_eq!(host_late_ms(&rows[..3], 0.01, 1.0), 0.0);
+    }
 }

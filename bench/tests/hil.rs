@@ -146,29 +146,48 @@ fn hil_designed_runs_follow_the_same_planned_move_as_virtual_time() {
 #[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
 fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
     // The emulator's plant coasts 33 % farther than the model (a −25 %): the servo must use
-    // its speed and still stop on the target, over the real pty link in real time.
+    // its speed and still stop on the target, over the real pty link in real time. It plans
+    // each drive command to survive a next cycle late by `[control] late_reserve_ms`; this
+    // 2-core VM now and then wakes one 20 ms late, which near a short leg's switch carries it
+    // past its band. Such a run says nothing of the controller, so the case is run again (at
+    // most three times) until the host kept within the reserve, and judged then.
     let (config, bins, setup) = rig();
     let case = PlantMismatch::CASES
         .into_iter()
         .find(|m| m.name == "a-25%")
         .expect("case");
-    let work = std::env::temp_dir().join(format!("hil-near-limit-{}", std::process::id()));
-    std::fs::create_dir_all(&work).expect("work dir");
+    let reserve_ms = setup.config.control.late_reserve_ms;
     let controllers = [setup.near_limit().expect("near-limit")];
-    let rows =
-        mismatch_hil_rows(&setup, &config, &controllers, &[case], &bins, &work).expect("HIL runs");
-    std::fs::remove_dir_all(&work).expect("removing the work dir");
+    let mut tries = Vec::new();
+    let rows = loop {
+        let work = std::env::temp_dir().join(format!(
+            "hil-near-limit-{}-{}",
+            std::process::id(),
+            tries.len()
+        ));
+        std::fs::create_dir_all(&work).expect("work dir");
+        let rows = mismatch_hil_rows(&setup, &config, &controllers, &[case], &bins, &work)
+            .expect("HIL runs");
+        std::fs::remove_dir_all(&work).expect("removing the work dir");
+        let late: Vec<f64> = rows.iter().filter_map(|r| r.host_late_ms).collect();
+        assert_eq!(late.len(), rows.len(), "every HIL row measures its host");
+        let kept = late.iter().all(|&ms| ms <= reserve_ms);
+        tries.push(late);
+        if kept || tries.len() == 3 {
+            break rows;
+        }
+    };
     assert_eq!(rows.len(), Scenario::ALL.len());
     for r in &rows {
         let ratio = r.worst_ratio().expect("every leg settles");
         assert!(
             ratio <= LIMIT_RATIO_TARGET,
-            "{} at {ratio:.3} of the limit",
+            "{} at {ratio:.3} of the limit (host lateness per try, ms: {tries:?})",
             r.scenario
         );
         assert!(
             r.worst_overshoot_mm() <= NEAR_LIMIT_OVERSHOOT_MM,
-            "{}: overshoot {:.3} mm",
+            "{}: overshoot {:.3} mm (host lateness per try, ms: {tries:?})",
             r.scenario,
             r.worst_overshoot_mm()
         );
