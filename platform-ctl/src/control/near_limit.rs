@@ -23,13 +23,6 @@ use crate::pose::{PerLeg, LEGS};
 /// cases of `bench paper`, 1.0 and 0.8 settle alike (within 0.1 %), and 0.8 overshoots less on
 /// a plant damped 25 % less than the model (0.108 against 0.160 mm).
 pub const BRAKE_SHARE: f64 = 0.8;
-/// The least lateness of the next cycle a braking leg's waiting command is planned to
-/// survive while it holds a level that drives the leg on, s: that command stands until the
-/// next one lands, and the board's ramp then needs 100 ms to reverse. A command ramping toward
-/// the reverse needs no such margin: a late next cycle finds the leg braking harder.
-/// 15 ms: the late wake-ups of this project's 2-core VM (`bench/tests/near_limit.rs`); 10 ms
-/// lets a few of them carry a leg 0.3-0.5 mm past its target on a plant with a −25 %.
-pub const WAIT_LATE_RESERVE_S: f64 = 0.015;
 /// Speed toward the target under which a braking leg near its target is handed to eq. 17,
 /// mm/s.
 pub const HOLD_SPEED_MM_S: f64 = 4.0;
@@ -448,18 +441,9 @@ impl NearLimitController {
             let all_brake = predictor.default_ramp(-full);
             // This period toward `end`, then braking at the planned share.
             let plan = |end: f64| rest(toward(end), p.period_s, planned_brake);
-            // The same with the next cycle late by the reserve (15 ms at least for a level held
-            // while it still drives the leg on), then braking with all the reverse there is.
-            let late_plan = |end: f64| {
-                let forward =
-                    p.dead_zone.effective(end) * dir > 0.0 && (landing - end) * dir <= 0.0;
-                let late = if forward {
-                    reserve_s.max(WAIT_LATE_RESERVE_S)
-                } else {
-                    reserve_s
-                };
-                rest(toward(end), p.period_s + late, all_brake)
-            };
+            // The same with the next cycle late by the reserve, then braking with all the
+            // reverse there is.
+            let late_plan = |end: f64| rest(toward(end), p.period_s + reserve_s, all_brake);
             let past = |at: f64| (at - wanted) * dir >= 0.0;
             // The level for the next landing after which the planned brake lands on the
             // target, and a late next cycle stops short of it: the latest the brake can wait.

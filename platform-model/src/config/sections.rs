@@ -124,9 +124,9 @@ impl ControlConfig {
         DEFAULT_DUTY_ACCEL
     }
 
-    /// 10 ms: enough, in virtual time, for 2 % of cycles late by up to 15 ms (this project's
-    /// 2-core VM under its own test suite) to leave every leg within 0.3 mm of overshoot; with
-    /// 5 or 7.5 ms one of 600 such runs carries the 6.7 mm leg of dy 0.34 mm past its target.
+    /// 10 ms: in virtual time, with 2 % of cycles late by up to 15 ms (this project's 2-core
+    /// VM under its own test suite), the largest overshoot of 600 runs is 0.20 mm (0.28 mm with
+    /// 5 ms); through the binaries this VM now and then wakes a cycle 20 ms late.
     pub fn default_late_reserve_ms() -> f64 {
         10.0
     }
