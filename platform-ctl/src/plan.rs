@@ -169,7 +169,7 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
         }
     }
     let overridden = request.max_speed.is_some() || request.max_acceleration.is_some();
-    check_link(config)?;
+    check_link_for(config, request.controller)?;
     let geometry = config.geometry()?;
     let home = geometry.home_pose();
     // The pose aimed at, or the file of poses to follow.
@@ -272,7 +272,6 @@ fn control_law(
     Ok(match controller {
         ControllerChoice::Designed | ControllerChoice::NearLimit => {
             let near_limit = controller == ControllerChoice::NearLimit;
-            check_link_writing(config, near_limit)?;
             let d = DesignedController::for_config(config)?;
             ControlLaw {
                 designed: Some(d),
@@ -312,7 +311,7 @@ pub fn plan_trajectory(
     homed: bool,
 ) -> Result<RunPlan, PlanError> {
     check_run_length(duration_s)?;
-    check_link(config)?;
+    check_link_for(config, controller)?;
     let geometry = config.geometry()?;
     let law = control_law(config, controller, duration_s)?;
     check_reachable(
@@ -342,6 +341,11 @@ fn check_run_length(duration_s: f64) -> Result<(), PlanError> {
 /// Refuses a control rate whose cycle bytes take longer than a period on the busiest link.
 pub fn check_link(config: &Config) -> Result<(), PlanError> {
     check_link_writing(config, false)
+}
+
+/// [`check_link_writing`] for the cycle `controller` runs: near-limit's may write cmd 54.
+fn check_link_for(config: &Config, controller: ControllerChoice) -> Result<(), PlanError> {
+    check_link_writing(config, controller == ControllerChoice::NearLimit)
 }
 
 /// As [`check_link`], for a cycle whose duty writes may all carry their own duty
