@@ -440,7 +440,7 @@ impl<'a> Cycle<'a> {
         W: io::Write,
     {
         // At least 1 ns: the config requires a positive finite rate.
-        let period_ns = (self.plant.period_s * 1e9).round().max(1.0) as u64;
+        let period = Duration::from_nanos((self.plant.period_s * 1e9).round().max(1.0) as u64);
         let start = clock.now();
         self.retries_at_start = bus.retries();
         let retracted = self.plant.geometry.retracted_length_mm();
@@ -453,9 +453,8 @@ impl<'a> Cycle<'a> {
         // armed serial timeout stops the run before the controllers stop on their own.
         let mut last_command: Option<Duration> = None;
         let mut last_update: Option<Duration> = None;
-        // Where the period grid starts, and the index of the slot the current cycle belongs to.
-        let mut grid = start;
-        let mut slot: u64 = 0;
+        // The period boundary the current cycle runs up to.
+        let mut next = start;
         loop {
             let now = clock.now();
             let t = now.saturating_sub(start).as_secs_f64();
@@ -562,16 +561,13 @@ impl<'a> Cycle<'a> {
             let cycle_s = worked.saturating_sub(now).as_secs_f64();
             self.counters.max_cycle_s = self.counters.max_cycle_s.max(cycle_s);
             self.counters.total_cycle_s += cycle_s;
-            slot += 1;
-            let mut next = grid + Duration::from_nanos(period_ns.saturating_mul(slot));
+            next += period;
             if worked > next {
                 // The next cycle starts at once and the period grid is laid afresh from it:
                 // one slow cycle costs one missed deadline, not a burst of late catch-up
                 // cycles, and a loop whose cycle outgrows its period runs at the rate its
                 // cycle allows instead of skipping to the next boundary (half the rate for a
                 // cycle just over a period).
-                grid = worked;
-                slot = 0;
                 next = worked;
                 self.counters.missed_deadlines += 1;
                 tracing::warn!("cycle overran its period");
