@@ -4,18 +4,19 @@
 //! start, re-solves each braking cycle for the latest the brake can still wait (a ramp toward
 //! the full reverse that the board runs by itself, cmds 52-54, released where ramping back
 //! into the dead zone brings the leg to rest on the target), and hands over to eq. 17 (the
-//! designed gains with dead-zone compensation) once it has nearly stopped. Because every braking cycle starts from the measured position and speed, a plant
-//! that brakes weaker or stronger than the model is corrected within the move, and a faster
-//! plant's speed is used: nothing of the move is fixed in time.
+//! designed gains with dead-zone compensation) once it has nearly stopped. Because every
+//! braking cycle starts from the measured position and speed, a plant that brakes weaker or
+//! stronger than the model is corrected within the move, and a faster plant's speed is used:
+//! nothing of the move is fixed in time.
 
 use platform_model::{saturate, volts_to_duty, ActuatorModel, DeadZone, DUTY_FULL_SCALE};
-
-/// The largest duty acceleration cmds 52-54 take (user manual: −100 % to +100 % in 100 ms).
-pub const MAX_DUTY_ACCEL: u32 = 655_359;
 
 use super::legs::{LegCommand, LegController, LegSetpoint};
 use super::ControlError;
 use crate::pose::{PerLeg, LEGS};
+
+/// The largest duty acceleration cmds 52-54 take (user manual: −100 % to +100 % in 100 ms).
+pub const MAX_DUTY_ACCEL: u32 = 655_359;
 
 /// Share of the full reverse voltage the planned brake ramps toward: the rest is a reserve
 /// for a plant braking weaker than the model. The planned brake is a ramp at the board's rate,
@@ -86,7 +87,7 @@ impl NearLimitParams {
         if self.duty_accel == 0 {
             f64::INFINITY
         } else {
-            f64::from(self.duty_accel) * self.supply_v / f64::from(DUTY_FULL_SCALE)
+            duty_accel_to_rate(self.duty_accel, self.supply_v)
         }
     }
 
@@ -283,6 +284,10 @@ impl NearLimitController {
     /// Servos at rest, holding with `hold` (eq. 17 with dead-zone compensation).
     pub fn new(params: NearLimitParams, hold: LegController) -> Result<Self, ControlError> {
         params.validate()?;
+        let at_rest = Ramp {
+            goal: 0.0,
+            rate: params.ramp_v_per_s(),
+        };
         Ok(Self {
             predictor_params: params,
             hold,
@@ -291,16 +296,10 @@ impl NearLimitController {
                 target: f64::NAN,
                 direction: 1.0,
                 level_v: 0.0,
-                goal: Ramp {
-                    goal: 0.0,
-                    rate: params.ramp_v_per_s(),
-                },
+                goal: at_rest,
                 last_mm: None,
                 read_level_v: 0.0,
-                prev_goal: Ramp {
-                    goal: 0.0,
-                    rate: params.ramp_v_per_s(),
-                },
+                prev_goal: at_rest,
                 last_interval: None,
                 estimate: Estimate::default(),
                 slow_cycles: 0,
@@ -463,14 +462,12 @@ impl NearLimitController {
             };
             let mut out: Option<Ramp> = None;
             if leg.phase == Phase::Drive {
-                let drive = predictor.default_ramp(full);
-                let drives_past = past(rest(drive, p.period_s, planned_brake))
-                    || past(rest(drive, p.period_s + reserve_s, all_brake));
-                if drives_past {
+                // Full drive is `toward(full)`: the board's ramp up to the supply, held.
+                if past(plan(full)) || past(late_plan(full)) {
                     leg.phase = Phase::Brake;
                     out = Some(toward(latest(full)));
                 } else {
-                    out = Some(drive);
+                    out = Some(toward(full));
                 }
             } else if leg.phase == Phase::Brake {
                 let slow = v * dir < HOLD_SPEED_MM_S;
@@ -514,6 +511,11 @@ impl NearLimitController {
         }
         Ok(command)
     }
+}
+
+/// The ramp rate of a duty acceleration of `accel` duty counts/s, V/s.
+fn duty_accel_to_rate(accel: u32, supply_v: f64) -> f64 {
+    f64::from(accel) * supply_v / f64::from(DUTY_FULL_SCALE)
 }
 
 /// The duty acceleration (cmds 52-54) of a ramp of `rate` V/s, at least 1: 0 would step at
@@ -638,7 +640,7 @@ mod tests {
     /// The ramp the board runs for leg 1's command.
     fn board_ramp(cmd: &LegCommand, plant: &Predictor) -> Ramp {
         let rate = cmd.duty_accel[0].map_or(plant.params.ramp_v_per_s(), |a| {
-            f64::from(a) * plant.params.supply_v / f64::from(DUTY_FULL_SCALE)
+            duty_accel_to_rate(a, plant.params.supply_v)
         });
         Ramp {
             goal: cmd.applied_v[0],
