@@ -13,6 +13,7 @@ use crate::hil::{run_one_with, HilBinaries, HilError, HilExtra, RT_PRIORITY};
 use crate::scenario::{
     run_virtual, Controller, ControllerKind, PlantMismatch, Scenario, ScenarioError, Setup,
 };
+use crate::virtual_clock::due_and_started;
 
 /// Run length of each mismatch run, s: every model-based controller settles well within it.
 pub const MISMATCH_RUN_S: f64 = 4.0;
@@ -168,12 +169,13 @@ fn row_of(
     }
 }
 
-/// The most a cycle of `rows` within the first `window_s` started later than `period_s` after
-/// the one before it, ms (0 for a run on time).
+/// The most a cycle of `rows` within the first `window_s` started later than it was due
+/// ([`due_and_started`] at `period_s`), ms (0 for a run on time).
 pub fn host_late_ms(rows: &[TelemetryRow], period_s: f64, window_s: f64) -> f64 {
-    rows.windows(2)
-        .take_while(|w| w[1].time_s <= window_s)
-        .map(|w| (w[1].time_s - w[0].time_s - period_s) * 1e3)
+    let times: Vec<f64> = rows.iter().map(|r| r.time_s).collect();
+    due_and_started(&times, period_s)
+        .take_while(|&(_, started)| started <= window_s)
+        .map(|(due, started)| (started - due) * 1e3)
         .fold(0.0, f64::max)
 }
 

@@ -35,13 +35,21 @@ pub struct LateWakeups {
 /// Lateness under which a real-time cycle counts as on time: the jitter of a wake-up.
 const REPLAY_ON_TIME: Duration = Duration::from_millis(1);
 
+/// Each cycle of a run but the first, from its cycles' start times (s from its start): (when
+/// it was due, when it started), s. A cycle is due a period after the one before it started:
+/// the runner lays its period grid afresh after an overrun, so a stall shows as one late
+/// cycle and the next is due a period after it.
+pub fn due_and_started(times_s: &[f64], period_s: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+    times_s.windows(2).map(move |w| (w[0] + period_s, w[1]))
+}
+
 /// The wake-ups of a real-time run, to be lived again in virtual time: a run through the real
 /// binaries and its virtual twin then see the same host, and differ only by the link.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WakeReplay {
-    period: Duration,
-    /// When each of the run's cycles started, from the run's start.
-    starts: Vec<Duration>,
+    period_s: f64,
+    /// When each of the run's cycles started, s from the run's start.
+    times_s: Vec<f64>,
 }
 
 impl WakeReplay {
@@ -49,24 +57,22 @@ impl WakeReplay {
     /// at a loop period of `period_s`.
     pub fn from_cycle_times(times_s: &[f64], period_s: f64) -> Self {
         Self {
-            period: Duration::from_secs_f64(period_s),
-            starts: times_s
-                .iter()
-                .map(|&t| Duration::from_secs_f64(t))
-                .collect(),
+            period_s,
+            times_s: times_s.to_vec(),
         }
     }
 
-    /// The late cycles: (due, started), from the run's start. A cycle is due a period after
-    /// the one before it started (the runner lays its grid afresh after an overrun, so a
-    /// stall shows as one late cycle and the next is due a period after it).
+    /// The cycles that started later than [`REPLAY_ON_TIME`] after they were due
+    /// ([`due_and_started`]): (due, started), from the run's start.
     pub fn late_cycles(&self) -> Vec<(Duration, Duration)> {
-        self.starts
-            .windows(2)
-            .filter_map(|w| {
-                let due = w[0] + self.period;
-                (w[1] > due + REPLAY_ON_TIME).then_some((due, w[1]))
+        due_and_started(&self.times_s, self.period_s)
+            .map(|(due, started)| {
+                (
+                    Duration::from_secs_f64(due),
+                    Duration::from_secs_f64(started),
+                )
             })
+            .filter(|&(due, started)| started > due + REPLAY_ON_TIME)
             .collect()
     }
 }
@@ -120,11 +126,10 @@ impl VirtualClock {
     /// starts its (n+1)-th cycle, in both runs.
     fn replayed_wake(&mut self, deadline: Duration) -> Option<Duration> {
         let r = self.replay.as_mut()?;
-        let start = *r
-            .start
-            .get_or_insert(deadline.saturating_sub(r.replay.period));
+        let period = Duration::from_secs_f64(r.replay.period_s);
+        let start = *r.start.get_or_insert(deadline.saturating_sub(period));
         r.next += 1;
-        let began = start + *r.replay.starts.get(r.next)?;
+        let began = start + Duration::from_secs_f64(*r.replay.times_s.get(r.next)?);
         (began > deadline + REPLAY_ON_TIME).then_some(began)
     }
 }
