@@ -55,13 +55,21 @@ pub fn open(path: &Path) -> SerialTransport {
     SerialTransport::open(path.to_str().expect("utf-8 path"), 115_200).expect("open the pty")
 }
 
-/// Reads whatever arrives until `quiet` passes with nothing new (or `limit` passes).
+/// Reads whatever arrives until `quiet` passes with nothing new after the first byte (or
+/// `limit` passes).
 pub fn read_reply(port: &mut SerialTransport, quiet: Duration, limit: Duration) -> Vec<u8> {
     let start = Instant::now();
     let mut out = Vec::new();
     let mut buf = [0u8; 256];
     while start.elapsed() < limit {
-        let n = port.read(&mut buf, quiet).expect("read the pty");
+        // The first byte may take as long as the limit (a loaded host schedules the emulator
+        // late); after it, `quiet` without a byte ends the reply.
+        let wait = if out.is_empty() {
+            limit.saturating_sub(start.elapsed())
+        } else {
+            quiet
+        };
+        let n = port.read(&mut buf, wait).expect("read the pty");
         if n == 0 {
             break;
         }
