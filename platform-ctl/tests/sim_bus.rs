@@ -7,7 +7,8 @@ use std::time::Duration;
 use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    plan, run, ClientBus, Clock, Config, ControllerChoice, Motion, RunRequest, TelemetryWriter,
+    plan, run, ClientBus, Clock, Config, ControllerChoice, LegBus, Motion, RunRequest,
+    TelemetryWriter,
 };
 use roboclaw_driver::Client;
 
@@ -87,4 +88,38 @@ fn heave_step_in_virtual_time_reaches_the_target_and_repeats_bit_for_bit() {
     }
     let (again, _) = heave_run();
     assert!(bytes == again, "same inputs, same telemetry");
+}
+
+#[test]
+fn each_controllers_counts_are_stamped_when_its_board_took_them() {
+    // Three controllers polled in turn at 115200 baud: each board takes its counts when its
+    // 2-byte cmd 78 request has landed and replies with 10 bytes, so the n-th controller's
+    // legs were read 12 byte times after the one before.
+    let config = Config::load(SHIPPED).unwrap();
+    let emulator_config = EmulatorConfig::load(SHIPPED).unwrap();
+    let emulator = Emulator::new(&emulator_config, Wiring::SharedBus, Faults::none()).unwrap();
+    let time = VirtualTime::new();
+    time.advance_to(Duration::from_millis(40));
+    let sim = SimBus::new(emulator, time.clone(), config.link.baud);
+    let client = Client::builder()
+        .timeout(Duration::from_millis(config.link.timeout_ms))
+        .build(sim);
+    let mut bus = ClientBus::new(client, &config).unwrap();
+    let start = time.now();
+    let sampled = bus.read_counts_sampled(&|| time.now()).unwrap();
+    let byte_s = 10.0 / f64::from(config.link.baud);
+    let after: Vec<f64> = sampled
+        .at
+        .iter()
+        .map(|at| (*at - start).as_secs_f64() / byte_s)
+        .collect();
+    for (leg, bytes) in after.iter().enumerate() {
+        let expected = 2.0 + 12.0 * (leg / 2) as f64;
+        assert!(
+            (bytes - expected).abs() < 0.01,
+            "leg {} read {bytes} byte times after the start, expected {expected}",
+            leg + 1
+        );
+    }
+    assert_eq!(sampled.counts, bus.read_counts().unwrap());
 }

@@ -26,6 +26,15 @@ impl LegLaw {
         }
     }
 
+    /// Tells a law that models when each leg was read how long after the cycle's start its
+    /// board took its count (a reply late on a busy link moves that leg's sample, not the
+    /// others').
+    pub fn observe_reads(&mut self, after_start: &[std::time::Duration; crate::pose::LEGS]) {
+        if let Self::NearLimit(c) = self {
+            c.observe_reads(&after_start.map(|d| d.as_secs_f64()));
+        }
+    }
+
     /// Tells a law that models the board's duty ramp the ramp the boards run at.
     pub fn set_duty_accel(&mut self, duty_accel: u32) {
         if let Self::NearLimit(c) = self {

@@ -181,6 +181,8 @@ struct LegServo {
     goal: Ramp,
     /// Last measured length, mm.
     last_mm: Option<f64>,
+    /// How long after its cycle's start that length was read, s.
+    last_read_s: f64,
     /// The board's level at the last read, V, and the command in force until the last one
     /// landed.
     read_level_v: f64,
@@ -278,6 +280,8 @@ pub struct NearLimitController {
     legs: [LegServo; LEGS],
     /// Largest recent lateness of a cycle beyond its period, s (decaying).
     late_s: f64,
+    /// How long after this cycle's start each leg was read, s.
+    read_s: [f64; LEGS],
 }
 
 impl NearLimitController {
@@ -298,6 +302,7 @@ impl NearLimitController {
                 level_v: 0.0,
                 goal: at_rest,
                 last_mm: None,
+                last_read_s: 0.0,
                 read_level_v: 0.0,
                 prev_goal: at_rest,
                 last_interval: None,
@@ -305,6 +310,7 @@ impl NearLimitController {
                 slow_cycles: 0,
             }; LEGS],
             late_s: 0.0,
+            read_s: [0.0; LEGS],
         })
     }
 
@@ -321,6 +327,17 @@ impl NearLimitController {
         if latency_s.is_finite() && latency_s >= 0.0 {
             let l = &mut self.predictor_params.latency_s;
             *l += LATENCY_WEIGHT * (latency_s - *l);
+        }
+    }
+
+    /// Takes how long after this cycle's start each leg's count was taken, s: a leg's speed
+    /// is its move over the time between its own reads, and its command lands the latency
+    /// less that after its read.
+    pub fn observe_reads(&mut self, after_start_s: &[f64; LEGS]) {
+        for (read, &at) in self.read_s.iter_mut().zip(after_start_s) {
+            if at.is_finite() && at >= 0.0 {
+                *read = at;
+            }
         }
     }
 
@@ -345,37 +362,44 @@ impl NearLimitController {
         let nominal = Predictor::new(p);
         let full_rate = p.ramp_v_per_s();
         let full_effective = p.dead_zone.max_effective(supply);
-        // The last command has been ramping since it landed, one latency after the previous
-        // read.
-        let after_landing = (dt - p.latency_s).max(0.0);
         for (i, leg) in self.legs.iter_mut().enumerate() {
             let x = measured[i];
             let wanted = setpoint.length[i];
+            // This leg's read, its time since its last one, and its command's lag from it: a
+            // reply held up on the link moves the read, and differencing at the cycle's
+            // times would count the delay as speed (2.8 ms late at 50 mm/s: 0.14 mm).
+            let read_s = self.read_s[i];
+            let since_read = (dt + read_s - leg.last_read_s).max(1e-6);
+            let lag_s = (p.latency_s - read_s).max(0.0);
+            // The last command has been ramping since it landed, a latency after the last
+            // cycle's start.
+            let after_landing = (dt + read_s - p.latency_s).clamp(0.0, since_read);
             // The board's level now, at the encoder read.
             let level_now = nominal.ramped(leg.level_v, leg.goal, after_landing);
             let moving = leg.phase != Phase::Hold;
             let mut v = 0.0;
             if let Some(last) = leg.last_mm {
-                let mean = (x - last) / dt;
+                let mean = (x - last) / since_read;
                 let u_mean = nominal.mean_effective(
                     leg.read_level_v,
-                    (leg.prev_goal, dt - after_landing),
+                    (leg.prev_goal, since_read - after_landing),
                     (leg.goal, after_landing),
                 );
                 if let Some((v0, u0, dt0)) = leg.last_interval.filter(|_| moving) {
                     let speed = 0.5 * (mean + v0);
                     if speed.abs() > ESTIMATE_MIN_SPEED_MM_S {
-                        let accel = (mean - v0) / (0.5 * (dt + dt0));
+                        let accel = (mean - v0) / (0.5 * (since_read + dt0));
                         leg.estimate
                             .add(&p.model, accel, speed, 0.5 * (u_mean + u0));
                     }
                 }
-                leg.last_interval = moving.then_some((mean, u_mean, dt));
-                // The mean speed over the last period, carried half a period on by the model.
+                leg.last_interval = moving.then_some((mean, u_mean, since_read));
+                // The mean speed since the last read, carried half that time on by the model.
                 let u_e = p.dead_zone.effective(level_now);
-                v = mean + 0.5 * dt * (-p.model.a * mean + p.model.k2 * u_e);
+                v = mean + 0.5 * since_read * (-p.model.a * mean + p.model.k2 * u_e);
             }
             leg.last_mm = Some(x);
+            leg.last_read_s = read_s;
             leg.read_level_v = level_now;
             // The plant's own damping is the part of eq. 9 a short drive identifies worst (a
             // less damped plant looks like a stronger one): the predictions take less of it
@@ -397,11 +421,11 @@ impl NearLimitController {
             let dir = leg.direction;
             let full = supply * dir;
             let state = (x, v, level_now);
-            let lag = (leg.goal, p.latency_s);
+            let lag = (leg.goal, lag_s);
             // Where this cycle's command lands, and the levels it can bring the board to by the
             // next landing: braking toward the full reverse at up to the board's rate, or (once
             // the drive is at or below the dead zone) easing the brake off.
-            let landing = nominal.ramped(level_now, leg.goal, p.latency_s);
+            let landing = nominal.ramped(level_now, leg.goal, lag_s);
             let reach = full_rate * p.period_s;
             let deepest = landing - reach * dir;
             let release_edge = if dir > 0.0 {
@@ -758,6 +782,58 @@ mod tests {
             (path.last().unwrap() - 40.0).abs() < 0.05,
             "{:?}",
             path.last()
+        );
+    }
+
+    /// The short 6.7 mm move on a plant that coasts 33 % further than the model (a −25 %),
+    /// every third read held up `held_ms` on the link; the controller is told when each read
+    /// happened when `told`. Commands land 5 ms after their cycle's start. Returns the
+    /// overshoot, mm.
+    fn short_move_with_held_reads(held_ms: usize, told: bool) -> f64 {
+        let mut truth = params();
+        truth.model.a *= 0.75;
+        let mut c = controller(params());
+        let plant = Predictor::new(truth);
+        let (mut x, mut v, mut level) = (0.0, 0.0, 0.0);
+        let mut goal = plant.default_ramp(0.0);
+        let mut pending = None;
+        let target = 6.7;
+        let mut peak = f64::MIN;
+        for cycle in 0..60_usize {
+            let read_ms = if cycle % 3 == 1 { held_ms } else { 0 };
+            for k in 0..10 {
+                if k == read_ms {
+                    if told {
+                        let at = read_ms as f64 * PREDICT_STEP_S;
+                        c.observe_reads(&[at; LEGS]);
+                    }
+                    let sp = LegSetpoint::lengths([target; LEGS]);
+                    pending = Some(c.update(&sp, &[x; LEGS], DT).unwrap());
+                }
+                if k == 5 {
+                    goal = board_ramp(pending.as_ref().expect("read before landing"), &plant);
+                }
+                (x, v, level) = plant.step(x, v, level, goal);
+                peak = peak.max(x);
+            }
+        }
+        peak - target
+    }
+
+    #[test]
+    fn a_read_held_up_on_the_link_is_taken_where_it_happened() {
+        // Differenced at the cycles' times, a read 3 ms late adds 30 % to one speed and takes
+        // it from the next, and the brake is planned on speeds (and an estimate of a and k2)
+        // that were never there.
+        let on_time = short_move_with_held_reads(0, true);
+        let told = short_move_with_held_reads(3, true);
+        let untold = short_move_with_held_reads(3, false);
+        assert!(on_time < 0.15, "on time: overshoot {on_time} mm");
+        assert!(told < 0.15, "held reads, told: overshoot {told} mm");
+        // Here 0.04 mm told, 0.36 mm untold: past the 0.3 mm a move may overshoot.
+        assert!(
+            untold > 3.0 * told,
+            "held reads, untold: overshoot {untold} mm, told {told} mm"
         );
     }
 

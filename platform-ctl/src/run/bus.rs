@@ -13,6 +13,7 @@ use thiserror::Error;
 
 use crate::config::{Config, ControllerConfig};
 use crate::pose::LEGS;
+use crate::run::link;
 
 /// Most ports a [`PortsBus`] polls: six legs on two-channel controllers need three.
 pub const MAX_PORTS: usize = 3;
@@ -145,6 +146,20 @@ impl BusError {
 pub trait LegBus {
     /// Reads every leg's encoder count.
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError>;
+    /// Reads every leg's encoder count and when its board took it, as `now` (the runner's
+    /// clock) tells time. A bus that cannot tell its controllers' reads apart stamps every
+    /// leg with the read's start.
+    fn read_counts_sampled(
+        &mut self,
+        now: &dyn Fn() -> Duration,
+    ) -> Result<SampledCounts, BusError> {
+        let start = now();
+        let counts = self.read_counts()?;
+        Ok(SampledCounts {
+            counts,
+            at: [start; LEGS],
+        })
+    }
     /// Commands every leg's duty (±32767 = ±supply) at the boards' default duty acceleration.
     fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
         self.write_ramped_duties(duties, &[None; LEGS])
@@ -168,6 +183,15 @@ pub trait LegBus {
     fn set_up_boards(&mut self, duty_accel: u32) -> Result<Vec<BoardSetup>, BusError>;
     /// Retries spent by the bus since it was opened.
     fn retries(&self) -> u64;
+}
+
+/// Every leg's encoder count, and when its board took it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SampledCounts {
+    /// Encoder counts, leg 1 first.
+    pub counts: [i32; LEGS],
+    /// When each leg's count was taken, on the runner's clock.
+    pub at: [Duration; LEGS],
 }
 
 /// What start-up found on one controller, and what it set.
@@ -228,6 +252,12 @@ impl std::fmt::Display for BoardSetup {
 impl<B: LegBus + ?Sized> LegBus for &mut B {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
         (**self).read_counts()
+    }
+    fn read_counts_sampled(
+        &mut self,
+        now: &dyn Fn() -> Duration,
+    ) -> Result<SampledCounts, BusError> {
+        (**self).read_counts_sampled(now)
     }
     fn write_ramped_duties(
         &mut self,
@@ -363,6 +393,9 @@ pub struct ClientBus<T> {
     /// The default duty acceleration start-up sets (`[control] duty_accel`), sent with cmd 54
     /// for a leg that ramps at it beside one that does not.
     duty_accel: u32,
+    /// Wire time of one cmd 78 reply at the link's baud: a board takes its counts when the
+    /// request has landed, and its reply ends this long after.
+    read_reply: Duration,
 }
 
 impl<T: Transport> ClientBus<T> {
@@ -375,7 +408,35 @@ impl<T: Transport> ClientBus<T> {
             slots,
             pipelined: config.link.pipelined_writes,
             duty_accel: config.control.duty_accel,
+            read_reply: Duration::from_secs_f64(link::reply_s(
+                link::READ_COMMAND,
+                config.link.baud,
+            )),
         })
+    }
+
+    /// Every controller's counts in turn, each stamped from `now` read around its
+    /// transaction: at its reply's end less the reply's wire time, and never before its
+    /// request went out (a link that delivers faster than its baud, as a pseudo-terminal
+    /// does).
+    fn read_stamped(&mut self, now: impl Fn() -> Duration) -> Result<SampledCounts, BusError> {
+        let mut sampled = SampledCounts {
+            counts: [0; LEGS],
+            at: [Duration::ZERO; LEGS],
+        };
+        for slot in &self.slots {
+            let sent = now();
+            // Both channels in one cmd 78 transaction, so they belong to one instant.
+            let [m1, m2] = RoboClawEncoders::new(&mut self.client, slot.address)
+                .read_counts()
+                .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
+            let taken = now().saturating_sub(self.read_reply).max(sent);
+            for (leg, count) in slot.legs.into_iter().zip([m1, m2]) {
+                sampled.counts[leg] = count;
+                sampled.at[leg] = taken;
+            }
+        }
+        Ok(sampled)
     }
 
     /// The client, for commands outside the cycle (status, version).
@@ -396,16 +457,14 @@ impl<T: Transport> ClientBus<T> {
 
 impl<T: Transport> LegBus for ClientBus<T> {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
-        let mut counts = [0; LEGS];
-        for slot in &self.slots {
-            // Both channels in one cmd 78 transaction, so they belong to one instant.
-            let [m1, m2] = RoboClawEncoders::new(&mut self.client, slot.address)
-                .read_counts()
-                .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
-            counts[slot.legs[0]] = m1;
-            counts[slot.legs[1]] = m2;
-        }
-        Ok(counts)
+        self.read_stamped(|| Duration::ZERO).map(|s| s.counts)
+    }
+
+    fn read_counts_sampled(
+        &mut self,
+        now: &dyn Fn() -> Duration,
+    ) -> Result<SampledCounts, BusError> {
+        self.read_stamped(now)
     }
 
     fn write_ramped_duties(

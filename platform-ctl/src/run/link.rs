@@ -75,6 +75,11 @@ impl WireLimit {
     }
 }
 
+/// Wire time of one reply to `command` at `baud`, s.
+pub fn reply_s(command: Command, baud: u32) -> f64 {
+    wire_s(transaction_bytes(command).1, baud)
+}
+
 /// Wire time of `bytes` bytes at `baud`, s.
 fn wire_s(bytes: usize, baud: u32) -> f64 {
     (bytes as f64) * f64::from(BITS_PER_BYTE) / f64::from(baud.max(1))

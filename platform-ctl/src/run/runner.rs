@@ -472,7 +472,7 @@ impl<'a> Cycle<'a> {
                 return Outcome::Stopped(StopReason::Interrupted);
             }
 
-            let read = bus.read_counts();
+            let read = bus.read_counts_sampled(&|| clock.now());
             // A read that stalled may have brought the serial timeout within reach too.
             if let Some(reason) = self.command_gap(last_command, clock.now()) {
                 return self.stop(t, reason);
@@ -490,8 +490,8 @@ impl<'a> Cycle<'a> {
 
             let mut failure: Option<BusError> = None;
             match read {
-                Ok(counts) => {
-                    let strokes = self.plant.strokes_from_counts(&counts);
+                Ok(sampled) => {
+                    let strokes = self.plant.strokes_from_counts(&sampled.counts);
                     let lengths = strokes.map(|s| s + retracted);
                     measured = Some(lengths);
                     if let Err(source) = self.plant.geometry.check_strokes(&strokes) {
@@ -507,6 +507,7 @@ impl<'a> Cycle<'a> {
                         now.saturating_sub(at).as_secs_f64().max(1e-6)
                     });
                     last_update = Some(now);
+                    controller.observe_reads(&sampled.at.map(|at| at.saturating_sub(now)));
                     match controller.update(&setpoint, &strokes, dt) {
                         Ok(command) => {
                             match bus.write_ramped_duties(&command.duty, &command.duty_accel) {
