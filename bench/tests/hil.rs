@@ -159,7 +159,7 @@ fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
     let reserve_ms = setup.config.control.late_reserve_ms;
     let controllers = [setup.near_limit().expect("near-limit")];
     let mut tries = Vec::new();
-    let rows = loop {
+    let (rows, work) = loop {
         let work = std::env::temp_dir().join(format!(
             "hil-near-limit-{}-{}",
             std::process::id(),
@@ -168,30 +168,38 @@ fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
         std::fs::create_dir_all(&work).expect("work dir");
         let rows = mismatch_hil_rows(&setup, &config, &controllers, &[case], &bins, &work)
             .expect("HIL runs");
-        std::fs::remove_dir_all(&work).expect("removing the work dir");
         let late: Vec<f64> = rows.iter().filter_map(|r| r.host_late_ms).collect();
         assert_eq!(late.len(), rows.len(), "every HIL row measures its host");
         let kept = late.iter().all(|&ms| ms <= reserve_ms);
         tries.push(late);
         if kept || tries.len() == 3 {
-            break rows;
+            break (rows, work);
         }
+        std::fs::remove_dir_all(&work).expect("removing the work dir");
     };
     assert_eq!(rows.len(), Scenario::ALL.len());
+    let mut missed = Vec::new();
     for r in &rows {
-        let ratio = r.worst_ratio().expect("every leg settles");
-        assert!(
-            ratio <= LIMIT_RATIO_TARGET,
-            "{} at {ratio:.3} of the limit (host lateness per try, ms: {tries:?})",
-            r.scenario
-        );
-        assert!(
-            r.worst_overshoot_mm() <= NEAR_LIMIT_OVERSHOOT_MM,
-            "{}: overshoot {:.3} mm (host lateness per try, ms: {tries:?})",
-            r.scenario,
-            r.worst_overshoot_mm()
-        );
+        match r.worst_ratio() {
+            Some(ratio) if ratio <= LIMIT_RATIO_TARGET => {}
+            Some(ratio) => missed.push(format!("{} at {ratio:.3} of the limit", r.scenario)),
+            None => missed.push(format!("{}: a leg never settled", r.scenario)),
+        }
+        if r.worst_overshoot_mm() > NEAR_LIMIT_OVERSHOOT_MM {
+            missed.push(format!(
+                "{}: overshoot {:.3} mm",
+                r.scenario,
+                r.worst_overshoot_mm()
+            ));
+        }
     }
+    // A judged run that missed keeps its telemetry for the reader.
+    assert!(
+        missed.is_empty(),
+        "{missed:?} (host lateness per try, ms: {tries:?}; telemetry kept in {})",
+        work.display()
+    );
+    std::fs::remove_dir_all(&work).expect("removing the work dir");
 }
 
 /// Length of the designed controller's dz run on the identified model, s.
