@@ -121,5 +121,13 @@ fn each_controllers_counts_are_stamped_when_its_board_took_them() {
             leg + 1
         );
     }
+    assert!(
+        sampled
+            .spread
+            .iter()
+            .all(|s| s.as_secs_f64() < 0.01 * byte_s),
+        "on a link that keeps its baud the instant is known: {:?}",
+        sampled.spread
+    );
     assert_eq!(sampled.counts, bus.read_counts().unwrap());
 }

@@ -27,11 +27,18 @@ impl LegLaw {
     }
 
     /// Tells a law that models when each leg was read how long after the cycle's start its
-    /// board took its count (a reply late on a busy link moves that leg's sample, not the
-    /// others').
-    pub fn observe_reads(&mut self, after_start: &[std::time::Duration; crate::pose::LEGS]) {
+    /// board took its count, and how wide the span it can have taken it in is (a reply late
+    /// on a busy link moves that leg's read, not the others').
+    pub fn observe_reads(
+        &mut self,
+        after_start: &[std::time::Duration; crate::pose::LEGS],
+        spread: &[std::time::Duration; crate::pose::LEGS],
+    ) {
         if let Self::NearLimit(c) = self {
-            c.observe_reads(&after_start.map(|d| d.as_secs_f64()));
+            c.observe_reads(
+                &after_start.map(|d| d.as_secs_f64()),
+                &spread.map(|d| d.as_secs_f64()),
+            );
         }
     }
 

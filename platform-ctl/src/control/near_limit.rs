@@ -58,6 +58,14 @@ const PRIOR_SAMPLES: f64 = 0.25;
 const DAMPING_SHARE: f64 = 0.85;
 /// Speed under which a cycle teaches the estimate nothing, mm/s.
 const ESTIMATE_MIN_SPEED_MM_S: f64 = 5.0;
+/// A read whose instant is uncertain by more than this (half of what its span exceeds the
+/// leg's usual one by) feeds no sample to the estimate of a and k2, s.
+const UNCERTAIN_READ_S: f64 = 0.5e-3;
+/// How fast a leg's usual read span follows spans wider and narrower than it, per read: a
+/// link's usual span (a USB round trip, say) is where its reads usually are, and only a span
+/// wider than that leaves a read's instant in doubt.
+const USUAL_SPAN_RISE: f64 = 0.02;
+const USUAL_SPAN_FALL: f64 = 0.5;
 /// The estimate stays within these relative corrections of the model.
 const ESTIMATE_RANGE: (f64, f64) = (-0.5, 1.0);
 
@@ -181,15 +189,16 @@ struct LegServo {
     goal: Ramp,
     /// Last measured length, mm.
     last_mm: Option<f64>,
-    /// How long after its cycle's start that length was read, s.
+    /// How long after its cycle's start that length was read, and how uncertain that is, s.
     last_read_s: f64,
+    last_blur_s: f64,
     /// The board's level at the last read, V, and the command in force until the last one
     /// landed.
     read_level_v: f64,
     prev_goal: Ramp,
-    /// Mean speed and mean effective voltage over the last period, and its length, when that
-    /// period was one of full drive or braking.
-    last_interval: Option<(f64, f64, f64)>,
+    /// Mean speed and mean effective voltage over the last period, its length, and whether
+    /// the reads at its ends were certain, when that period was one of full drive or braking.
+    last_interval: Option<(f64, f64, f64, bool)>,
     /// This leg's estimate of a and k2.
     estimate: Estimate,
     /// Cycles in a row the braking leg has been slow.
@@ -280,8 +289,12 @@ pub struct NearLimitController {
     legs: [LegServo; LEGS],
     /// Largest recent lateness of a cycle beyond its period, s (decaying).
     late_s: f64,
-    /// How long after this cycle's start each leg was read, s.
+    /// How long after this cycle's start each leg was read, and how uncertain that is (half
+    /// of what the span its board can have taken the count in exceeds the usual one by), s.
     read_s: [f64; LEGS],
+    blur_s: [f64; LEGS],
+    /// Each leg's usual read span, s.
+    usual_span_s: [f64; LEGS],
 }
 
 impl NearLimitController {
@@ -303,6 +316,7 @@ impl NearLimitController {
                 goal: at_rest,
                 last_mm: None,
                 last_read_s: 0.0,
+                last_blur_s: 0.0,
                 read_level_v: 0.0,
                 prev_goal: at_rest,
                 last_interval: None,
@@ -311,6 +325,8 @@ impl NearLimitController {
             }; LEGS],
             late_s: 0.0,
             read_s: [0.0; LEGS],
+            blur_s: [0.0; LEGS],
+            usual_span_s: [f64::NAN; LEGS],
         })
     }
 
@@ -330,13 +346,25 @@ impl NearLimitController {
         }
     }
 
-    /// Takes how long after this cycle's start each leg's count was taken, s: a leg's speed
-    /// is its move over the time between its own reads, and its command lands the latency
-    /// less that after its read.
-    pub fn observe_reads(&mut self, after_start_s: &[f64; LEGS]) {
-        for (read, &at) in self.read_s.iter_mut().zip(after_start_s) {
-            if at.is_finite() && at >= 0.0 {
-                *read = at;
+    /// Takes how long after this cycle's start each leg's count was taken and the width of
+    /// the span it can have been taken in, s: a leg's speed is its move over the time between
+    /// its own reads, and its command lands the latency less that after its read.
+    pub fn observe_reads(&mut self, after_start_s: &[f64; LEGS], spread_s: &[f64; LEGS]) {
+        for i in 0..LEGS {
+            let (at, spread) = (after_start_s[i], spread_s[i]);
+            if at.is_finite() && at >= 0.0 && spread.is_finite() && spread >= 0.0 {
+                let usual = &mut self.usual_span_s[i];
+                if usual.is_nan() {
+                    *usual = spread;
+                }
+                self.read_s[i] = at;
+                self.blur_s[i] = 0.5 * (spread - *usual).max(0.0);
+                let follow = if spread > *usual {
+                    USUAL_SPAN_RISE
+                } else {
+                    USUAL_SPAN_FALL
+                };
+                *usual += follow * (spread - *usual);
             }
         }
     }
@@ -368,7 +396,7 @@ impl NearLimitController {
             // This leg's read, its time since its last one, and its command's lag from it: a
             // reply held up on the link moves the read, and differencing at the cycle's
             // times would count the delay as speed (2.8 ms late at 50 mm/s: 0.14 mm).
-            let read_s = self.read_s[i];
+            let (read_s, blur_s) = (self.read_s[i], self.blur_s[i]);
             let since_read = (dt + read_s - leg.last_read_s).max(1e-6);
             let lag_s = (p.latency_s - read_s).max(0.0);
             // The last command has been ramping since it landed, a latency after the last
@@ -385,21 +413,27 @@ impl NearLimitController {
                     (leg.prev_goal, since_read - after_landing),
                     (leg.goal, after_landing),
                 );
-                if let Some((v0, u0, dt0)) = leg.last_interval.filter(|_| moving) {
+                let certain = blur_s.max(leg.last_blur_s) <= UNCERTAIN_READ_S;
+                if let Some((v0, u0, dt0, certain0)) = leg.last_interval.filter(|_| moving) {
                     let speed = 0.5 * (mean + v0);
-                    if speed.abs() > ESTIMATE_MIN_SPEED_MM_S {
+                    if certain && certain0 && speed.abs() > ESTIMATE_MIN_SPEED_MM_S {
                         let accel = (mean - v0) / (0.5 * (since_read + dt0));
                         leg.estimate
                             .add(&p.model, accel, speed, 0.5 * (u_mean + u0));
                     }
                 }
-                leg.last_interval = moving.then_some((mean, u_mean, since_read));
+                leg.last_interval = moving.then_some((mean, u_mean, since_read, certain));
+                // Where a read's instant is uncertain, the fastest the move allows: a leg
+                // thought faster brakes sooner, one thought slower overshoots.
+                let shortest = (since_read - blur_s - leg.last_blur_s).max(0.5 * since_read);
+                let fastest = (x - last) / shortest;
                 // The mean speed since the last read, carried half that time on by the model.
                 let u_e = p.dead_zone.effective(level_now);
-                v = mean + 0.5 * since_read * (-p.model.a * mean + p.model.k2 * u_e);
+                v = fastest + 0.5 * since_read * (-p.model.a * fastest + p.model.k2 * u_e);
             }
             leg.last_mm = Some(x);
             leg.last_read_s = read_s;
+            leg.last_blur_s = blur_s;
             leg.read_level_v = level_now;
             // The plant's own damping is the part of eq. 9 a short drive identifies worst (a
             // less damped plant looks like a stronger one): the predictions take less of it
@@ -786,10 +820,10 @@ mod tests {
     }
 
     /// The short 6.7 mm move on a plant that coasts 33 % further than the model (a −25 %),
-    /// every third read held up `held_ms` on the link; the controller is told when each read
-    /// happened when `told`. Commands land 5 ms after their cycle's start. Returns the
-    /// overshoot, mm.
-    fn short_move_with_held_reads(held_ms: usize, told: bool) -> f64 {
+    /// every sixth read taken `taken_ms` into its cycle and told to the controller as
+    /// (instant, span) ms, as the bus stamps it. Commands land 5 ms after their cycle's start.
+    /// Returns the overshoot, mm.
+    fn short_move_with_held_reads(taken_ms: usize, told_ms: (f64, f64)) -> f64 {
         let mut truth = params();
         truth.model.a *= 0.75;
         let mut c = controller(params());
@@ -800,13 +834,12 @@ mod tests {
         let target = 6.7;
         let mut peak = f64::MIN;
         for cycle in 0..60_usize {
-            let read_ms = if cycle % 3 == 1 { held_ms } else { 0 };
+            let held = cycle % 6 == 3;
+            let read_ms = if held { taken_ms } else { 0 };
             for k in 0..10 {
                 if k == read_ms {
-                    if told {
-                        let at = read_ms as f64 * PREDICT_STEP_S;
-                        c.observe_reads(&[at; LEGS]);
-                    }
+                    let (at, span) = if held { told_ms } else { (0.0, 0.0) };
+                    c.observe_reads(&[at * 1e-3; LEGS], &[span * 1e-3; LEGS]);
                     let sp = LegSetpoint::lengths([target; LEGS]);
                     pending = Some(c.update(&sp, &[x; LEGS], DT).unwrap());
                 }
@@ -821,19 +854,29 @@ mod tests {
     }
 
     #[test]
-    fn a_read_held_up_on_the_link_is_taken_where_it_happened() {
+    fn a_read_held_up_on_the_link_is_taken_where_it_can_have_happened() {
         // Differenced at the cycles' times, a read 3 ms late adds 30 % to one speed and takes
         // it from the next, and the brake is planned on speeds (and an estimate of a and k2)
-        // that were never there.
-        let on_time = short_move_with_held_reads(0, true);
-        let told = short_move_with_held_reads(3, true);
-        let untold = short_move_with_held_reads(3, false);
-        assert!(on_time < 0.15, "on time: overshoot {on_time} mm");
-        assert!(told < 0.15, "held reads, told: overshoot {told} mm");
-        // Here 0.04 mm told, 0.36 mm untold: past the 0.3 mm a move may overshoot.
+        // that were never there. A transaction held up 3 ms may have been held on the way out
+        // (the board took the count late) or on the way back (on time, the host heard late):
+        // the bus stamps the middle of the span, and the controller plans on the fastest speed
+        // the span allows and keeps the read out of its estimate.
+        let on_time = short_move_with_held_reads(0, (0.0, 0.0));
+        let held_out = short_move_with_held_reads(3, (1.5, 3.0));
+        let held_back = short_move_with_held_reads(0, (1.5, 3.0));
+        let untold = short_move_with_held_reads(3, (0.0, 0.0));
+        for (case, over) in [
+            ("on time", on_time),
+            ("held on the way out", held_out),
+            ("held on the way back", held_back),
+        ] {
+            assert!(over < 0.15, "{case}: overshoot {over} mm");
+        }
+        // Here 0.06 mm held either way, 0.58 mm untold (0.40-0.50 mm told the middle of the
+        // span but not its width): past the 0.3 mm a move may overshoot.
         assert!(
-            untold > 3.0 * told,
-            "held reads, untold: overshoot {untold} mm, told {told} mm"
+            untold > 3.0 * held_out.max(held_back),
+            "held reads, untold: overshoot {untold} mm"
         );
     }
 

@@ -148,7 +148,7 @@ pub trait LegBus {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError>;
     /// Reads every leg's encoder count and when its board took it, as `now` (the runner's
     /// clock) tells time. A bus that cannot tell its controllers' reads apart stamps every
-    /// leg with the read's start.
+    /// leg with the read's start (the buses here stamp each controller's).
     fn read_counts_sampled(
         &mut self,
         now: &dyn Fn() -> Duration,
@@ -158,6 +158,7 @@ pub trait LegBus {
         Ok(SampledCounts {
             counts,
             at: [start; LEGS],
+            spread: [Duration::ZERO; LEGS],
         })
     }
     /// Commands every leg's duty (±32767 = ±supply) at the boards' default duty acceleration.
@@ -190,8 +191,49 @@ pub trait LegBus {
 pub struct SampledCounts {
     /// Encoder counts, leg 1 first.
     pub counts: [i32; LEGS],
-    /// When each leg's count was taken, on the runner's clock.
+    /// When each leg's count was taken, on the runner's clock: the middle of the span in
+    /// which its board can have taken it.
     pub at: [Duration; LEGS],
+    /// That span's width: a transaction held up on the link, on the way out or back, leaves
+    /// the instant uncertain by half of it.
+    pub spread: [Duration; LEGS],
+}
+
+/// One leg's count with its instant and span ([`ReadWire::taken`]).
+type StampedCount = (i32, (Duration, Duration));
+
+/// The wire times of one cmd 78 transaction at a link's baud.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct ReadWire {
+    request: Duration,
+    reply: Duration,
+}
+
+impl ReadWire {
+    fn at(baud: u32) -> Self {
+        let (request, reply) = link::transaction_s(link::READ_COMMAND, baud);
+        Self {
+            request: Duration::from_secs_f64(request),
+            reply: Duration::from_secs_f64(reply),
+        }
+    }
+
+    /// When a board took the counts of a transaction sent at `sent` whose reply ended at
+    /// `end`, and the width of the span it can have taken them in: after its request landed
+    /// and before its reply began, or the whole transaction on a link faster than its baud
+    /// (a pseudo-terminal).
+    fn taken(&self, sent: Duration, end: Duration) -> (Duration, Duration) {
+        let took = end.saturating_sub(sent);
+        // The wire times are rounded to whole nanoseconds: a transaction that took them
+        // exactly must not read as one faster than its baud.
+        let (lo, hi) = if took + Duration::from_micros(1) >= self.request + self.reply {
+            let lo = sent + self.request;
+            (lo, end.saturating_sub(self.reply).max(lo))
+        } else {
+            (sent, end.max(sent))
+        };
+        (lo + (hi - lo) / 2, hi - lo)
+    }
 }
 
 /// What start-up found on one controller, and what it set.
@@ -393,9 +435,9 @@ pub struct ClientBus<T> {
     /// The default duty acceleration start-up sets (`[control] duty_accel`), sent with cmd 54
     /// for a leg that ramps at it beside one that does not.
     duty_accel: u32,
-    /// Wire time of one cmd 78 reply at the link's baud: a board takes its counts when the
-    /// request has landed, and its reply ends this long after.
-    read_reply: Duration,
+    /// Wire times of one cmd 78 transaction: a board takes its counts between its request
+    /// landing and its reply starting.
+    read_wire: ReadWire,
 }
 
 impl<T: Transport> ClientBus<T> {
@@ -408,21 +450,17 @@ impl<T: Transport> ClientBus<T> {
             slots,
             pipelined: config.link.pipelined_writes,
             duty_accel: config.control.duty_accel,
-            read_reply: Duration::from_secs_f64(link::reply_s(
-                link::READ_COMMAND,
-                config.link.baud,
-            )),
+            read_wire: ReadWire::at(config.link.baud),
         })
     }
 
     /// Every controller's counts in turn, each stamped from `now` read around its
-    /// transaction: at its reply's end less the reply's wire time, and never before its
-    /// request went out (a link that delivers faster than its baud, as a pseudo-terminal
-    /// does).
+    /// transaction ([`ReadWire::taken`]).
     fn read_stamped(&mut self, now: impl Fn() -> Duration) -> Result<SampledCounts, BusError> {
         let mut sampled = SampledCounts {
             counts: [0; LEGS],
             at: [Duration::ZERO; LEGS],
+            spread: [Duration::ZERO; LEGS],
         };
         for slot in &self.slots {
             let sent = now();
@@ -430,10 +468,11 @@ impl<T: Transport> ClientBus<T> {
             let [m1, m2] = RoboClawEncoders::new(&mut self.client, slot.address)
                 .read_counts()
                 .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
-            let taken = now().saturating_sub(self.read_reply).max(sent);
+            let (at, spread) = self.read_wire.taken(sent, now());
             for (leg, count) in slot.legs.into_iter().zip([m1, m2]) {
                 sampled.counts[leg] = count;
-                sampled.at[leg] = taken;
+                sampled.at[leg] = at;
+                sampled.spread[leg] = spread;
             }
         }
         Ok(sampled)
@@ -565,18 +604,27 @@ struct PortGroup {
     slots: Vec<ControllerSlot>,
     /// As [`ClientBus`]'s: the default duty acceleration start-up sets.
     duty_accel: u32,
+    /// As [`ClientBus`]'s: one cmd 78 transaction's wire times.
+    read_wire: ReadWire,
 }
 
 impl PortGroup {
-    async fn read(&mut self, counts: &mut [Option<i32>; LEGS]) -> Result<(), BusError> {
+    /// This port's legs' counts, each stamped as [`ClientBus`] stamps them.
+    async fn read(
+        &mut self,
+        counts: &mut [Option<StampedCount>; LEGS],
+        now: &dyn Fn() -> Duration,
+    ) -> Result<(), BusError> {
         for slot in &self.slots {
+            let sent = now();
             let (m1, m2) = self
                 .client
                 .read_encoders(slot.address)
                 .await
                 .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
-            counts[slot.legs[0]] = Some(m1);
-            counts[slot.legs[1]] = Some(m2);
+            let taken = self.read_wire.taken(sent, now());
+            counts[slot.legs[0]] = Some((m1, taken));
+            counts[slot.legs[1]] = Some((m2, taken));
         }
         Ok(())
     }
@@ -751,6 +799,7 @@ impl PortsBus {
                 client,
                 slots,
                 duty_accel: config.control.duty_accel,
+                read_wire: ReadWire::at(config.link.baud),
             });
         }
         Ok(Self { runtime, groups })
@@ -764,17 +813,29 @@ impl PortsBus {
 
 impl LegBus for PortsBus {
     fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
-        let mut parts: [[Option<i32>; LEGS]; MAX_PORTS] = [[None; LEGS]; MAX_PORTS];
-        on_all_ports_into!(self, &mut parts, |g, part| g.read(part))?;
+        self.read_counts_sampled(&|| Duration::ZERO)
+            .map(|s| s.counts)
+    }
+
+    fn read_counts_sampled(
+        &mut self,
+        now: &dyn Fn() -> Duration,
+    ) -> Result<SampledCounts, BusError> {
+        let mut parts: [[Option<StampedCount>; LEGS]; MAX_PORTS] = [[None; LEGS]; MAX_PORTS];
+        on_all_ports_into!(self, &mut parts, |g, part| g.read(part, now))?;
         // Every leg belongs to exactly one port (checked at open), so one part has it.
-        let mut counts = [0; LEGS];
-        for (leg, count) in counts.iter_mut().enumerate() {
-            *count = parts
+        let mut sampled = SampledCounts {
+            counts: [0; LEGS],
+            at: [Duration::ZERO; LEGS],
+            spread: [Duration::ZERO; LEGS],
+        };
+        for leg in 0..LEGS {
+            (sampled.counts[leg], (sampled.at[leg], sampled.spread[leg])) = parts
                 .iter()
                 .find_map(|p| p[leg])
                 .ok_or_else(|| BusError::Config(format!("leg {} was read by no port", leg + 1)))?;
         }
-        Ok(counts)
+        Ok(sampled)
     }
 
     fn write_ramped_duties(
@@ -805,5 +866,32 @@ impl LegBus for PortsBus {
 
     fn retries(&self) -> u64 {
         self.groups.iter().map(|g| g.client.stats().retries).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn us(v: u64) -> Duration {
+        Duration::from_micros(v)
+    }
+
+    #[test]
+    fn a_read_is_stamped_in_the_middle_of_the_span_its_board_can_have_taken_it_in() {
+        // At 115200 baud cmd 78 is 2 bytes out (173.6 µs) and 10 back (868.1 µs).
+        let wire = ReadWire::at(115_200);
+        let sent = us(10_000);
+        // On time: the board took the counts as the request landed.
+        let (at, spread) = wire.taken(sent, sent + us(1_042));
+        assert!(spread < us(2), "{spread:?}");
+        assert!(at.abs_diff(sent + us(174)) < us(2), "{at:?}");
+        // Held 3 ms on the way out or back: either end of those 3 ms.
+        let (at, spread) = wire.taken(sent, sent + us(4_042));
+        assert!(spread.abs_diff(us(3_000)) < us(2), "{spread:?}");
+        assert!(at.abs_diff(sent + us(1_674)) < us(2), "{at:?}");
+        // Faster than the baud (a pseudo-terminal): anywhere in the transaction.
+        let (at, spread) = wire.taken(sent, sent + us(150));
+        assert_eq!((at, spread), (sent + us(75), us(150)));
     }
 }

@@ -75,9 +75,10 @@ impl WireLimit {
     }
 }
 
-/// Wire time of one reply to `command` at `baud`, s.
-pub fn reply_s(command: Command, baud: u32) -> f64 {
-    wire_s(transaction_bytes(command).1, baud)
+/// Wire times of one transaction of `command` at `baud`, s: (request, reply).
+pub fn transaction_s(command: Command, baud: u32) -> (f64, f64) {
+    let (request, reply) = transaction_bytes(command);
+    (wire_s(request, baud), wire_s(reply, baud))
 }
 
 /// Wire time of `bytes` bytes at `baud`, s.

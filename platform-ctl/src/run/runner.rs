@@ -507,7 +507,10 @@ impl<'a> Cycle<'a> {
                         now.saturating_sub(at).as_secs_f64().max(1e-6)
                     });
                     last_update = Some(now);
-                    controller.observe_reads(&sampled.at.map(|at| at.saturating_sub(now)));
+                    controller.observe_reads(
+                        &sampled.at.map(|at| at.saturating_sub(now)),
+                        &sampled.spread,
+                    );
                     match controller.update(&setpoint, &strokes, dt) {
                         Ok(command) => {
                             match bus.write_ramped_duties(&command.duty, &command.duty_accel) {
