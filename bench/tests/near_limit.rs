@@ -6,7 +6,7 @@ use bench::mismatch::{mismatch_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM
 use std::time::Duration;
 
 use bench::scenario::{
-    run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch,
+    run_virtual, run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch,
     Scenario, ScenarioRun, Setup,
 };
 
@@ -136,4 +136,31 @@ fn run_late(
         &link,
     )
     .expect("run")
+}
+
+#[test]
+fn a_held_leg_does_not_pump_the_undamped_mode_of_eq_9() {
+    // Eq. 9's second-order part has no damping: a hold dithering through the dead zone at its
+    // ω (12.7 Hz) grew every held leg's error from 0.02 mm to 0.07-0.08 mm over 10 s, and
+    // on past the short leg's band. The hold's notch at ω keeps it at about 0.01 mm.
+    let nominal = setup();
+    let controller = nominal.near_limit().expect("near-limit");
+    for case in PlantMismatch::CASES {
+        let plant = nominal.with_mismatch(&case);
+        for scenario in Scenario::ALL {
+            let run = run_virtual(&plant, scenario, &controller, 10.0).expect("run");
+            let target = run.rows.last().expect("rows").setpoint_mm;
+            let worst = run
+                .rows
+                .iter()
+                .filter(|r| r.time_s >= 9.0)
+                .flat_map(|r| (0..6).map(move |leg| (r.measured_mm[leg] - target[leg]).abs()))
+                .fold(0.0_f64, f64::max);
+            assert!(
+                worst < 0.03,
+                "{} {scenario}: a held leg {worst:.3} mm off its target in the tenth second",
+                case.name
+            );
+        }
+    }
 }

@@ -3,6 +3,7 @@
 use platform_model::{saturate, volts_to_duty};
 
 use super::compensation::DeadZoneCompensation;
+use super::notch::Notch;
 use super::pid::{FeedForward, Gains, Pid, PidInput, PidParams};
 use super::ControlError;
 use crate::pose::{PerLeg, LEGS};
@@ -67,6 +68,8 @@ pub struct LegCommand {
 pub struct LegController {
     config: LegControllerConfig,
     pids: [Pid; LEGS],
+    /// Each leg's notch on its output, when the plant has a mode to keep it off.
+    notches: Option<[Notch; LEGS]>,
 }
 
 impl LegController {
@@ -106,7 +109,15 @@ impl LegController {
         Ok(Self {
             config,
             pids: core::array::from_fn(|_| pid.clone()),
+            notches: None,
         })
+    }
+
+    /// The same controller with every leg's output (U_E, before dead-zone compensation)
+    /// through `notch`.
+    pub fn with_notch(mut self, notch: Notch) -> Self {
+        self.notches = Some([notch; LEGS]);
+        self
     }
 
     /// The configuration in use.
@@ -130,6 +141,9 @@ impl LegController {
     pub fn reset_leg(&mut self, index: usize) {
         if let Some(pid) = self.pids.get_mut(index) {
             pid.reset();
+        }
+        if let Some(notch) = self.notches.as_mut().and_then(|n| n.get_mut(index)) {
+            notch.reset();
         }
     }
 
@@ -166,12 +180,16 @@ impl LegController {
                 },
                 dt,
             )?;
-            let applied = match self.config.dead_zone {
-                Some(dz) => dz.compensate(terms.output),
+            let output = match &mut self.notches {
+                Some(notches) => notches[i].apply(terms.output),
                 None => terms.output,
             };
+            let applied = match self.config.dead_zone {
+                Some(dz) => dz.compensate(output),
+                None => output,
+            };
             let applied = saturate(applied, self.config.supply_v);
-            command.effective_v[i] = terms.output;
+            command.effective_v[i] = output;
             command.applied_v[i] = applied;
             command.duty[i] = volts_to_duty(applied, self.config.supply_v);
             command.saturated[i] = terms.saturated;

@@ -6,6 +6,7 @@ pub mod designed;
 pub mod law;
 pub mod legs;
 pub mod near_limit;
+pub mod notch;
 pub mod pid;
 
 pub use compensation::DeadZoneCompensation;

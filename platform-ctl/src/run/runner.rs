@@ -14,6 +14,7 @@ use std::time::Duration;
 use nalgebra::Vector6;
 
 use crate::config::Config;
+use crate::control::notch::Notch;
 use crate::control::{
     DeadZoneCompensation, LegCommand, LegController, LegControllerConfig, LegLaw, LegSetpoint,
     NearLimitController,
@@ -83,6 +84,9 @@ impl PlatformModel {
     }
 }
 
+/// Pole radius of the near-limit hold's notch at eq. 9's ω (0.7-0.93 hold alike).
+const HOLD_NOTCH_POLE_RADIUS: f64 = 0.85;
+
 /// Builds the leg law of `config` with `options`' gains, feed-forward and servo.
 pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegLaw, RunError> {
     let dead_zone = if config.control.dead_zone_compensation {
@@ -103,7 +107,20 @@ pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegLaw, R
         feed_forward: options.feed_forward,
     })?;
     Ok(match options.near_limit {
-        Some(params) => LegLaw::NearLimit(NearLimitController::new(params, pid)?),
+        Some(params) => {
+            // Eq. 9's second-order part is undamped: a hold that dithers through the dead
+            // zone at its ω pumps it without bound (on every mismatch case the held legs'
+            // error grew from 0.02 to 0.07-0.08 mm over 10 s; with the notch it stays at
+            // 0.01 mm). A model without that mode, or one the loop cannot sample, needs none.
+            let notch = (params.model.k1 != 0.0)
+                .then(|| Notch::new(params.model.omega, params.period_s, HOLD_NOTCH_POLE_RADIUS))
+                .flatten();
+            let pid = match notch {
+                Some(n) => pid.with_notch(n),
+                None => pid,
+            };
+            LegLaw::NearLimit(NearLimitController::new(params, pid)?)
+        }
         None => LegLaw::Pid(pid),
     })
 }
