@@ -6,8 +6,8 @@ use bench::mismatch::{mismatch_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM
 use std::time::Duration;
 
 use bench::scenario::{
-    run_virtual, run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch,
-    Scenario, ScenarioRun, Setup,
+    run_virtual, run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions,
+    PlantMismatch, Scenario, ScenarioRun, Setup,
 };
 
 fn setup() -> Setup {
