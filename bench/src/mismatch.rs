@@ -39,9 +39,19 @@ pub struct MismatchRow {
     pub legs: Vec<(Option<f64>, f64, bool)>,
     /// Limit of the farthest leg on this plant, s.
     pub limit_s: f64,
-    /// Through the binaries: the most any cycle of the move (its first two limits' time)
-    /// started later than a period after the one before it, ms; `None` in virtual time.
-    pub host_late_ms: Option<f64>,
+    /// Through the binaries: how the host kept time over the move (its first two limits'
+    /// time); `None` in virtual time.
+    pub host: Option<HostTiming>,
+}
+
+/// How late a real-time run's cycles started over a window of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HostTiming {
+    /// The most any cycle started later than a period after the one before it, ms.
+    pub late_ms: f64,
+    /// The share of its cycles that started later than a wake-up's jitter
+    /// ([`crate::virtual_clock::ON_TIME`]) after they were due, 0-1.
+    pub late_share: f64,
 }
 
 impl MismatchRow {
@@ -165,18 +175,27 @@ fn row_of(
         controller,
         legs,
         limit_s: bound.farthest().time_s,
-        host_late_ms: None,
+        host: None,
     }
 }
 
-/// The most a cycle of `rows` within the first `window_s` started later than it was due
-/// ([`due_and_started`] at `period_s`), ms (0 for a run on time).
-pub fn host_late_ms(rows: &[TelemetryRow], period_s: f64, window_s: f64) -> f64 {
+/// How late the cycles of `rows` within the first `window_s` started against when they were
+/// due ([`due_and_started`] at `period_s`): zeros for a run on time.
+pub fn host_timing(rows: &[TelemetryRow], period_s: f64, window_s: f64) -> HostTiming {
     let times: Vec<f64> = rows.iter().map(|r| r.time_s).collect();
-    due_and_started(&times, period_s)
+    let late: Vec<f64> = due_and_started(&times, period_s)
         .take_while(|&(_, started)| started <= window_s)
-        .map(|(due, started)| (started - due) * 1e3)
-        .fold(0.0, f64::max)
+        .map(|(due, started)| started - due)
+        .collect();
+    let jitter = crate::virtual_clock::ON_TIME.as_secs_f64();
+    HostTiming {
+        late_ms: late.iter().copied().fold(0.0, f64::max) * 1e3,
+        late_share: if late.is_empty() {
+            0.0
+        } else {
+            late.iter().filter(|&&l| l > jitter).count() as f64 / late.len() as f64
+        },
+    }
 }
 
 /// [`mismatch_rows`] through the real binaries in real time: each case's emulator reads a
@@ -229,7 +248,7 @@ pub fn mismatch_hil_rows(
                     &bound,
                     &record.summary.legs,
                 );
-                row.host_late_ms = Some(host_late_ms(
+                row.host = Some(host_timing(
                     &record.rows,
                     setup.config.control_period_s(),
                     2.0 * row.limit_s,
@@ -277,11 +296,13 @@ pub fn render_text(rows: &[MismatchRow]) -> String {
                 "  (target missed)"
             }
         );
-        if let Some(late) = r.host_late_ms.filter(|&ms| ms >= 1.0) {
+        if let Some(host) = r.host.filter(|h| h.late_ms >= 1.0) {
             let _ = writeln!(
                 out,
-                "{:<9} a cycle of the move started {late:.1} ms late",
-                ""
+                "{:<9} a cycle of the move started {:.1} ms late ({:.0} % of its cycles late)",
+                "",
+                host.late_ms,
+                100.0 * host.late_share
             );
         }
     }
@@ -293,7 +314,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn host_lateness_is_the_longest_gap_past_a_period_within_the_window() {
+    fn host_timing_is_the_longest_gap_past_a_period_and_the_share_late_within_the_window() {
         let rows: Vec<TelemetryRow> = [0.0, 0.01, 0.02, 0.0416, 0.0516, 0.09, 0.1]
             .into_iter()
             .map(|time_s| TelemetryRow {
@@ -302,8 +323,14 @@ mod tests {
             })
             .collect();
         // 0.02 → 0.0416 is 11.6 ms late; 0.0516 → 0.09 (28.4 ms) lies past a 0.06 s window.
-        assert!((host_late_ms(&rows, 0.01, 0.06) - 11.6).abs() < 1e-9);
-        assert!((host_late_ms(&rows, 0.01, 0.1) - 28.4).abs() < 1e-9);
-        assert_eq!(host_late_ms(&rows[..3], 0.01, 1.0), 0.0);
+        let within = host_timing(&rows, 0.01, 0.06);
+        assert!((within.late_ms - 11.6).abs() < 1e-9);
+        // Of the 4 cycles due within it, one was late.
+        assert!((within.late_share - 0.25).abs() < 1e-9);
+        let all = host_timing(&rows, 0.01, 0.1);
+        assert!((all.late_ms - 28.4).abs() < 1e-9);
+        assert!((all.late_share - 2.0 / 6.0).abs() < 1e-9);
+        let on_time = host_timing(&rows[..3], 0.01, 1.0);
+        assert_eq!((on_time.late_ms, on_time.late_share), (0.0, 0.0));
     }
 }

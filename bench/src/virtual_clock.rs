@@ -33,7 +33,7 @@ pub struct LateWakeups {
 }
 
 /// Lateness under which a real-time cycle counts as on time: the jitter of a wake-up.
-const REPLAY_ON_TIME: Duration = Duration::from_millis(1);
+pub const ON_TIME: Duration = Duration::from_millis(1);
 
 /// Each cycle of a run but the first, from its cycles' start times (s from its start): (when
 /// it was due, when it started), s. A cycle is due a period after the one before it started:
@@ -62,7 +62,7 @@ impl WakeReplay {
         }
     }
 
-    /// The cycles that started later than [`REPLAY_ON_TIME`] after they were due
+    /// The cycles that started later than [`ON_TIME`] after they were due
     /// ([`due_and_started`]): (due, started), from the run's start.
     pub fn late_cycles(&self) -> Vec<(Duration, Duration)> {
         due_and_started(&self.times_s, self.period_s)
@@ -72,7 +72,7 @@ impl WakeReplay {
                     Duration::from_secs_f64(started),
                 )
             })
-            .filter(|&(due, started)| started > due + REPLAY_ON_TIME)
+            .filter(|&(due, started)| started > due + ON_TIME)
             .collect()
     }
 }
@@ -130,7 +130,7 @@ impl VirtualClock {
         let start = *r.start.get_or_insert(deadline.saturating_sub(period));
         r.next += 1;
         let began = start + Duration::from_secs_f64(*r.replay.times_s.get(r.next)?);
-        (began > deadline + REPLAY_ON_TIME).then_some(began)
+        (began > deadline + ON_TIME).then_some(began)
     }
 }
 

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use bench::hil::{locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY};
 use bench::identify::{ActuatorModel, DeadZone, ModelFile};
-use bench::mismatch::{mismatch_hil_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
+use bench::mismatch::{mismatch_hil_rows, HostTiming, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
 use bench::scenario::{
     run_virtual_linked, Controller, LinkOptions, PlantMismatch, Scenario, Setup, WakeReplay,
     DURATION_S,
@@ -142,6 +142,10 @@ fn hil_designed_runs_follow_the_same_planned_move_as_virtual_time() {
     hil_matches_virtual(setup.designed().expect("design"), 0.3, 0.2);
 }
 
+/// The share of a move's cycles that may start late (by more than a wake-up's jitter) for a
+/// real-time run to judge the controller: the 2-5 % this VM usually shows, and a margin.
+const LATE_SHARE: f64 = 0.08;
+
 #[test]
 #[ignore = "needs the plant-emulator and platform-ctl binaries; runs 20 s in real time"]
 fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
@@ -149,8 +153,10 @@ fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
     // its speed and still stop on the target, over the real pty link in real time. It plans
     // each drive command to survive a next cycle late by `[control] late_reserve_ms`; this
     // 2-core VM now and then wakes one 20 ms late, which near a short leg's switch carries it
-    // past its band. Such a run says nothing of the controller, so the case is run again (at
-    // most three times) until the host kept within the reserve, and judged then.
+    // past its band, and now and then goes through a spell in which a quarter of the cycles
+    // come late (the controller is built for the 2-5 % the VM usually shows). Such a run says
+    // nothing of the controller, so the case is run again (at most three times) until the
+    // host kept within the reserve and the share, and judged then.
     let (config, bins, setup) = rig();
     let case = PlantMismatch::CASES
         .into_iter()
@@ -168,9 +174,11 @@ fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
         std::fs::create_dir_all(&work).expect("work dir");
         let rows = mismatch_hil_rows(&setup, &config, &controllers, &[case], &bins, &work)
             .expect("HIL runs");
-        let late: Vec<f64> = rows.iter().filter_map(|r| r.host_late_ms).collect();
+        let late: Vec<HostTiming> = rows.iter().filter_map(|r| r.host).collect();
         assert_eq!(late.len(), rows.len(), "every HIL row measures its host");
-        let kept = late.iter().all(|&ms| ms <= reserve_ms);
+        let kept = late
+            .iter()
+            .all(|h| h.late_ms <= reserve_ms && h.late_share <= LATE_SHARE);
         tries.push(late);
         if kept || tries.len() == 3 {
             break (rows, work);
@@ -196,7 +204,7 @@ fn hil_near_limit_settles_every_leg_within_1_1_of_a_faster_plants_limit() {
     // A judged run that missed keeps its telemetry for the reader.
     assert!(
         missed.is_empty(),
-        "{missed:?} (host lateness per try, ms: {tries:?}; telemetry kept in {})",
+        "{missed:?} (host timing per try: {tries:?}; telemetry kept in {})",
         work.display()
     );
     std::fs::remove_dir_all(&work).expect("removing the work dir");
