@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use platform_ctl::motion::Step;
-use platform_ctl::run::bus::{BoardSetup, BusOp};
+use platform_ctl::run::bus::{BoardSetup, BusOp, SampledCounts};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
     run, BusError, Clock, Config, Outcome, Pose, RunError, RunOptions, StopKind, StopReason,
@@ -144,7 +144,10 @@ fn link_error(address: u8, op: BusOp) -> BusError {
 }
 
 impl platform_ctl::LegBus for FakeBus {
-    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
+    fn read_counts_sampled(
+        &mut self,
+        now: &dyn Fn() -> Duration,
+    ) -> Result<SampledCounts, BusError> {
         let index = self.reads;
         self.clock.advance(self.read_cost);
         if let Some((at, extra)) = self.slow_read {
@@ -162,9 +165,12 @@ impl platform_ctl::LegBus for FakeBus {
         if self.fail_reads.iter().any(|r| r.contains(&index)) {
             return Err(link_error(0x80, BusOp::ReadEncoders));
         }
-        Ok(std::array::from_fn(|i| {
-            (self.true_count(i) + self.count_offset[i]) as i32
-        }))
+        // The plant is integrated to the clock, so the counts are those of now.
+        Ok(SampledCounts {
+            counts: std::array::from_fn(|i| (self.true_count(i) + self.count_offset[i]) as i32),
+            at: [now(); LEGS],
+            spread: [Duration::ZERO; LEGS],
+        })
     }
     // This plant steps to each duty at once, whatever ramp the command asks for.
     fn write_ramped_duties(

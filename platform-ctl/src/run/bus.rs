@@ -145,22 +145,16 @@ impl BusError {
 /// Six encoders and six motors, in leg order (index 0 is leg 1).
 pub trait LegBus {
     /// Reads every leg's encoder count.
-    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError>;
+    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
+        self.read_counts_sampled(&|| Duration::ZERO)
+            .map(|s| s.counts)
+    }
     /// Reads every leg's encoder count and when its board took it, as `now` (the runner's
-    /// clock) tells time. A bus that cannot tell its controllers' reads apart stamps every
-    /// leg with the read's start (the buses here stamp each controller's).
+    /// clock) tells time.
     fn read_counts_sampled(
         &mut self,
         now: &dyn Fn() -> Duration,
-    ) -> Result<SampledCounts, BusError> {
-        let start = now();
-        let counts = self.read_counts()?;
-        Ok(SampledCounts {
-            counts,
-            at: [start; LEGS],
-            spread: [Duration::ZERO; LEGS],
-        })
-    }
+    ) -> Result<SampledCounts, BusError>;
     /// Commands every leg's duty (±32767 = ±supply) at the boards' default duty acceleration.
     fn write_duties(&mut self, duties: &[i16; LEGS]) -> Result<(), BusError> {
         self.write_ramped_duties(duties, &[None; LEGS])
@@ -187,7 +181,7 @@ pub trait LegBus {
 }
 
 /// Every leg's encoder count, and when its board took it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SampledCounts {
     /// Encoder counts, leg 1 first.
     pub counts: [i32; LEGS],
@@ -292,9 +286,6 @@ impl std::fmt::Display for BoardSetup {
 }
 
 impl<B: LegBus + ?Sized> LegBus for &mut B {
-    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
-        (**self).read_counts()
-    }
     fn read_counts_sampled(
         &mut self,
         now: &dyn Fn() -> Duration,
@@ -454,30 +445,6 @@ impl<T: Transport> ClientBus<T> {
         })
     }
 
-    /// Every controller's counts in turn, each stamped from `now` read around its
-    /// transaction ([`ReadWire::taken`]).
-    fn read_stamped(&mut self, now: impl Fn() -> Duration) -> Result<SampledCounts, BusError> {
-        let mut sampled = SampledCounts {
-            counts: [0; LEGS],
-            at: [Duration::ZERO; LEGS],
-            spread: [Duration::ZERO; LEGS],
-        };
-        for slot in &self.slots {
-            let sent = now();
-            // Both channels in one cmd 78 transaction, so they belong to one instant.
-            let [m1, m2] = RoboClawEncoders::new(&mut self.client, slot.address)
-                .read_counts()
-                .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
-            let (at, spread) = self.read_wire.taken(sent, now());
-            for (leg, count) in slot.legs.into_iter().zip([m1, m2]) {
-                sampled.counts[leg] = count;
-                sampled.at[leg] = at;
-                sampled.spread[leg] = spread;
-            }
-        }
-        Ok(sampled)
-    }
-
     /// The client, for commands outside the cycle (status, version).
     pub fn client_mut(&mut self) -> &mut Client<T> {
         &mut self.client
@@ -495,15 +462,27 @@ impl<T: Transport> ClientBus<T> {
 }
 
 impl<T: Transport> LegBus for ClientBus<T> {
-    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
-        self.read_stamped(|| Duration::ZERO).map(|s| s.counts)
-    }
-
+    /// Every controller's counts in turn, each stamped from `now` read around its
+    /// transaction ([`ReadWire::taken`]).
     fn read_counts_sampled(
         &mut self,
         now: &dyn Fn() -> Duration,
     ) -> Result<SampledCounts, BusError> {
-        self.read_stamped(now)
+        let mut sampled = SampledCounts::default();
+        for slot in &self.slots {
+            let sent = now();
+            // Both channels in one cmd 78 transaction, so they belong to one instant.
+            let [m1, m2] = RoboClawEncoders::new(&mut self.client, slot.address)
+                .read_counts()
+                .map_err(|e| slot.error(BusOp::ReadEncoders, e))?;
+            let (at, spread) = self.read_wire.taken(sent, now());
+            for (leg, count) in slot.legs.into_iter().zip([m1, m2]) {
+                sampled.counts[leg] = count;
+                sampled.at[leg] = at;
+                sampled.spread[leg] = spread;
+            }
+        }
+        Ok(sampled)
     }
 
     fn write_ramped_duties(
@@ -812,11 +791,6 @@ impl PortsBus {
 }
 
 impl LegBus for PortsBus {
-    fn read_counts(&mut self) -> Result<[i32; LEGS], BusError> {
-        self.read_counts_sampled(&|| Duration::ZERO)
-            .map(|s| s.counts)
-    }
-
     fn read_counts_sampled(
         &mut self,
         now: &dyn Fn() -> Duration,
@@ -824,11 +798,7 @@ impl LegBus for PortsBus {
         let mut parts: [[Option<StampedCount>; LEGS]; MAX_PORTS] = [[None; LEGS]; MAX_PORTS];
         on_all_ports_into!(self, &mut parts, |g, part| g.read(part, now))?;
         // Every leg belongs to exactly one port (checked at open), so one part has it.
-        let mut sampled = SampledCounts {
-            counts: [0; LEGS],
-            at: [Duration::ZERO; LEGS],
-            spread: [Duration::ZERO; LEGS],
-        };
+        let mut sampled = SampledCounts::default();
         for leg in 0..LEGS {
             (sampled.counts[leg], (sampled.at[leg], sampled.spread[leg])) = parts
                 .iter()
