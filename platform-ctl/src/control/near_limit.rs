@@ -706,29 +706,58 @@ mod tests {
         }
     }
 
-    /// Every leg from `start` toward `target` on a plant of `truth` (eq. 9's first-order part
-    /// through eq. 14 and the board's ramp, 1 ms steps, commands landing 5 ms after the read);
-    /// returns each cycle's leg-1 length and the phases seen.
-    fn simulate(truth: NearLimitParams, target: f64, cycles: usize) -> (Vec<f64>, Vec<Phase>) {
-        let mut c = controller(params());
+    /// What a [`run_leg`] run saw: per cycle the leg's length at its read, the command and
+    /// leg 1's phase after it; per 1 ms step the length and board level after it.
+    struct Trace {
+        reads: Vec<(f64, LegCommand, Phase)>,
+        steps: Vec<(f64, f64)>,
+    }
+
+    /// `cycles` periods of every leg toward `target` under `c` on a plant of `truth` (eq. 9's
+    /// first-order part through eq. 14 and the board's ramp, 1 ms steps): each cycle reads the
+    /// legs `read(cycle).0` ms into it and tells `c` the read as the bus stamps it,
+    /// `read(cycle).1` = (instant, span) ms; each command lands 5 ms into its cycle.
+    fn run_leg(
+        c: &mut NearLimitController,
+        truth: NearLimitParams,
+        target: f64,
+        cycles: usize,
+        read: impl Fn(usize) -> (usize, (f64, f64)),
+    ) -> Trace {
         let plant = Predictor::new(truth);
         let (mut x, mut v, mut level) = (0.0, 0.0, 0.0);
         let mut goal = plant.default_ramp(0.0);
-        let (mut path, mut phases) = (Vec::new(), Vec::new());
-        for _ in 0..cycles {
-            path.push(x);
-            let cmd = c
-                .update(&LegSetpoint::lengths([target; LEGS]), &[x; LEGS], DT)
-                .unwrap();
-            phases.push(c.phases()[0]);
+        let mut trace = Trace {
+            reads: Vec::new(),
+            steps: Vec::new(),
+        };
+        for cycle in 0..cycles {
+            let (read_ms, (at, span)) = read(cycle);
             for k in 0..10 {
+                if k == read_ms {
+                    c.observe_reads(&[at * 1e-3; LEGS], &[span * 1e-3; LEGS]);
+                    let sp = LegSetpoint::lengths([target; LEGS]);
+                    let cmd = c.update(&sp, &[x; LEGS], DT).unwrap();
+                    trace.reads.push((x, cmd, c.phases()[0]));
+                }
                 if k == 5 {
-                    goal = board_ramp(&cmd, &plant);
+                    let (_, cmd, _) = trace.reads.last().expect("read before landing");
+                    goal = board_ramp(cmd, &plant);
                 }
                 (x, v, level) = plant.step(x, v, level, goal);
+                trace.steps.push((x, level));
             }
         }
-        (path, phases)
+        trace
+    }
+
+    /// Every leg from 0 toward `target` on a plant of `truth`, read on time as the cycle
+    /// starts; returns each cycle's leg-1 length and the phases seen.
+    fn simulate(truth: NearLimitParams, target: f64, cycles: usize) -> (Vec<f64>, Vec<Phase>) {
+        let trace = run_leg(&mut controller(params()), truth, target, cycles, |_| {
+            (0, (0.0, 0.0))
+        });
+        trace.reads.iter().map(|&(x, _, phase)| (x, phase)).unzip()
     }
 
     #[test]
@@ -751,40 +780,29 @@ mod tests {
         // A 6.7 mm move (dy's short leg): the brake is a ramp toward the full reverse at the
         // rate the plan needs (cmds 52-54), released so the leg stops as the drive leaves the
         // dead zone.
-        let mut c = controller(params());
-        let plant = Predictor::new(params());
-        let (mut x, mut v, mut level) = (0.0, 0.0, 0.0);
-        let mut goal = plant.default_ramp(0.0);
         let target = 6.7;
+        let trace = run_leg(&mut controller(params()), params(), target, 60, |_| {
+            (0, (0.0, 0.0))
+        });
         let mut own_ramps = 0;
         let mut braking_levels = Vec::new();
-        let mut entered = None;
-        let mut peak = f64::MIN;
-        for cycle in 0..60 {
-            let cmd = c
-                .update(&LegSetpoint::lengths([target; LEGS]), &[x; LEGS], DT)
-                .unwrap();
-            let braking = c.phases()[0] == Phase::Brake;
-            if braking && cmd.duty_accel[0].is_some() {
-                assert_eq!(cmd.applied_v[0], -12.0, "an own ramp heads for the reverse");
-                own_ramps += 1;
-            }
-            for k in 0..10 {
-                if k == 5 {
-                    goal = board_ramp(&cmd, &plant);
+        for ((_, cmd, phase), steps) in trace.reads.iter().zip(trace.steps.chunks(10)) {
+            if *phase == Phase::Brake {
+                if cmd.duty_accel[0].is_some() {
+                    assert_eq!(cmd.applied_v[0], -12.0, "an own ramp heads for the reverse");
+                    own_ramps += 1;
                 }
-                (x, v, level) = plant.step(x, v, level, goal);
-                if braking {
-                    braking_levels.push(level);
-                }
-                peak = peak.max(x);
-                if (target - x).abs() > 0.02 * target {
-                    entered = None;
-                } else if entered.is_none() {
-                    entered = Some(f64::from(cycle) * DT + f64::from(k + 1) * PREDICT_STEP_S);
-                }
+                braking_levels.extend(steps.iter().map(|&(_, level)| level));
             }
         }
+        let peak = trace.steps.iter().map(|&(x, _)| x).fold(f64::MIN, f64::max);
+        // The first step after which the leg stays inside its 2 % band.
+        let entered = trace
+            .steps
+            .iter()
+            .rposition(|&(x, _)| (target - x).abs() > 0.02 * target)
+            .map_or(0, |n| n + 1);
+        let entered = (entered < trace.steps.len()).then(|| (entered + 1) as f64 * PREDICT_STEP_S);
         assert!(
             own_ramps >= 2,
             "{own_ramps} braking commands ramped at their own rate"
@@ -826,31 +844,15 @@ mod tests {
     fn short_move_with_held_reads(taken_ms: usize, told_ms: (f64, f64)) -> f64 {
         let mut truth = params();
         truth.model.a *= 0.75;
-        let mut c = controller(params());
-        let plant = Predictor::new(truth);
-        let (mut x, mut v, mut level) = (0.0, 0.0, 0.0);
-        let mut goal = plant.default_ramp(0.0);
-        let mut pending = None;
         let target = 6.7;
-        let mut peak = f64::MIN;
-        for cycle in 0..60_usize {
-            let held = cycle % 6 == 3;
-            let read_ms = if held { taken_ms } else { 0 };
-            for k in 0..10 {
-                if k == read_ms {
-                    let (at, span) = if held { told_ms } else { (0.0, 0.0) };
-                    c.observe_reads(&[at * 1e-3; LEGS], &[span * 1e-3; LEGS]);
-                    let sp = LegSetpoint::lengths([target; LEGS]);
-                    pending = Some(c.update(&sp, &[x; LEGS], DT).unwrap());
-                }
-                if k == 5 {
-                    goal = board_ramp(pending.as_ref().expect("read before landing"), &plant);
-                }
-                (x, v, level) = plant.step(x, v, level, goal);
-                peak = peak.max(x);
+        let trace = run_leg(&mut controller(params()), truth, target, 60, |cycle| {
+            if cycle % 6 == 3 {
+                (taken_ms, told_ms)
+            } else {
+                (0, (0.0, 0.0))
             }
-        }
-        peak - target
+        });
+        trace.steps.iter().map(|&(x, _)| x).fold(f64::MIN, f64::max) - target
     }
 
     #[test]
