@@ -3,3 +3,5 @@
 pub mod logging;
 pub mod realtime;
 pub mod report;
+#[cfg(feature = "clap")]
+pub mod usage;
