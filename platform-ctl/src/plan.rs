@@ -111,6 +111,32 @@ pub enum PlanError {
     /// The trajectory leaves the workspace.
     #[error(transparent)]
     Unreachable(#[from] Unreachable),
+    /// A cycle whose every transaction on the busiest port spends all its attempts would
+    /// hold the loop past the command-gap limit, where no stop can be sent in time.
+    #[error(
+        "link.timeout_ms {timeout_ms} and link.retries {retries}: a cycle on {port} \
+         ({transactions} transactions, each up to {attempts} attempts of {attempt_ms:.0} ms) can \
+         take {worst_ms:.0} ms, over the {limit_ms} ms command-gap limit (half of \
+         safety.serial_timeout_ms)"
+    )]
+    LinkWorstCase {
+        /// `[link] timeout_ms`.
+        timeout_ms: u64,
+        /// `[link] retries`.
+        retries: u32,
+        /// The busiest port.
+        port: String,
+        /// Transactions a cycle makes there.
+        transactions: usize,
+        /// Attempts each may take.
+        attempts: u32,
+        /// One failed attempt, ms.
+        attempt_ms: f64,
+        /// The cycle's worst case, ms.
+        worst_ms: f64,
+        /// The command-gap limit, ms.
+        limit_ms: u64,
+    },
     /// The control rate asks more of the busiest link than its baud rate carries.
     #[error(
         "control.rate_hz {rate_hz} Hz is above the {limit_hz:.1} Hz that {baud} baud carries for \
@@ -351,6 +377,7 @@ fn check_link_for(config: &Config, controller: ControllerChoice) -> Result<(), P
 /// As [`check_link`], for a cycle whose duty writes may all carry their own duty
 /// accelerations (`ramped`: cmd 54, as `--gains near-limit` brakes).
 pub fn check_link_writing(config: &Config, ramped: bool) -> Result<(), PlanError> {
+    check_cycle_worst_case(config)?;
     let write = if ramped {
         RAMPED_WRITE_COMMAND
     } else {
@@ -364,6 +391,27 @@ pub fn check_link_writing(config: &Config, ramped: bool) -> Result<(), PlanError
             baud: limit.baud,
             byte_times: limit.byte_times(),
             controllers: limit.controllers,
+        });
+    }
+    Ok(())
+}
+
+/// Refuses link settings with which one cycle could outlast the command-gap limit
+/// ([`crate::run::link::cycle_worst_case`]): the loop checks for a stop, a signal or a gap only
+/// between transactions.
+pub fn check_cycle_worst_case(config: &Config) -> Result<(), PlanError> {
+    let worst = crate::run::link::cycle_worst_case(config);
+    let limit_ms = config.safety.serial_timeout_ms / 2;
+    if worst.worst_ms() > limit_ms as f64 {
+        return Err(PlanError::LinkWorstCase {
+            timeout_ms: config.link.timeout_ms,
+            retries: config.link.retries,
+            worst_ms: worst.worst_ms(),
+            port: worst.port,
+            transactions: worst.transactions,
+            attempts: worst.attempts,
+            attempt_ms: worst.attempt_ms,
+            limit_ms,
         });
     }
     Ok(())

@@ -2,6 +2,7 @@
 //! errors as the sync [`Client`](crate::Client), with tokio I/O underneath.
 
 use std::io;
+use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::time::Instant;
@@ -64,6 +65,16 @@ impl AsyncClient {
     /// Drain counters so far.
     pub fn drain_stats(&self) -> DrainStats {
         self.core.drain_stats
+    }
+
+    /// Reply timeout per attempt.
+    pub fn timeout(&self) -> Duration {
+        self.core.settings.timeout
+    }
+
+    /// Sets the reply timeout per attempt from now on, as [`crate::Client::set_timeout`].
+    pub fn set_timeout(&mut self, timeout: Duration) {
+        self.core.settings.timeout = timeout;
     }
 
     /// Sends `request` to `address` and returns its checked reply, with the same retry and

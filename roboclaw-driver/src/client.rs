@@ -135,6 +135,12 @@ impl<T: Transport> Client<T> {
         self.core.settings.retries
     }
 
+    /// Sets the reply timeout per attempt from now on: a caller reading a long reply once
+    /// (the version text, at start-up) may allow it more than its cyclic reads.
+    pub fn set_timeout(&mut self, timeout: Duration) {
+        self.core.settings.timeout = timeout;
+    }
+
     /// The transport.
     pub fn transport(&self) -> &T {
         &self.transport

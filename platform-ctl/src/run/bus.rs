@@ -18,6 +18,12 @@ use crate::run::link;
 /// Most ports a [`PortsBus`] polls: six legs on two-channel controllers need three.
 pub const MAX_PORTS: usize = 3;
 
+/// The least reply timeout of the start-up's reads (version text, duty accelerations): they
+/// come before the serial timeout is armed and before any motion, so the cycle's bound on a
+/// transaction does not apply, and the version's 50 bytes take 4.3 ms of wire at 115200 baud
+/// alone.
+pub const SET_UP_TIMEOUT: Duration = Duration::from_millis(50);
+
 /// What a cycle's bus operation was doing when it failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BusOp {
@@ -546,6 +552,20 @@ impl<T: Transport> LegBus for ClientBus<T> {
     }
 
     fn set_up_boards(&mut self, duty_accel: u32) -> Result<Vec<BoardSetup>, BusError> {
+        let cycle_timeout = self.client.timeout();
+        self.client.set_timeout(cycle_timeout.max(SET_UP_TIMEOUT));
+        let set_up = self.set_up_each(duty_accel);
+        self.client.set_timeout(cycle_timeout);
+        set_up
+    }
+
+    fn retries(&self) -> u64 {
+        self.client.stats().retries
+    }
+}
+
+impl<T: Transport> ClientBus<T> {
+    fn set_up_each(&mut self, duty_accel: u32) -> Result<Vec<BoardSetup>, BusError> {
         let mut boards = Vec::with_capacity(self.slots.len());
         for slot in &self.slots {
             let a = slot.address;
@@ -569,10 +589,6 @@ impl<T: Transport> LegBus for ClientBus<T> {
             boards.push(BoardSetup::new(a, version, found, duty_accel));
         }
         Ok(boards)
-    }
-
-    fn retries(&self) -> u64 {
-        self.client.stats().retries
     }
 }
 
@@ -646,6 +662,18 @@ impl PortGroup {
     }
 
     async fn set_up(
+        &mut self,
+        duty_accel: u32,
+        boards: &mut Vec<BoardSetup>,
+    ) -> Result<(), BusError> {
+        let cycle_timeout = self.client.timeout();
+        self.client.set_timeout(cycle_timeout.max(SET_UP_TIMEOUT));
+        let set_up = self.set_up_each(duty_accel, boards).await;
+        self.client.set_timeout(cycle_timeout);
+        set_up
+    }
+
+    async fn set_up_each(
         &mut self,
         duty_accel: u32,
         boards: &mut Vec<BoardSetup>,

@@ -43,6 +43,59 @@ pub fn transaction_bytes(command: Command) -> (usize, usize) {
     (request, reply)
 }
 
+/// Transactions a cycle makes with each controller: one read of both encoders, one duty
+/// write.
+pub const TRANSACTIONS_PER_CONTROLLER: usize = 2;
+
+/// The longest one control cycle can hold the loop on the busiest port: every transaction
+/// there spending all its attempts, each its full reply timeout and the quiet that ends the
+/// drain after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CycleWorstCase {
+    /// The busiest port.
+    pub port: String,
+    /// Controllers on it.
+    pub controllers: usize,
+    /// Transactions a cycle makes on it.
+    pub transactions: usize,
+    /// Attempts each may take (`[link] retries` + 1).
+    pub attempts: u32,
+    /// What one failed attempt costs, ms.
+    pub attempt_ms: f64,
+}
+
+impl CycleWorstCase {
+    /// The whole worst case, ms.
+    pub fn worst_ms(&self) -> f64 {
+        self.transactions as f64 * f64::from(self.attempts) * self.attempt_ms
+    }
+}
+
+/// The worst case of one cycle on the port with the most controllers.
+pub fn cycle_worst_case(config: &Config) -> CycleWorstCase {
+    let (port, controllers) = config
+        .controllers
+        .iter()
+        .map(|c| {
+            let n = config
+                .controllers
+                .iter()
+                .filter(|o| o.port == c.port)
+                .count();
+            (c.port.clone(), n)
+        })
+        .max_by_key(|(_, n)| *n)
+        .unwrap_or_default();
+    let quiet_ms = roboclaw_driver::client::DEFAULT_DRAIN_QUIET.as_secs_f64() * 1e3;
+    CycleWorstCase {
+        port,
+        controllers,
+        transactions: controllers * TRANSACTIONS_PER_CONTROLLER,
+        attempts: config.link.retries.saturating_add(1),
+        attempt_ms: config.link.timeout_ms as f64 + quiet_ms,
+    }
+}
+
 /// The wire-time limit of one control cycle on one link.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WireLimit {

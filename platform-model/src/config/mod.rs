@@ -37,6 +37,12 @@ pub const SERIAL_TIMEOUT_UNIT_MS: u64 = 100;
 /// Largest serial timeout cmd 14 can arm: 255 units of 100 ms.
 pub const SERIAL_TIMEOUT_MAX_MS: u64 = 255 * SERIAL_TIMEOUT_UNIT_MS;
 
+/// Longest `[link] timeout_ms`: a reply later than a second is a board that is not there.
+pub const LINK_TIMEOUT_MAX_MS: u64 = 1000;
+
+/// Most `[link] retries`: past a few, a retry only delays the stop a dead link calls for.
+pub const LINK_RETRIES_MAX: u32 = 10;
+
 /// The repository's `config/platform.toml`, as shipped.
 pub const SHIPPED_TOML: &str = include_str!("../../../config/platform.toml");
 

@@ -3,8 +3,8 @@
 
 use super::error::ConfigError;
 use super::{
-    ActuatorConfig, Config, PlantConfig, ROBOCLAW_ADDRESSES, SERIAL_TIMEOUT_MAX_MS,
-    SERIAL_TIMEOUT_UNIT_MS,
+    ActuatorConfig, Config, PlantConfig, LINK_RETRIES_MAX, LINK_TIMEOUT_MAX_MS, ROBOCLAW_ADDRESSES,
+    SERIAL_TIMEOUT_MAX_MS, SERIAL_TIMEOUT_UNIT_MS,
 };
 use crate::pose::LEGS;
 
@@ -29,9 +29,10 @@ impl Config {
         self.validate_geometry()?;
         self.validate_actuator()?;
         self.validate_controllers()?;
-        self.validate_link()?;
         self.validate_control()?;
         self.validate_safety()?;
+        // After the serial timeout, which bounds what a transaction may take.
+        self.validate_link()?;
         self.validate_plant()?;
         self.validate_emulator()?;
         self.validate_home_pose()
@@ -194,8 +195,33 @@ impl Config {
         if self.link.baud == 0 {
             return Err(ConfigError::invalid("link.baud", "must be > 0"));
         }
-        if self.link.timeout_ms == 0 {
-            return Err(ConfigError::invalid("link.timeout_ms", "must be > 0"));
+        let t = self.link.timeout_ms;
+        if t == 0 || t > LINK_TIMEOUT_MAX_MS {
+            return Err(ConfigError::invalid(
+                "link.timeout_ms",
+                format!("{t} must be in 1..={LINK_TIMEOUT_MAX_MS}"),
+            ));
+        }
+        let r = self.link.retries;
+        if r > LINK_RETRIES_MAX {
+            return Err(ConfigError::invalid(
+                "link.retries",
+                format!("{r} must be in 0..={LINK_RETRIES_MAX}"),
+            ));
+        }
+        // No single transaction may outlast the command-gap rule (half the serial timeout):
+        // a loop inside it could not stop the run before the controllers stop on their own.
+        let attempt_worst_ms = (u64::from(r) + 1) * t;
+        let gap_ms = self.safety.serial_timeout_ms / 2;
+        if attempt_worst_ms > gap_ms {
+            return Err(ConfigError::invalid(
+                "link.timeout_ms",
+                format!(
+                    "{t} ms for each of {} attempts ({attempt_worst_ms} ms) outlasts the \
+                     {gap_ms} ms command-gap limit (half of safety.serial_timeout_ms)",
+                    r + 1
+                ),
+            ));
         }
         Ok(())
     }

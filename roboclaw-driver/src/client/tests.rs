@@ -578,3 +578,25 @@ fn a_burst_holding_a_read_or_a_bad_value_is_refused_before_anything_is_sent() {
     assert!(c.transport().writes().is_empty());
     assert_eq!(c.stats(), Stats::default());
 }
+
+#[test]
+fn a_longer_timeout_set_later_takes_a_reply_the_first_one_gave_up_on() {
+    let pieces = || {
+        vec![
+            (Duration::ZERO, ENC_M1_123456[..3].to_vec()),
+            (30 * MS, ENC_M1_123456[3..].to_vec()),
+        ]
+    };
+    let mut c = client(0);
+    c.transport_mut().reply_in_pieces(pieces());
+    assert_eq!(c.timeout(), DEFAULT_TIMEOUT);
+    assert!(
+        c.read_encoder_m1(0x80).is_err(),
+        "30 ms is past the default 20"
+    );
+    let mut c = client(0);
+    c.set_timeout(40 * MS);
+    assert_eq!(c.timeout(), 40 * MS);
+    c.transport_mut().reply_in_pieces(pieces());
+    c.read_encoder_m1(0x80).expect("inside 40 ms");
+}
