@@ -6,18 +6,19 @@ mod live;
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write as _};
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context as _, Result};
-use clap::Parser as _;
 use hil_cli::report::one_line;
-use platform_ctl::run::homing::{home_observed, HomingOptions};
+use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions};
+use platform_ctl::run::{recorder, OffLoopWriter};
 use platform_ctl::{
     run_observed, ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError,
-    PortsBus, Pose, RunPlan, RunRequest, TelemetryWriter, WallClock,
+    PortsBus, Pose, RunPlan, RunRequest, StopKind, TelemetryWriter, WallClock,
 };
 use roboclaw_driver::{Client, Firmware};
 use serde_json::json;
@@ -35,7 +36,10 @@ const EXIT_STOP_UNCONFIRMED: u8 = 4;
 fn main() -> ExitCode {
     // Log lines only when RUST_LOG asks: by default each error is one line on stderr.
     hil_cli::logging::init("off");
-    let cli = Cli::parse();
+    let cli = match hil_cli::usage::parse_or_exit::<Cli>("platform-ctl") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     match dispatch(cli.command) {
         Ok(code) => code,
         Err(e) => {
@@ -127,6 +131,16 @@ fn config_with_ports(ports: &cli::PortArgs) -> Result<Config> {
     Ok(config)
 }
 
+/// A file the loop records into through a buffer of [`recorder::BUFFERED_S`] of rows,
+/// written off the loop: a slow disk or a paused pipe reader never holds a cycle up.
+fn recorder(path: &Path, what: &str, config: &Config) -> Result<OffLoopWriter> {
+    let file =
+        File::create(path).with_context(|| format!("cannot create {what} {}", path.display()))?;
+    let capacity = recorder::buffer_for_rate(config.control.rate_hz);
+    OffLoopWriter::spawn(format!("{what} {}", path.display()), file, capacity)
+        .with_context(|| format!("cannot start the writer of {what} {}", path.display()))
+}
+
 /// One sync client when every controller shares a port, the concurrent async bus otherwise.
 fn open_bus(config: &Config) -> Result<Box<dyn LegBus>> {
     let first = &config.controllers[0].port;
@@ -142,12 +156,22 @@ fn open_bus(config: &Config) -> Result<Box<dyn LegBus>> {
     }
 }
 
+/// The signals a terminal, a shell or a service manager sends to end a program: each ends a
+/// run, follow or home as Ctrl-C does (duty 0 acknowledged, telemetry flushed). SIGHUP comes
+/// when the terminal closes, SIGQUIT from Ctrl-\.
+const STOP_SIGNALS: [(i32, &str); 4] = [
+    (signal_hook::consts::SIGINT, "SIGINT"),
+    (signal_hook::consts::SIGTERM, "SIGTERM"),
+    (signal_hook::consts::SIGHUP, "SIGHUP"),
+    (signal_hook::consts::SIGQUIT, "SIGQUIT"),
+];
+
 fn interrupt_flag() -> Result<Arc<AtomicBool>> {
     let flag = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&flag))
-        .context("cannot install the Ctrl-C handler")?;
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&flag))
-        .context("cannot install the SIGTERM handler")?;
+    for (signal, name) in STOP_SIGNALS {
+        signal_hook::flag::register(signal, Arc::clone(&flag))
+            .with_context(|| format!("cannot install the {name} handler"))?;
+    }
     Ok(flag)
 }
 
@@ -226,9 +250,7 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let plan = platform_ctl::plan(&config, &request_of(args)?).map_err(flag_error)?;
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
     describe(&plan);
-    let file = File::create(&args.telemetry)
-        .with_context(|| format!("cannot create telemetry {}", args.telemetry.display()))?;
-    let mut telemetry = TelemetryWriter::new(BufWriter::new(file))?;
+    let mut telemetry = TelemetryWriter::new(recorder(&args.telemetry, "telemetry", &config)?)?;
     let mut bus = open_bus(&config)?;
     let stop = interrupt_flag()?;
     let source = format!("trajectory ({})", motion_text(args));
@@ -249,7 +271,7 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     print!("{report}");
     println!("scheduling: {scheduling}");
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_status(&report.end))
+    Ok(exit_status(&report.end, false))
 }
 
 /// What `run` was asked to follow, as the dashboard names it.
@@ -267,12 +289,6 @@ fn motion_text(args: &cli::RunArgs) -> String {
 
 /// `--dashboard`'s address, checked before any port is opened.
 fn dashboard_addr(args: &cli::DashboardArgs) -> Result<Option<std::net::SocketAddr>> {
-    if !(args.dashboard_hold.is_finite() && args.dashboard_hold >= 0.0) {
-        bail!(
-            "--dashboard-hold {} must be a finite number of seconds >= 0",
-            args.dashboard_hold
-        );
-    }
     args.dashboard.as_deref().map(live::parse_addr).transpose()
 }
 
@@ -366,12 +382,19 @@ fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
 
 /// The exit status of a run or follow that started, from how it ended and what failed at
 /// its end, saying on stderr why it is not 0.
-fn exit_status(end: &platform_ctl::run::LoopEnd) -> ExitCode {
+///
+/// An endless `follow` ends when the operator stops it: that interruption is its normal end
+/// (`endless`), where it cuts a bounded run short.
+fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool) -> ExitCode {
     let outcome = &end.outcome;
     let flush_failure = end.flush_failure.as_ref();
     let stop_failure = end.stop_failure.as_ref();
+    let ended_by_operator = endless
+        && matches!(outcome, platform_ctl::Outcome::Stopped(r) if r.kind() == StopKind::Interrupted);
     if let platform_ctl::Outcome::Stopped(reason) = outcome {
-        eprintln!("platform-ctl: stopped: {}", one_line(reason));
+        if !ended_by_operator {
+            eprintln!("platform-ctl: stopped: {}", one_line(reason));
+        }
     }
     if let Some(e) = flush_failure {
         eprintln!(
@@ -389,6 +412,10 @@ fn exit_status(end: &platform_ctl::run::LoopEnd) -> ExitCode {
         return ExitCode::from(EXIT_STOP_UNCONFIRMED);
     }
     match (outcome, flush_failure) {
+        (platform_ctl::Outcome::Stopped(_), None) if ended_by_operator => ExitCode::SUCCESS,
+        (platform_ctl::Outcome::Stopped(_), Some(_)) if ended_by_operator => {
+            ExitCode::from(EXIT_ERROR)
+        }
         (platform_ctl::Outcome::Stopped(_), _) => ExitCode::from(EXIT_STOPPED),
         (platform_ctl::Outcome::Completed, Some(_)) => ExitCode::from(EXIT_ERROR),
         (platform_ctl::Outcome::Completed, None) => ExitCode::SUCCESS,
@@ -400,14 +427,8 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     let config = config_with_ports(&args.ports)?;
     // Everything is checked here, before the telemetry file, the socket or a port is opened.
     platform_ctl::plan::check_link_writing(&config, args.gains == cli::Gains::NearLimit)?;
-    let duration_s = match args.duration {
-        Some(d) if d.is_finite() && d > 0.0 => d,
-        Some(d) => bail!("--duration {d} must be a finite number of seconds > 0"),
-        None => f64::INFINITY,
-    };
-    if args.stream_timeout_ms == 0 {
-        bail!("--stream-timeout-ms must be at least 1");
-    }
+    // Bounded by the argument parser.
+    let duration_s = args.duration.unwrap_or(f64::INFINITY);
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
     let mut limits = FollowLimits::for_config(&config);
     limits.max_speed = args.max_speed.unwrap_or(limits.max_speed);
@@ -455,15 +476,9 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
         "follow: leg speed {:.1} mm/s, acceleration {:.0} mm/s², jerk {:.0} mm/s³, stream timeout {} ms",
         limits.max_speed, limits.max_acceleration, limits.max_jerk, args.stream_timeout_ms
     );
-    let file = File::create(&args.telemetry)
-        .with_context(|| format!("cannot create telemetry {}", args.telemetry.display()))?;
-    let mut telemetry = TelemetryWriter::new(BufWriter::new(file))?;
+    let mut telemetry = TelemetryWriter::new(recorder(&args.telemetry, "telemetry", &config)?)?;
     let mut targets = match &args.targets {
-        Some(path) => {
-            Some(BufWriter::new(File::create(path).with_context(|| {
-                format!("cannot create target log {}", path.display())
-            })?))
-        }
+        Some(path) => Some(BufWriter::new(recorder(path, "target log", &config)?)),
         None => None,
     };
     let ingest = Ingest::new(workspace.clone(), kind);
@@ -531,17 +546,14 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
             Err(_) => eprintln!("platform-ctl: error: the UDP receiver panicked"),
         }
     }
-    Ok(exit_status(&report.end))
+    Ok(exit_status(&report.end, args.duration.is_none()))
 }
 
 fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     let config = config_with_ports(&args.ports)?;
+    platform_ctl::plan::check_link(&config)?;
     let sink: Box<dyn io::Write> = match &args.telemetry {
-        Some(path) => {
-            Box::new(BufWriter::new(File::create(path).with_context(|| {
-                format!("cannot create telemetry {}", path.display())
-            })?))
-        }
+        Some(path) => Box::new(recorder(path, "telemetry", &config)?),
         None => Box::new(io::sink()),
     };
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
@@ -560,7 +572,7 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
     let options = HomingOptions::for_config(&config);
-    let report = home_observed(
+    let homed = home_observed(
         &config,
         bus.as_mut(),
         &mut WallClock::new(),
@@ -568,7 +580,15 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
         &mut telemetry,
         &stop,
         &mut view.observer,
-    )?;
+    );
+    let report = match homed {
+        Ok(report) => report,
+        Err(HomingError::AfterMotion {
+            cause,
+            stop_failure,
+        }) => return Ok(homing_stopped(&cause, stop_failure.as_ref())),
+        Err(before_motion) => return Err(before_motion.into()),
+    };
     for board in &report.boards {
         println!("before the seek: {board}");
     }
@@ -579,7 +599,25 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
     view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_status(&report.move_home.end))
+    Ok(exit_status(&report.move_home.end, false))
+}
+
+/// The exit status of a homing that ended after the legs moved, saying why on stderr.
+fn homing_stopped(
+    cause: &platform_ctl::run::homing::HomingError,
+    stop_failure: Option<&platform_ctl::BusError>,
+) -> ExitCode {
+    eprintln!("platform-ctl: stopped: homing: {}", one_line(cause));
+    match stop_failure {
+        Some(e) => {
+            eprintln!(
+                "platform-ctl: error: the final duty 0 was not acknowledged, a motor may still be driving: {}",
+                one_line(e)
+            );
+            ExitCode::from(EXIT_STOP_UNCONFIRMED)
+        }
+        None => ExitCode::from(EXIT_STOPPED),
+    }
 }
 
 fn status(args: &cli::StatusArgs) -> Result<ExitCode> {
@@ -587,8 +625,11 @@ fn status(args: &cli::StatusArgs) -> Result<ExitCode> {
     let mut clients: Vec<(String, Client<roboclaw_driver::SerialTransport>)> = Vec::new();
     for c in &config.controllers {
         if !clients.iter().any(|(p, _)| *p == c.port) {
+            // No loop and no motion: the start-up's timeout, which the version text needs.
+            let timeout = Duration::from_millis(config.link.timeout_ms)
+                .max(platform_ctl::run::bus::SET_UP_TIMEOUT);
             let client = Client::builder()
-                .timeout(Duration::from_millis(config.link.timeout_ms))
+                .timeout(timeout)
                 .retries(config.link.retries)
                 .open(&c.port, config.link.baud)
                 .with_context(|| format!("cannot open port {}", c.port))?;

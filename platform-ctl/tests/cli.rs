@@ -296,13 +296,18 @@ fn run_for(name: &str, duration: &str) -> (Output, PathBuf, std::time::Duration)
 #[test]
 fn a_duration_that_is_not_finite_positive_and_bounded_is_refused_before_any_io() {
     // `inf` and `1e9` used to sample the trajectory forever before anything checked them;
-    // NaN and 0 got as far as creating the telemetry file and opening the port.
-    for (i, d) in ["inf", "1e9", "NaN", "0"].into_iter().enumerate() {
+    // NaN and 0 got as far as creating the telemetry file and opening the port; -1 was taken
+    // for a flag. Each is the argument itself at fault: a usage error, exit 2, like the rest.
+    for (i, d) in ["inf", "1e9", "NaN", "0", "-1"].into_iter().enumerate() {
         let (out, telemetry, took) = run_for(&format!("duration-{i}.csv"), d);
-        let err = refused_before_the_port(&out, d);
+        assert_eq!(out.status.code(), Some(2), "{d}");
+        let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(err.lines().count(), 1, "{d}: {err}");
         assert!(
-            err.contains("--duration") && err.contains("3600"),
+            err.starts_with("platform-ctl: usage: ")
+                && err.contains("--duration")
+                && err.contains("3600")
+                && err.contains("--help"),
             "{d}: {err}"
         );
         assert!(!telemetry.exists(), "{d}: no telemetry file was created");
@@ -327,4 +332,10 @@ fn help_lists_the_exit_codes_and_a_usage_error_exits_2() {
     );
     let out = platform_ctl(&["run", "--no-such-flag"]);
     assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        err.lines().collect::<Vec<_>>(),
+        ["platform-ctl: usage: unexpected argument '--no-such-flag' found (see 'platform-ctl --help')"],
+        "one line and the pointer to --help"
+    );
 }

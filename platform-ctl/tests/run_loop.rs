@@ -589,3 +589,114 @@ fn one_slow_cycle_costs_one_missed_deadline_not_a_stop() {
     let next = ran.rows[32].time_s - ran.rows[31].time_s;
     assert!((next - 0.01).abs() < 1e-9, "then a period on: {next}");
 }
+
+/// A telemetry sink whose `n`th write holds the loop for `stall` of virtual time, as a pipe
+/// whose reader pauses does.
+struct StallingSink {
+    clock: VirtualClock,
+    writes: u32,
+    at: u32,
+    stall: Duration,
+    bytes: Vec<u8>,
+}
+
+impl std::io::Write for StallingSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.writes += 1;
+        if self.writes == self.at {
+            self.clock.advance(self.stall);
+        }
+        self.bytes.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_loop_held_up_past_the_command_gap_stops_even_when_its_time_ran_out_meanwhile() {
+    let config = config();
+    let mut bus = FakeBus::at_home(&config);
+    let mut clock = bus.clock.clone();
+    // The csv layer hands the sink about 8 KB at a time: the second hand-over comes well
+    // inside the 0.5 s run, and the 2 s it is held carries the loop past the run's end.
+    let sink = StallingSink {
+        clock: bus.clock.clone(),
+        writes: 0,
+        at: 2,
+        stall: Duration::from_secs(2),
+        bytes: Vec::new(),
+    };
+    let mut telemetry = TelemetryWriter::new(sink).unwrap();
+    let traj = step_dz(&config, 10.0);
+    let result = run(
+        &config,
+        &mut bus,
+        &mut clock,
+        &traj,
+        &options(&config, 0.5),
+        &mut telemetry,
+        &AtomicBool::new(false),
+    );
+    let ran = Ran {
+        result,
+        rows: Vec::new(),
+    };
+    match stop_reason(&ran) {
+        StopReason::CommandGap { gap_ms, .. } => assert!(*gap_ms >= 2000.0, "{gap_ms}"),
+        other => panic!("expected a command-gap stop, got {other:?}"),
+    }
+    assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
+}
+
+#[test]
+fn homing_interrupted_after_the_legs_moved_says_so_and_leaves_duty_0() {
+    use platform_ctl::run::homing::{home, HomingError, HomingErrorKind, HomingOptions};
+    let config = config();
+    let stop = Rc::new(AtomicBool::new(false));
+    let mut bus = FakeBus::new(&config, 40.0);
+    bus.interrupt_at = Some((10, Rc::clone(&stop)));
+    let mut clock = bus.clock.clone();
+    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
+    let err = home(
+        &config,
+        &mut bus,
+        &mut clock,
+        &HomingOptions::for_config(&config),
+        &mut telemetry,
+        &stop,
+    )
+    .unwrap_err();
+    assert!(err.after_motion(), "{err:?}");
+    assert_eq!(err.kind(), HomingErrorKind::Interrupted);
+    match &err {
+        HomingError::AfterMotion { stop_failure, .. } => assert!(stop_failure.is_none()),
+        other => panic!("expected AfterMotion, got {other:?}"),
+    }
+    assert!(
+        bus.writes.iter().any(|w| *w != [0; LEGS]),
+        "the seek drove the legs"
+    );
+    assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
+}
+
+#[test]
+fn homing_refused_before_motion_is_not_after_motion() {
+    use platform_ctl::run::homing::{home, HomingOptions};
+    let config = config();
+    let mut bus = FakeBus::new(&config, 40.0);
+    let mut options = HomingOptions::for_config(&config);
+    options.seek_v = -1.0;
+    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
+    let err = home(
+        &config,
+        &mut bus,
+        &mut VirtualClock::new(),
+        &options,
+        &mut telemetry,
+        &AtomicBool::new(false),
+    )
+    .unwrap_err();
+    assert!(!err.after_motion(), "{err:?}");
+}

@@ -111,8 +111,10 @@ pub struct DashboardArgs {
     /// 127.0.0.1); prints `dashboard http://...` once it serves. Off by default.
     #[arg(long, value_name = "ADDR")]
     pub dashboard: Option<String>,
-    /// Keep serving the final state this long after the run ends, s (with --dashboard).
-    #[arg(long, value_name = "S", default_value_t = 0.0, requires = "dashboard")]
+    /// Keep serving the final state this long after the run ends, s (with --dashboard; at
+    /// most a day).
+    #[arg(long, value_name = "S", default_value_t = 0.0, requires = "dashboard",
+          allow_hyphen_values = true, value_parser = dashboard_hold)]
     pub dashboard_hold: f64,
 }
 
@@ -146,8 +148,8 @@ pub struct RunArgs {
     /// A leg-speed-limited straight move from home to x,y,z,roll,pitch,yaw (mm, degrees).
     #[arg(long = "move", allow_hyphen_values = true, group = "trajectory_source")]
     pub move_to: Option<String>,
-    /// Run length, s.
-    #[arg(long)]
+    /// Run length, s (> 0, at most an hour).
+    #[arg(long, allow_hyphen_values = true, value_parser = run_duration)]
     pub duration: f64,
     /// Telemetry CSV to write, one row per cycle.
     #[arg(long)]
@@ -214,11 +216,13 @@ pub struct FollowArgs {
     /// Largest angle between a leg and the base or plate normal, degrees.
     #[arg(long, value_name = "DEG", default_value_t = platform_ctl::follow::DEFAULT_MAX_JOINT_ANGLE_DEG)]
     pub max_joint_angle: f64,
-    /// Time without a valid pose after which the platform goes home, ms.
-    #[arg(long, value_name = "MS", default_value_t = platform_ctl::follow::DEFAULT_STREAM_TIMEOUT_MS)]
+    /// Time without a valid pose after which the platform goes home, ms (1 to 60000).
+    #[arg(long, value_name = "MS", default_value_t = platform_ctl::follow::DEFAULT_STREAM_TIMEOUT_MS,
+          value_parser = clap::value_parser!(u64).range(1..=MAX_STREAM_TIMEOUT_MS))]
     pub stream_timeout_ms: u64,
-    /// Run length, s; without it, until Ctrl-C.
-    #[arg(long)]
+    /// Run length, s (> 0, at most a week); without it, until Ctrl-C or a stop signal, which
+    /// then is the normal end (exit status 0).
+    #[arg(long, allow_hyphen_values = true, value_parser = follow_duration)]
     pub duration: Option<f64>,
     /// Telemetry CSV to write, one row per cycle.
     #[arg(long)]
@@ -269,6 +273,45 @@ pub struct StatusArgs {
     /// Config and ports.
     #[command(flatten)]
     pub ports: PortArgs,
+}
+
+/// Longest `--dashboard-hold`, s.
+pub const MAX_DASHBOARD_HOLD_S: f64 = 86_400.0;
+/// Longest `follow --duration`, s; an endless follow leaves it out.
+pub const MAX_FOLLOW_S: f64 = 7.0 * 86_400.0;
+/// Longest `follow --stream-timeout-ms`.
+pub const MAX_STREAM_TIMEOUT_MS: u64 = 60_000;
+
+/// A number of seconds in `min..=max` (`min` itself allowed only if `min_allowed`).
+fn seconds_in(text: &str, min: f64, min_allowed: bool, max: f64) -> Result<f64, String> {
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| "not a number of seconds".to_owned())?;
+    let above_min = if min_allowed { v >= min } else { v > min };
+    if v.is_finite() && above_min && v <= max {
+        Ok(v)
+    } else {
+        let low = if min_allowed { ">=" } else { ">" };
+        Err(format!(
+            "must be a finite number of seconds {low} {min} and <= {max}"
+        ))
+    }
+}
+
+/// `run --duration`: > 0 and at most [`platform_ctl::plan::MAX_RUN_S`].
+fn run_duration(text: &str) -> Result<f64, String> {
+    seconds_in(text, 0.0, false, platform_ctl::plan::MAX_RUN_S)
+}
+
+/// `follow --duration`: > 0 and at most [`MAX_FOLLOW_S`].
+fn follow_duration(text: &str) -> Result<f64, String> {
+    seconds_in(text, 0.0, false, MAX_FOLLOW_S)
+}
+
+/// `--dashboard-hold`: 0 to [`MAX_DASHBOARD_HOLD_S`].
+fn dashboard_hold(text: &str) -> Result<f64, String> {
+    seconds_in(text, 0.0, true, MAX_DASHBOARD_HOLD_S)
 }
 
 /// Six comma-separated numbers, naming `what` in errors.

@@ -91,6 +91,15 @@ pub enum HomingError {
     /// The move home could not start.
     #[error("move home: {0}")]
     Run(#[from] RunError),
+    /// `cause` ended homing after the legs had moved; the motors were sent duty 0, and
+    /// `stop_failure` says if that was not acknowledged.
+    #[error("{cause}")]
+    AfterMotion {
+        /// What ended it.
+        cause: Box<HomingError>,
+        /// Set when the duty 0 sent after it failed too.
+        stop_failure: Option<BusError>,
+    },
 }
 
 /// What callers of homing branch on.
@@ -118,7 +127,13 @@ impl HomingError {
             Self::Interrupted => HomingErrorKind::Interrupted,
             Self::Bus(_) => HomingErrorKind::Bus,
             Self::Kinematics(_) | Self::Plan(_) | Self::Run(_) => HomingErrorKind::Move,
+            Self::AfterMotion { cause, .. } => cause.kind(),
         }
+    }
+
+    /// Whether the legs had moved when homing ended (exit status 3 or 4, not 1).
+    pub fn after_motion(&self) -> bool {
+        matches!(self, Self::AfterMotion { .. })
     }
 }
 
@@ -189,35 +204,24 @@ where
     // The seek drives with cmd 34 too: its ramp must not be whatever the NVM holds.
     let boards = bus.set_up_boards(config.control.duty_accel)?;
     bus.arm_serial_timeout(Duration::from_millis(config.safety.serial_timeout_ms))?;
-    let seek_cycles = match seek(config, bus, clock, options, &plant, stop) {
-        Ok(cycles) => cycles,
-        Err(e) => {
-            if let Err(stop_err) = bus.stop_all() {
-                tracing::error!(error = %stop_err, "stopping after a failed seek failed too");
-            }
-            return Err(e);
+    // From the seek's first duty on, every way out stops the motors and says the legs moved.
+    let after_motion = |bus: &mut B, cause: HomingError| {
+        let stop_failure = bus.stop_all().err();
+        if let Some(stop_err) = &stop_failure {
+            tracing::error!(error = %stop_err, "stopping after a failed homing failed too");
+        }
+        HomingError::AfterMotion {
+            cause: Box::new(cause),
+            stop_failure,
         }
     };
-    bus.stop_all()?;
-    bus.set_counts(&stop_counts)?;
-    let counts = bus.read_counts()?;
-    let strokes = plant.strokes_from_counts(&counts);
-    let retracted_pose = plant
-        .geometry
-        .forward(&strokes, &plant.geometry.home_pose())?
-        .pose;
-    tracing::info!(?retracted_pose, "end stops found, moving home");
-
-    let geometry = plant.geometry;
-    let plan = PlannedMove::plan(
-        retracted_pose,
-        geometry.home_pose(),
-        0.0,
-        options.limits,
-        &|p: &Pose| geometry.strokes(p),
-    )?;
+    let seek_cycles =
+        seek(config, bus, clock, options, &plant, stop).map_err(|e| after_motion(bus, e))?;
+    let (retracted_pose, plan) =
+        set_stops_and_plan(bus, &plant, options, &stop_counts).map_err(|e| after_motion(bus, e))?;
     let mut run_options =
-        RunOptions::with_config_gains(config, plan.move_duration() + options.settle_s)?;
+        RunOptions::with_config_gains(config, plan.move_duration() + options.settle_s)
+            .map_err(|e| after_motion(bus, e.into()))?;
     run_options.homed = true;
     let move_home = run_observed(
         config,
@@ -228,7 +232,8 @@ where
         telemetry,
         stop,
         observer,
-    )?;
+    )
+    .map_err(|e| after_motion(bus, e.into()))?;
     Ok(HomingReport {
         boards,
         seek_cycles,
@@ -236,6 +241,34 @@ where
         retracted_pose,
         move_home,
     })
+}
+
+/// At the stops: duty 0, the encoders set to the stops' counts, and the move home planned
+/// from the pose they then read.
+fn set_stops_and_plan<B: LegBus + ?Sized>(
+    bus: &mut B,
+    plant: &PlatformModel,
+    options: &HomingOptions,
+    stop_counts: &[i32; LEGS],
+) -> Result<(Pose, PlannedMove), HomingError> {
+    bus.stop_all()?;
+    bus.set_counts(stop_counts)?;
+    let counts = bus.read_counts()?;
+    let strokes = plant.strokes_from_counts(&counts);
+    let retracted_pose = plant
+        .geometry
+        .forward(&strokes, &plant.geometry.home_pose())?
+        .pose;
+    tracing::info!(?retracted_pose, "end stops found, moving home");
+    let geometry = &plant.geometry;
+    let plan = PlannedMove::plan(
+        retracted_pose,
+        geometry.home_pose(),
+        0.0,
+        options.limits,
+        &|p: &Pose| geometry.strokes(p),
+    )?;
+    Ok((retracted_pose, plan))
 }
 
 /// The count for stroke 0 on every leg; a count whose stroke rounds below 0 would read as out

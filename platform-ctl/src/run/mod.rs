@@ -8,6 +8,7 @@ pub mod link;
 pub mod metrics;
 pub mod observer;
 mod options;
+pub mod recorder;
 mod report;
 mod runner;
 pub mod safety;
@@ -18,6 +19,7 @@ pub use bus::{BoardSetup, BusError, BusErrorKind, ClientBus, LegBus, PortsBus, S
 pub use clock::{Clock, WallClock};
 pub use observer::{CycleObserver, NoObserver};
 pub use options::{RunError, RunErrorKind, RunOptions};
+pub use recorder::OffLoopWriter;
 pub(crate) use report::{write_closing, write_opening};
 pub use report::{MissingFigure, Outcome, PrintedCounters, RunCounters, RunReport};
 pub use runner::{

@@ -475,15 +475,17 @@ impl<'a> Cycle<'a> {
         loop {
             let now = clock.now();
             let t = now.saturating_sub(start).as_secs_f64();
+            // First: a run whose loop was held up past the limit (for whatever reason) stops
+            // under the safety rules, even when its time is up meanwhile.
+            if let Some(reason) = self.command_gap(last_command, now) {
+                return self.stop(t, reason);
+            }
             if t >= self.duration_s {
                 self.counters.elapsed_s = t;
                 return Outcome::Completed;
             }
             let cycle = self.counters.cycles;
             let _span = tracing::debug_span!("cycle", cycle).entered();
-            if let Some(reason) = self.command_gap(last_command, now) {
-                return self.stop(t, reason);
-            }
             if stop.load(Ordering::Relaxed) {
                 self.counters.elapsed_s = t;
                 return Outcome::Stopped(StopReason::Interrupted);
