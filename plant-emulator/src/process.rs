@@ -209,6 +209,11 @@ impl EmulatorProcess {
         }
     }
 
+    /// The process id, for a caller that signals it (SIGSTOP, as a board that hangs).
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
     /// The `ready` line as printed, newline included.
     pub fn ready_line(&self) -> &str {
         &self.ready_line

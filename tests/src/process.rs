@@ -89,6 +89,18 @@ impl EmulatorProcess {
         self.trace.as_deref()
     }
 
+    /// Sends `sig` to the emulator (SIGSTOP and SIGCONT: a board that stops answering).
+    pub fn signal(&self, sig: Signal) -> Result<(), Error> {
+        let pid = self.process.pid().ok_or_else(|| {
+            Error::io(
+                "the emulator was already reaped",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )
+        })?;
+        kill(Pid::from_raw(pid as i32), sig)
+            .map_err(|e| Error::io(format!("{sig} to the emulator"), e.into()))
+    }
+
     /// Kills the emulator with SIGKILL (no clean-up: the pty goes away under its clients).
     pub fn kill(self) -> Result<(), Error> {
         self.process.kill().map_err(from_process)
