@@ -700,3 +700,67 @@ fn homing_refused_before_motion_is_not_after_motion() {
     .unwrap_err();
     assert!(!err.after_motion(), "{err:?}");
 }
+
+/// A sink that never takes a byte: a pipe whose reader went away without closing it.
+struct StuckSink(std::sync::mpsc::Receiver<()>);
+
+impl std::io::Write for StuckSink {
+    fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+        let _ = self.0.recv();
+        Err(std::io::Error::other("released"))
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_recorder_blocked_until_its_buffer_fills_stops_the_run_naming_it() {
+    use platform_ctl::run::OffLoopWriter;
+    let config = config();
+    let mut bus = FakeBus::at_home(&config);
+    let mut clock = bus.clock.clone();
+    let (release, gate) = std::sync::mpsc::channel();
+    let sink = OffLoopWriter::spawn("telemetry stuck.csv", StuckSink(gate), 40_000)
+        .unwrap()
+        .with_flush_wait(Duration::from_millis(50));
+    let mut telemetry = TelemetryWriter::new(sink).unwrap();
+    let traj = step_dz(&config, 10.0);
+    let result = run(
+        &config,
+        &mut bus,
+        &mut clock,
+        &traj,
+        &options(&config, 2.0),
+        &mut telemetry,
+        &AtomicBool::new(false),
+    );
+    drop(release);
+    let ran = Ran {
+        result,
+        rows: Vec::new(),
+    };
+    let reason = stop_reason(&ran);
+    assert_eq!(reason.kind(), StopKind::Telemetry, "{reason}");
+    assert!(
+        reason
+            .to_string()
+            .contains("telemetry stuck.csv is blocked"),
+        "{reason}"
+    );
+    let report = started(&ran);
+    assert!(
+        report.end.counters.cycles < 150,
+        "stopped when the buffer filled"
+    );
+    let flush = report
+        .end
+        .flush_failure
+        .as_ref()
+        .expect("the flush says so");
+    assert!(
+        flush.to_string().contains("telemetry stuck.csv is"),
+        "{flush}"
+    );
+    assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
+}
