@@ -12,10 +12,10 @@ pub const DEFAULT_PORT: &str = "/dev/ttyACM0";
 
 /// What each exit status means, printed by `--help`.
 pub const EXIT_CODES: &str = "Exit status:
-  0  done
+  0  done (also an endless follow ended by a stop signal)
   1  refused before any motion (config, pose, plan, port, start-up)
   2  usage error (the arguments themselves)
-  3  a safety rule stopped the run after motion began; every controller acknowledged duty 0
+  3  a safety rule or a stop signal (INT, TERM, HUP, QUIT) stopped it after motion began; every controller acknowledged duty 0
   4  the final duty 0 was not acknowledged: a motor may still be driving until the armed serial timeout stops it
 
 Errors print one line on stderr; log lines only when RUST_LOG asks for them.";
