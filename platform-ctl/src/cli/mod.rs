@@ -100,7 +100,8 @@ pub struct PortArgs {
     pub port: Option<String>,
     /// SCHED_FIFO priority of the control loop (1-99; 0 = normal scheduling). Refused
     /// without an rtprio limit or CAP_SYS_NICE: the loop then runs normally and says so.
-    #[arg(long, default_value_t = hil_cli::realtime::DEFAULT_PRIORITY)]
+    #[arg(long, default_value_t = hil_cli::realtime::DEFAULT_PRIORITY,
+          value_parser = clap::value_parser!(u8).range(0..=99))]
     pub rt_priority: u8,
 }
 
