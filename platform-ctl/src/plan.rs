@@ -641,6 +641,52 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_link_keeps_a_cycles_worst_case_inside_the_command_gap() {
+        let config = shipped();
+        let worst = crate::run::link::cycle_worst_case(&config);
+        assert_eq!(worst.controllers, 3);
+        assert_eq!(worst.transactions, 6);
+        assert_eq!(worst.attempts, 2);
+        assert_eq!(worst.attempt_ms, 12.0);
+        assert_eq!(worst.worst_ms(), 144.0);
+        check_cycle_worst_case(&config).unwrap();
+        check_link(&config).unwrap();
+    }
+
+    #[test]
+    fn a_cycle_that_could_outlast_the_command_gap_is_refused_on_a_shared_port_only() {
+        let mut config = shipped();
+        config.link.timeout_ms = 40;
+        match check_link(&config).unwrap_err() {
+            PlanError::LinkWorstCase {
+                transactions,
+                attempts,
+                worst_ms,
+                limit_ms,
+                ..
+            } => {
+                assert_eq!((transactions, attempts, limit_ms), (6, 2, 150));
+                assert_eq!(worst_ms, 504.0);
+            }
+            other => panic!("expected LinkWorstCase, got {other}"),
+        }
+        // One port per controller: 2 transactions x 2 attempts x 42 ms = 168 ms, still over.
+        config.set_ports("/dev/a,/dev/b,/dev/c").unwrap();
+        let worst = crate::run::link::cycle_worst_case(&config);
+        assert_eq!((worst.controllers, worst.worst_ms()), (1, 168.0));
+        assert!(check_cycle_worst_case(&config).is_err());
+        // 36 ms: 2 x 2 x 38 = 152 ms is over, 35 ms: 148 ms is not.
+        config.link.timeout_ms = 36;
+        assert!(check_cycle_worst_case(&config).is_err());
+        config.link.timeout_ms = 35;
+        check_cycle_worst_case(&config).unwrap();
+        // The limit is half the serial timeout.
+        config.link.timeout_ms = 40;
+        config.safety.serial_timeout_ms = 400;
+        check_cycle_worst_case(&config).unwrap();
+    }
+
+    #[test]
     fn a_missing_csv_is_a_trajectory_error() {
         let err = plan(
             &shipped(),
