@@ -411,3 +411,39 @@ fn emulator_default_duty_accel_is_the_vendor_factory_value_and_must_be_positive(
     assert_eq!(key, "emulator.default_duty_accel");
     assert!(msg.contains("> 0"), "{msg}");
 }
+
+/// The shipped config with `[link]`'s timeout and retries and the serial timeout set.
+fn link_edited(timeout_ms: u64, retries: u32, serial_timeout_ms: u64) -> Result<Config, String> {
+    let text = shipped_text()
+        .replacen(
+            "timeout_ms = 10 ",
+            &format!("timeout_ms = {timeout_ms} "),
+            1,
+        )
+        .replacen("retries = 1 ", &format!("retries = {retries} "), 1)
+        .replacen(
+            "serial_timeout_ms = 300",
+            &format!("serial_timeout_ms = {serial_timeout_ms}"),
+            1,
+        );
+    Config::from_toml_str(&text).map_err(|e| e.to_string())
+}
+
+#[test]
+fn link_bounds_hold_at_their_edges() {
+    // With the longest serial timeout (a 12 750 ms command gap) only the ranges bind.
+    assert!(link_edited(1000, 0, 25_500).is_ok());
+    let e = link_edited(1001, 0, 25_500).unwrap_err();
+    assert!(
+        e.contains("link.timeout_ms: 1001 must be in 1..=1000"),
+        "{e}"
+    );
+    assert!(link_edited(1000, 10, 25_500).is_ok());
+    let e = link_edited(1000, 11, 25_500).unwrap_err();
+    assert!(e.contains("link.retries: 11 must be in 0..=10"), "{e}");
+    // With the shipped 300 ms, (retries + 1) x timeout may reach the 150 ms gap, not pass it.
+    assert!(link_edited(75, 1, 300).is_ok());
+    let e = link_edited(76, 1, 300).unwrap_err();
+    assert!(e.contains("(152 ms) outlasts the 150 ms"), "{e}");
+    assert!(link_edited(150, 0, 300).is_ok());
+}
