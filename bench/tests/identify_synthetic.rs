@@ -49,11 +49,16 @@ fn synthetic_step(u_d: f64, noise_counts: f64, seed: u64) -> StepRecord {
 
 /// A step record sampled every `dt` seconds, at rest for [`REST_S`] before the step.
 fn synthetic_step_sampled(u_d: f64, noise_counts: f64, seed: u64, dt: f64) -> StepRecord {
+    let n = (DURATION_S / dt).round() as usize + 1;
+    synthetic_step_rows(u_d, noise_counts, seed, dt, n)
+}
+
+/// A step record of `n` rows sampled every `dt` seconds, at rest for [`REST_S`] first.
+fn synthetic_step_rows(u_d: f64, noise_counts: f64, seed: u64, dt: f64, n: usize) -> StepRecord {
     let plant = ActuatorModel::paper();
     let u_e = DeadZone::PAPER.effective(u_d);
     let cal = Calibration::EQ8;
     let mut noise = Gaussian::new(seed);
-    let n = (DURATION_S / dt).round() as usize + 1;
     let rest = (REST_S / dt).round() as usize;
     let samples = (0..n)
         .map(|i| {
@@ -333,6 +338,28 @@ fn known_dead_zone_lets_two_steps_identify_the_dynamics() {
     for id in [&paper, &fitted] {
         assert_eq!(id.dead_zone, DeadZone::PAPER);
         assert_recovers_paper_model(id);
+    }
+}
+
+#[test]
+fn records_of_20000_rows_identify_the_plant_as_short_ones_do() {
+    // 20 s at 1 kHz each, at voltages low enough to stay inside the 200 mm stroke: windows
+    // long enough that ω is searched coarse to fine.
+    let records: Vec<StepRecord> = [(3.5, 31), (-2.9, 32)]
+        .into_iter()
+        .map(|(u, seed)| synthetic_step_rows(u, NOISE_COUNTS, seed, DT, 20_000))
+        .collect();
+    let options = IdentifyOptions {
+        dead_zone: Some(DeadZone::PAPER),
+        ..IdentifyOptions::default()
+    };
+    let paper = identify_paper_with(&records, &options).expect("paper method");
+    let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
+    for id in [&paper, &fitted] {
+        assert_eq!(id.dead_zone, DeadZone::PAPER);
+        assert_recovers_paper_model(id);
+        // Twenty seconds of oscillation pin ω far tighter than a 3 s record does.
+        assert_within("omega", id.plant.omega, ActuatorModel::paper().omega, 0.001);
     }
 }
 

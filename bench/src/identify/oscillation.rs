@@ -27,6 +27,17 @@ const NOISE_LOBES: [f64; 4] = [3.0, 4.0, 5.0, 6.0];
 /// Golden-section iterations refining the grid's best frequency.
 const REFINE_ITERATIONS: usize = 60;
 
+/// Longest window whose whole frequency grid is searched, s. The grid's spacing is a fraction
+/// of the main lobe 2π / span and each point costs a pass over every sample, so searching it
+/// all costs span² (3 s for one 10 s record at 1 kHz, 15 s for 20 s); longer windows are
+/// searched coarse to fine ([`coarse_band`]), at a cost linear in their length.
+const FULL_SEARCH_SPAN_S: f64 = 4.0;
+
+/// Half-width of the band each finer pass of the coarse-to-fine search looks in, in main lobes
+/// (2π / span) of the pass before it: the coarser pass's minimum lies well inside its own
+/// main lobe around the oscillation.
+const REFINE_LOBES: f64 = 2.0;
+
 /// One record's share of the fit at the common frequency.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct WindowFit {
@@ -59,6 +70,15 @@ pub(crate) fn fit_oscillation(
     windows: &[&[SpeedSample]],
     omega_max: f64,
 ) -> Result<Oscillation, IdentifyError> {
+    fit_oscillation_searching(windows, omega_max, FULL_SEARCH_SPAN_S)
+}
+
+/// [`fit_oscillation`] with windows longer than `full_search_span_s` searched coarse to fine.
+fn fit_oscillation_searching(
+    windows: &[&[SpeedSample]],
+    omega_max: f64,
+    full_search_span_s: f64,
+) -> Result<Oscillation, IdentifyError> {
     let spans: Vec<f64> = windows.iter().map(|w| span(w)).collect();
     let shortest = spans.iter().copied().fold(f64::INFINITY, f64::min);
     let longest = spans.iter().copied().fold(0.0, f64::max);
@@ -78,12 +98,21 @@ pub(crate) fn fit_oscillation(
     let total_rss = |omega: f64| centred.iter().map(|w| w.solve(omega).1).sum::<f64>();
 
     let step = std::f64::consts::PI / longest / GRID_PER_LOBE;
+    // The grid is the same however much of it is searched, so a long record's minimum is the
+    // one the whole grid has wherever that lies inside the band.
+    let (band_low, band_high) = if longest <= full_search_span_s {
+        (omega_min, omega_max)
+    } else {
+        coarse_band(windows, omega_min, omega_max, longest, full_search_span_s)
+    };
     let mut best = (omega_min, f64::INFINITY);
     let mut omega = omega_min;
     while omega <= omega_max {
-        let rss = total_rss(omega);
-        if rss < best.1 {
-            best = (omega, rss);
+        if omega >= band_low && omega <= band_high {
+            let rss = total_rss(omega);
+            if rss < best.1 {
+                best = (omega, rss);
+            }
         }
         omega += step;
     }
@@ -131,6 +160,51 @@ pub(crate) fn fit_oscillation(
         omega_std,
         windows: fits,
     })
+}
+
+/// The band around the oscillation in which the whole windows' grid is searched: the grid
+/// searched first on each window's first `full_search_span_s` or less (halving the longest
+/// until it fits), then on prefixes twice as long, each pass within [`REFINE_LOBES`] main
+/// lobes of the one before. Every pass looks at a fixed number of grid points but the first,
+/// which is bounded by the span, so the passes together cost twice one pass over the samples.
+fn coarse_band(
+    windows: &[&[SpeedSample]],
+    omega_min: f64,
+    omega_max: f64,
+    longest: f64,
+    full_search_span_s: f64,
+) -> (f64, f64) {
+    let halvings = (longest / full_search_span_s).log2().ceil().max(1.0) as i32;
+    let (mut low, mut high) = (omega_min, omega_max);
+    for pass in 0..halvings {
+        let span = longest / 2.0_f64.powi(halvings - pass);
+        let prefixes: Vec<Window<'_>> = windows
+            .iter()
+            .map(|w| Window::new(prefix(w, span)))
+            .collect();
+        let step = std::f64::consts::PI / span / GRID_PER_LOBE;
+        let mut best = (low, f64::INFINITY);
+        let mut omega = low;
+        while omega <= high {
+            let rss = prefixes.iter().map(|w| w.solve(omega).1).sum::<f64>();
+            if rss < best.1 {
+                best = (omega, rss);
+            }
+            omega += step;
+        }
+        let half = REFINE_LOBES * 2.0 * std::f64::consts::PI / span;
+        low = (best.0 - half).max(omega_min);
+        high = (best.0 + half).min(omega_max);
+    }
+    (low, high)
+}
+
+/// The samples of a window within `span` of its first.
+fn prefix(w: &[SpeedSample], span: f64) -> &[SpeedSample] {
+    let Some(first) = w.first() else {
+        return w;
+    };
+    &w[..w.partition_point(|s| s.tau - first.tau <= span)]
 }
 
 /// Time covered by a window, s.
@@ -287,6 +361,49 @@ mod tests {
             "{:?}",
             osc.windows[0]
         );
+    }
+
+    /// Uniform pseudo-noise in [-0.5, 0.5) (splitmix64).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            (z ^ (z >> 31)) as f64 / u64::MAX as f64 - 0.5
+        }
+    }
+
+    #[test]
+    fn long_windows_searched_coarse_to_fine_give_the_whole_grid_s_fit() {
+        // Two steady windows of 20 s and 12 s at 200 Hz: a speed oscillation at eq. 9's ω with
+        // a ripple of half its size at 25 Hz, in quantised and noisy strokes (0.813 µm counts).
+        let mut noise = uniform(3);
+        let mut window = |seconds: f64, speed: f64, amplitude: f64, phase: f64| {
+            let tau: Vec<f64> = (0..(seconds * 200.0) as usize)
+                .map(|i| 1.0 + i as f64 / 200.0)
+                .collect();
+            let ripple = 2.0 * std::f64::consts::PI * 25.0;
+            let y: Vec<f64> = tau
+                .iter()
+                .map(|t| {
+                    let stroke = speed * t
+                        + amplitude * (79.96 * t + phase).sin() / 79.96
+                        + amplitude / 2.0 * (ripple * t).sin() / ripple;
+                    (stroke / 0.000813 + 2.0 * noise()).round() * 0.000813
+                })
+                .collect();
+            central_difference(&tau, &y, 1)
+        };
+        let long = window(20.0, 30.0, 0.4, 0.3);
+        let shorter = window(12.0, -20.0, 0.25, 2.0);
+        let windows = [long.as_slice(), shorter.as_slice()];
+        let coarse_to_fine = fit_oscillation(&windows, 300.0).expect("oscillation");
+        let whole_grid =
+            fit_oscillation_searching(&windows, 300.0, f64::INFINITY).expect("oscillation");
+        assert_eq!(coarse_to_fine, whole_grid);
+        assert!((whole_grid.omega - 79.96).abs() < 0.01, "{whole_grid:?}");
     }
 
     #[test]
