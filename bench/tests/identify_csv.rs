@@ -1,6 +1,9 @@
 //! The step-record CSV format: what is accepted, and errors that name the offending line.
 
-use bench::identify::{DutyRamp, ErrorKind, IdentifyError, Sample, SpeedReading, StepRecord};
+use bench::identify::{
+    identify_paper, Calibration, DutyRamp, ErrorKind, IdentifyError, Sample, SpeedReading,
+    StepRecord,
+};
 
 fn parse(text: &str) -> Result<StepRecord, IdentifyError> {
     StepRecord::from_csv_reader("step.csv", text.as_bytes())
@@ -205,4 +208,64 @@ fn a_ramp_comment_missing_the_supply_or_with_a_bad_value_names_its_line() {
     let err = parse("# duty_accel_counts_s=655360 supply_v=12\nt_s,voltage_v,count\n0.0,0,1x\n")
         .expect_err("bad count");
     assert_eq!(malformed_line(&err), 3);
+}
+
+/// A record of `rows` rows at 1 kHz stepping to 5 V at row 21, with the counts `count(i)`.
+fn record_with_counts(rows: usize, count: impl Fn(usize) -> i32) -> StepRecord {
+    let mut text = String::from("t_s,voltage_v,count\n");
+    for i in 0..rows {
+        let voltage = if i < 20 { 0 } else { 5 };
+        text.push_str(&format!("{:.3},{voltage},{}\n", i as f64 * 1e-3, count(i)));
+    }
+    parse(&text).expect("well-formed CSV")
+}
+
+fn impossible_row(err: &IdentifyError) -> usize {
+    match err {
+        IdentifyError::Impossible { row, .. } => *row,
+        other => panic!("expected an impossible-record error, got {other}"),
+    }
+}
+
+#[test]
+fn counts_alternating_by_2_pow_31_are_refused_at_the_second_row() {
+    let record = record_with_counts(200, |i| if i % 2 == 0 { i32::MIN } else { i32::MAX });
+    let err = record
+        .check_physical(&Calibration::EQ8, 200.0)
+        .expect_err("no leg moves 3.5 km in a millisecond");
+    assert_eq!(err.kind(), ErrorKind::BadRecord);
+    assert_eq!(impossible_row(&err), 2);
+    let message = err.to_string();
+    assert!(message.starts_with("step.csv: row 2: "), "{message}");
+    assert!(message.contains("200 mm stroke"), "{message}");
+    // The identification refuses it before estimating anything.
+    let err = identify_paper(&[record]).expect_err("refused");
+    assert_eq!(impossible_row(&err), 2);
+}
+
+#[test]
+fn counts_that_drift_beyond_the_stroke_are_refused_where_they_leave_it() {
+    // 1000 counts (0.813 mm) a row: 100 mm after 123 rows, 220 mm (the stroke and its 10 %
+    // tolerance) after 270.6; a record of a leg that covered 150 mm passes.
+    let mm_per_row = 1000.0 * Calibration::EQ8.mm_per_count;
+    let rows_for = |mm: f64| (mm / mm_per_row) as usize;
+    let within = record_with_counts(rows_for(150.0), |i| 1000 * i as i32);
+    assert!(within.check_physical(&Calibration::EQ8, 200.0).is_ok());
+    let beyond = record_with_counts(400, |i| -1000 * i as i32);
+    let err = beyond
+        .check_physical(&Calibration::EQ8, 200.0)
+        .expect_err("spans 325 mm");
+    assert_eq!(impossible_row(&err), rows_for(220.0) + 2);
+    // The same counts on a leg of twice the stroke are possible.
+    assert!(beyond.check_physical(&Calibration::EQ8, 400.0).is_ok());
+}
+
+#[test]
+fn a_record_built_with_a_non_finite_time_is_refused_naming_its_row() {
+    let mut record = record_with_counts(50, |i| i as i32);
+    record.samples[7].t_s = f64::NAN;
+    let err = record
+        .check_physical(&Calibration::EQ8, 200.0)
+        .expect_err("NaN time");
+    assert_eq!(impossible_row(&err), 8);
 }

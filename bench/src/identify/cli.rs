@@ -38,9 +38,22 @@ pub struct Outcome {
 impl Outcome {
     /// Runs both methods on `records`; a failure of one is kept beside the other's result.
     pub fn identify(records: &[StepRecord], options: &IdentifyOptions) -> Self {
+        Self::identify_with_progress(records, options, &mut |_| {})
+    }
+
+    /// [`Outcome::identify`], telling `starting` which method it starts on.
+    pub fn identify_with_progress(
+        records: &[StepRecord],
+        options: &IdentifyOptions,
+        starting: &mut dyn FnMut(Method),
+    ) -> Self {
+        starting(Method::Paper);
         let paper = identify_paper_with(records, options);
         let least_squares = match &paper {
-            Ok(start) => identify_least_squares_with(records, start, options),
+            Ok(start) => {
+                starting(Method::LeastSquares);
+                identify_least_squares_with(records, start, options)
+            }
             Err(e) => Err(IdentifyError::NoStart {
                 reason: e.to_string(),
             }),
@@ -109,9 +122,12 @@ pub struct IdentifyArgs {
 /// Reads the records, identifies with both methods, prints the report, writes the model of
 /// the chosen method; fails only when that method has no model.
 pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
-    let calibration = match &args.config {
-        Some(path) => platform_model::Config::load(path)?.calibration(),
-        None => Calibration::EQ8,
+    let (calibration, stroke_mm) = match &args.config {
+        Some(path) => {
+            let config = platform_model::Config::load(path)?;
+            (config.calibration(), config.actuator.stroke_mm)
+        }
+        None => (Calibration::EQ8, IdentifyOptions::default().stroke_mm),
     };
     let dead_zone = match (args.dead_zone_low_v, args.dead_zone_high_v) {
         (Some(low_v), Some(high_v)) => Some(DeadZone { low_v, high_v }),
@@ -124,14 +140,26 @@ pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
         speed_half_span_s: args.speed_half_span_s,
         speed_window_s: args.speed_window_s,
         dead_zone,
+        stroke_mm,
         ..IdentifyOptions::default()
     };
-    let records = args
-        .records
-        .iter()
-        .map(|p| StepRecord::from_csv_path(p))
-        .collect::<Result<Vec<_>, _>>()?;
-    let outcome = Outcome::identify(&records, &options);
+    let progress = Progress::new();
+    let mut records = Vec::with_capacity(args.records.len());
+    for (i, path) in args.records.iter().enumerate() {
+        progress.say(format!(
+            "reading record {}/{}: {}",
+            i + 1,
+            args.records.len(),
+            path.display()
+        ));
+        let record = StepRecord::from_csv_path(path)?;
+        record.check_physical(&options.calibration, options.stroke_mm)?;
+        records.push(record);
+    }
+    let outcome = Outcome::identify_with_progress(&records, &options, &mut |method| {
+        progress.say(format!("{method} on {} records", records.len()));
+    });
+    progress.done();
     print!("{}", report(&outcome));
 
     let chosen = match outcome.chosen(args.model) {
@@ -151,6 +179,36 @@ pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
         println!("model ({}) written to {}", chosen.method, out.display());
     }
     Ok(())
+}
+
+/// What `bench identify` is doing, on a spinner while stderr is a terminal (nothing
+/// otherwise).
+struct Progress(indicatif::ProgressBar);
+
+impl Progress {
+    fn new() -> Self {
+        let bar = indicatif::ProgressBar::new_spinner();
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{spinner} {msg} {elapsed}") {
+            bar.set_style(style);
+        }
+        bar.enable_steady_tick(std::time::Duration::from_millis(100));
+        Progress(bar)
+    }
+
+    fn say(&self, message: String) {
+        self.0.set_message(message);
+    }
+
+    fn done(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+impl Drop for Progress {
+    /// Clears the spinner on an early return too, so an error line stands alone.
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
 }
 
 /// The model file's text: comments naming its origin and how well ω and k1 are determined,

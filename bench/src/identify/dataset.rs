@@ -48,6 +48,10 @@ const SAME_VOLTAGE_V: f64 = 1e-6;
 /// Fewest samples a record must have after its step.
 const MIN_STEP_SAMPLES: usize = 20;
 
+/// Share of the usable stroke by which a record's counts may span more than it: room for a
+/// calibration's slope a few percent off and for the measurement noise at the end stops.
+const STROKE_SPAN_TOLERANCE: f64 = 0.1;
+
 /// One row of a step record.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
@@ -310,6 +314,78 @@ impl StepRecord {
             csv.write_record(row).map_err(fail)?;
         }
         csv.flush().map_err(|e| fail(e.into()))
+    }
+
+    /// Refuses a record no leg with a usable stroke of `stroke_mm` can have made: a time,
+    /// voltage or speed reading's time that is not finite, times that do not increase, or counts
+    /// that, through `cal`, span more than the stroke (wherever the encoder's zero was, no
+    /// placement of the stroke holds them all; one jump beyond it between two rows is such a
+    /// span). The error names the row (1-based, after the header).
+    pub fn check_physical(&self, cal: &Calibration, stroke_mm: f64) -> Result<(), IdentifyError> {
+        let impossible = |row: usize, reason: String| IdentifyError::Impossible {
+            record: self.name.clone(),
+            row,
+            reason,
+        };
+        let limit_mm = stroke_mm * (1.0 + STROKE_SPAN_TOLERANCE);
+        // The lowest and highest stroke so far, with the rows that reached them.
+        let mut low: Option<(f64, usize)> = None;
+        let mut high: Option<(f64, usize)> = None;
+        let mut previous_t = f64::NEG_INFINITY;
+        for (i, s) in self.samples.iter().enumerate() {
+            let row = i + 1;
+            if !s.t_s.is_finite() || !s.voltage_v.is_finite() {
+                return Err(impossible(
+                    row,
+                    format!("t_s {} and voltage_v {} must be finite", s.t_s, s.voltage_v),
+                ));
+            }
+            if s.t_s <= previous_t {
+                return Err(impossible(
+                    row,
+                    format!(
+                        "time {} s does not increase (previous {previous_t} s)",
+                        s.t_s
+                    ),
+                ));
+            }
+            previous_t = s.t_s;
+            let y = cal.stroke_mm(i64::from(s.count));
+            let (lowest, low_row) = *low.get_or_insert((y, row));
+            let (highest, high_row) = *high.get_or_insert((y, row));
+            let (span, other_row) = if y - lowest >= highest - y {
+                (y - lowest, low_row)
+            } else {
+                (highest - y, high_row)
+            };
+            if span > limit_mm {
+                return Err(impossible(
+                    row,
+                    format!(
+                        "t = {} s: count {} is {span:.1} mm of stroke from row {other_row}'s, \
+                         more than the whole {stroke_mm} mm stroke (no leg can have made this record)",
+                        s.t_s, s.count
+                    ),
+                ));
+            }
+            if y < lowest {
+                low = Some((y, row));
+            }
+            if y > highest {
+                high = Some((y, row));
+            }
+        }
+        if let Some(i) = self.speeds.iter().position(|r| !r.t_s.is_finite()) {
+            return Err(IdentifyError::BadRecord {
+                record: self.name.clone(),
+                reason: format!(
+                    "speed reading {}: speed_t_s {} must be finite",
+                    i + 1,
+                    self.speeds[i].t_s
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Locates the step: 0 V before it, one constant voltage from it to the end.

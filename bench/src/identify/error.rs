@@ -75,6 +75,17 @@ pub enum IdentifyError {
         /// Why it cannot be used.
         reason: String,
     },
+    /// A record holds what no plant can have made (counts spanning more than the stroke,
+    /// values that are not finite).
+    #[error("{record}: row {row}: {reason}")]
+    Impossible {
+        /// Name of the record.
+        record: String,
+        /// 1-based row after the header.
+        row: usize,
+        /// What is impossible about it.
+        reason: String,
+    },
     /// Too few moving steps on one side of the dead zone to fit its speed-vs-voltage line.
     #[error(
         "{side} steps: {found} distinct moving step voltage(s), need at least 2 to locate the \
@@ -133,7 +144,9 @@ impl IdentifyError {
         match self {
             IdentifyError::Io { .. } | IdentifyError::Write { .. } => ErrorKind::Io,
             IdentifyError::Malformed { .. } => ErrorKind::Malformed,
-            IdentifyError::BadRecord { .. } => ErrorKind::BadRecord,
+            IdentifyError::BadRecord { .. } | IdentifyError::Impossible { .. } => {
+                ErrorKind::BadRecord
+            }
             IdentifyError::TooFewSteps { .. }
             | IdentifyError::NoMotion { .. }
             | IdentifyError::NoOscillation { .. }

@@ -29,6 +29,9 @@ pub struct IdentifyOptions {
     /// 0 for a reading of the speed at the request (the emulator's). See
     /// [`BOARD_SPEED_WINDOW_S`](super::BOARD_SPEED_WINDOW_S).
     pub speed_window_s: f64,
+    /// Usable stroke of the leg the records come from, mm: a record whose counts span more
+    /// than it is refused ([`StepRecord::check_physical`]).
+    pub stroke_mm: f64,
 }
 
 impl Default for IdentifyOptions {
@@ -40,6 +43,7 @@ impl Default for IdentifyOptions {
             stall_speed_mm_s: 0.5,
             dead_zone: None,
             speed_window_s: 0.0,
+            stroke_mm: platform_model::Config::shipped().actuator.stroke_mm,
         }
     }
 }
@@ -153,6 +157,12 @@ pub(crate) fn prepare(
             options.speed_window_s
         )));
     }
+    if !(options.stroke_mm.is_finite() && options.stroke_mm > 0.0) {
+        return Err(IdentifyError::degenerate(format!(
+            "stroke {} mm must be positive",
+            options.stroke_mm
+        )));
+    }
     if let Some(dz) = options.dead_zone {
         if dz.low_v.is_nan() || dz.high_v.is_nan() || dz.low_v > dz.high_v {
             return Err(IdentifyError::degenerate(format!(
@@ -164,6 +174,7 @@ pub(crate) fn prepare(
     records
         .iter()
         .map(|r| {
+            r.check_physical(&options.calibration, options.stroke_mm)?;
             Trace::new(
                 r,
                 &options.calibration,
