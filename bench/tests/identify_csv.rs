@@ -1,4 +1,5 @@
-//! The step-record CSV format: what is accepted, and errors that name the offending line.
+//! The step-record CSV format: what is accepted, errors that name the offending line, and records
+//! no leg can have made, refused naming the row.
 
 use bench::identify::{
     identify_paper, Calibration, DutyRamp, ErrorKind, IdentifyError, Sample, SpeedReading,

@@ -317,7 +317,7 @@ impl StepRecord {
     }
 
     /// Refuses a record no leg with a usable stroke of `stroke_mm` can have made: a time,
-    /// voltage or speed reading's time that is not finite, times that do not increase, or counts
+    /// voltage or speed-reading time that is not finite, times that do not increase, or counts
     /// that, through `cal`, span more than the stroke (wherever the encoder's zero was, no
     /// placement of the stroke holds them all; one jump beyond it between two rows is such a
     /// span). The error names the row (1-based, after the header).
@@ -362,8 +362,9 @@ impl StepRecord {
                 return Err(impossible(
                     row,
                     format!(
-                        "t = {} s: count {} is {span:.1} mm of stroke from row {other_row}'s, \
-                         more than the whole {stroke_mm} mm stroke (no leg can have made this record)",
+                        "t = {} s: count {} is {span:.1} mm of stroke from row \
+                         {other_row}'s, more than the whole {stroke_mm} mm stroke (no leg \
+                         can have made this record)",
                         s.t_s, s.count
                     ),
                 ));
