@@ -34,4 +34,4 @@ pub use geometry::{Dimensions, Geometry, GeometryError};
 pub use kinematics::{
     FkError, FkErrorKind, FkOptions, FkSolution, IkError, IkErrorKind, StrokeLimit,
 };
-pub use pose::{PerLeg, Pose, LEGS};
+pub use pose::{PerLeg, Pose, PoseError, LEGS, MAX_ANGLE_RAD, POSE_COMPONENTS};

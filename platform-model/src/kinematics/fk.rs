@@ -6,10 +6,10 @@ use std::f64::consts::FRAC_PI_2;
 use nalgebra::Vector6;
 use thiserror::Error;
 
-use super::ik::{check_pose_finite, max_abs};
+use super::ik::{max_abs, pose_is_finite};
 use super::rotation::{wrap_angle, Trig};
 use crate::geometry::Geometry;
-use crate::pose::{PerLeg, Pose};
+use crate::pose::{PerLeg, Pose, Short};
 
 /// Stopping rules of the forward kinematics.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,7 +47,7 @@ pub struct FkSolution {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum FkErrorKind {
-    /// A stroke or the start pose is not finite.
+    /// A stroke or the start pose is not finite, or a leg length outside the leg's range.
     InvalidInput,
     /// Newton's method ran out of iterations.
     NotConverged,
@@ -69,6 +69,23 @@ pub enum FkError {
         leg: usize,
         /// Its stroke, mm.
         stroke_mm: f64,
+    },
+    /// Leg `leg` (1-based) was given a joint-to-joint length no leg of the platform has.
+    #[error(
+        "leg {leg} length {} mm is outside the leg's range {} to {} mm",
+        Short(*length_mm),
+        Short(*min_mm),
+        Short(*max_mm)
+    )]
+    LegOutOfRange {
+        /// The leg, 1-based.
+        leg: usize,
+        /// The length given, mm.
+        length_mm: f64,
+        /// The retracted length, mm.
+        min_mm: f64,
+        /// The retracted length plus the stroke, mm.
+        max_mm: f64,
     },
     /// The start pose has a NaN or infinite component.
     #[error("start pose is not finite: {0:?}")]
@@ -111,7 +128,9 @@ impl FkError {
     /// The category of this error.
     pub fn kind(&self) -> FkErrorKind {
         match self {
-            Self::NonFiniteStroke { .. } | Self::NonFiniteStart(_) => FkErrorKind::InvalidInput,
+            Self::NonFiniteStroke { .. } | Self::LegOutOfRange { .. } | Self::NonFiniteStart(_) => {
+                FkErrorKind::InvalidInput
+            }
             Self::NotConverged { .. } => FkErrorKind::NotConverged,
             Self::SingularJacobian { .. } => FkErrorKind::Singular,
             Self::WrongBranch { .. } => FkErrorKind::WrongBranch,
@@ -128,6 +147,25 @@ const SINGULAR_PIVOT_RATIO: f64 = 1e-10;
 const MIN_LEG_LENGTH_MM: f64 = 1e-9;
 
 impl Geometry {
+    /// The pose of six joint-to-joint leg `lengths`, mm, by [`Geometry::forward`] from home;
+    /// a length outside `retracted..=retracted + stroke` is refused naming its leg (a NaN
+    /// one too).
+    pub fn forward_lengths(&self, lengths: &PerLeg) -> Result<FkSolution, FkError> {
+        let min_mm = self.retracted_length_mm();
+        let max_mm = min_mm + self.stroke_mm();
+        for (k, &length_mm) in lengths.iter().enumerate() {
+            if !(min_mm..=max_mm).contains(&length_mm) {
+                return Err(FkError::LegOutOfRange {
+                    leg: k + 1,
+                    length_mm,
+                    min_mm,
+                    max_mm,
+                });
+            }
+        }
+        self.forward(&lengths.map(|l| l - min_mm), &self.home_pose())
+    }
+
     /// The pose whose legs have `strokes`, found by Newton's method from `start` with the
     /// default [`FkOptions`].
     pub fn forward(&self, strokes: &PerLeg, start: &Pose) -> Result<FkSolution, FkError> {
@@ -155,7 +193,7 @@ impl Geometry {
                 });
             }
         }
-        if check_pose_finite(start).is_err() {
+        if !pose_is_finite(start) {
             return Err(FkError::NonFiniteStart(*start));
         }
         let retracted = self.retracted_length_mm();
@@ -214,7 +252,7 @@ impl Geometry {
         target: &PerLeg,
         options: &FkOptions,
     ) -> Result<FkSolution, FkError> {
-        if check_pose_finite(&pose).is_err() {
+        if !pose_is_finite(&pose) {
             return Err(FkError::NotConverged {
                 iterations,
                 residual_mm: f64::NAN,

@@ -8,7 +8,7 @@ use thiserror::Error;
 
 use super::rotation::plate_rotation;
 use crate::geometry::Geometry;
-use crate::pose::{PerLeg, Pose, LEGS};
+use crate::pose::{PerLeg, Pose, PoseError, LEGS};
 
 /// Which end of the stroke a leg would pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,7 +25,8 @@ pub enum StrokeLimit {
 pub enum IkErrorKind {
     /// A leg would leave its stroke.
     Unreachable,
-    /// The pose has a NaN or infinite component.
+    /// No plate can have the pose: a component not finite, an angle beyond ±180° or the plate
+    /// at or below the base.
     InvalidPose,
 }
 
@@ -42,14 +43,9 @@ pub enum IkError {
         /// The limit it passes.
         limit: StrokeLimit,
     },
-    /// A pose component is not finite.
-    #[error("pose component {component} is not finite ({value})")]
-    InvalidPose {
-        /// Name of the component (`x`, `roll`, ...).
-        component: &'static str,
-        /// Its value.
-        value: f64,
-    },
+    /// No plate can have the pose, whatever its legs.
+    #[error(transparent)]
+    InvalidPose(#[from] PoseError),
 }
 
 struct UnreachableDisplay {
@@ -82,15 +78,10 @@ impl IkError {
     }
 }
 
-const POSE_COMPONENTS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
-
-pub(super) fn check_pose_finite(pose: &Pose) -> Result<(), IkError> {
-    for (component, value) in POSE_COMPONENTS.iter().zip(pose.to_array()) {
-        if !value.is_finite() {
-            return Err(IkError::InvalidPose { component, value });
-        }
-    }
-    Ok(())
+/// Whether every component of `pose` is finite (what Newton's iterates need; their angles may
+/// wind past ±180° on the way).
+pub(super) fn pose_is_finite(pose: &Pose) -> bool {
+    pose.to_array().iter().all(|v| v.is_finite())
 }
 
 /// Largest |value|, or NaN if any value is NaN (`f64::max` would skip it and hide a failure).
@@ -124,9 +115,9 @@ impl Geometry {
     }
 
     /// Stroke (length − retracted length) every leg needs for `pose`, mm, checked against the
-    /// stroke range.
+    /// stroke range; a pose no plate can have ([`Pose::check`]) is refused first.
     pub fn strokes(&self, pose: &Pose) -> Result<PerLeg, IkError> {
-        check_pose_finite(pose)?;
+        pose.check()?;
         let lengths = self.leg_lengths(pose);
         let retracted = self.retracted_length_mm();
         let strokes = lengths.map(|l| l - retracted);

@@ -10,7 +10,7 @@ use std::f64::consts::{PI, TAU};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 use crate::geometry::Dimensions;
-use crate::pose::{PerLeg, Pose, LEGS};
+use crate::pose::{PerLeg, Pose, PoseError, LEGS};
 
 const RF: f64 = 300.0;
 const RM: f64 = 150.0;
@@ -226,12 +226,97 @@ fn non_finite_pose_is_rejected_by_component() {
         .unwrap_err();
     assert!(matches!(
         err,
-        IkError::InvalidPose {
+        IkError::InvalidPose(PoseError::NotFinite {
             component: "pitch",
             ..
-        }
+        })
     ));
     assert_eq!(err.kind(), IkErrorKind::InvalidPose);
+}
+
+#[test]
+fn the_mirror_of_a_pose_below_the_base_has_its_legs_but_is_refused() {
+    // Joints lie in z = 0 on both plates: the leg lengths cannot tell z from −z.
+    let g = geometry();
+    let home = g.home_pose();
+    let mirror = Pose::new(0.0, 0.0, -HOME_Z, 0.0, 0.0, 0.0);
+    assert_eq!(g.leg_lengths(&mirror), g.leg_lengths(&home));
+    let err = g.strokes(&mirror).unwrap_err();
+    assert_eq!(
+        err,
+        IkError::InvalidPose(PoseError::BelowBase { z_mm: -HOME_Z })
+    );
+    assert_eq!(err.kind(), IkErrorKind::InvalidPose);
+}
+
+#[test]
+fn a_yaw_past_half_a_turn_is_refused_though_it_aliases_to_a_reachable_one() {
+    let g = geometry();
+    // 360° + 2° is the orientation of 2°, which the legs reach.
+    let reachable = Pose::new(0.0, 0.0, HOME_Z, 0.0, 0.0, 2f64.to_radians());
+    assert!(g.strokes(&reachable).is_ok());
+    let aliased = Pose {
+        yaw: 362f64.to_radians(),
+        ..reachable
+    };
+    let err = g.strokes(&aliased).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            IkError::InvalidPose(PoseError::AngleOutOfRange {
+                component: "yaw",
+                ..
+            })
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn leg_lengths_outside_the_legs_range_are_refused_naming_the_leg() {
+    let g = geometry();
+    let home = g.leg_lengths(&g.home_pose());
+    let fk = g.forward_lengths(&home).unwrap();
+    assert!(pose_error_mm(&fk.pose, &g.home_pose()) < 1e-9);
+    // Both ends of the range are lengths a leg has.
+    for (k, length_mm) in [(0, RETRACTED), (1, RETRACTED + 200.0)] {
+        let mut lengths = home;
+        lengths[k] = length_mm;
+        let err = g.forward_lengths(&lengths).err();
+        assert!(
+            !matches!(err, Some(FkError::LegOutOfRange { .. })),
+            "{length_mm}: {err:?}"
+        );
+    }
+    for (k, length_mm) in [
+        (0, 1000.0),
+        (3, RETRACTED - 1e-9),
+        (5, RETRACTED + 200.0 + 1e-9),
+        (2, f64::NAN),
+        (1, -1.0),
+    ] {
+        let mut lengths = home;
+        lengths[k] = length_mm;
+        let err = g.forward_lengths(&lengths).unwrap_err();
+        let FkError::LegOutOfRange {
+            leg,
+            min_mm,
+            max_mm,
+            ..
+        } = err
+        else {
+            panic!("{length_mm}: {err:?}");
+        };
+        assert_eq!(leg, k + 1);
+        assert_eq!((min_mm, max_mm), (RETRACTED, RETRACTED + 200.0));
+        assert_eq!(err.kind(), FkErrorKind::InvalidInput);
+    }
+    let mut lengths = home;
+    lengths[0] = 1000.0;
+    assert_eq!(
+        g.forward_lengths(&lengths).unwrap_err().to_string(),
+        "leg 1 length 1000 mm is outside the leg's range 300 to 500 mm"
+    );
 }
 
 /// A small deterministic generator (SplitMix64) so the round trip is the same on every run.
