@@ -89,9 +89,8 @@ fn fk(args: &cli::FkArgs) -> Result<ExitCode> {
     let config = load(&args.config)?;
     let geometry = config.geometry()?;
     let legs = cli::parse_legs(&args.legs)?;
-    let strokes = legs.map(|l| l - geometry.retracted_length_mm());
     let solution = geometry
-        .forward(&strokes, &geometry.home_pose())
+        .forward_lengths(&legs)
         .context("forward kinematics refused")?;
     let p = solution.pose;
     if args.json {
@@ -185,6 +184,16 @@ fn flag_error(e: PlanError) -> anyhow::Error {
         PlanError::InvalidLimit { name, value } => {
             let flag = if name == "max_speed" { "--max-speed" } else { "--max-accel" };
             anyhow::anyhow!("{flag} {value} must be a positive number")
+        }
+        PlanError::LimitOutOfRange { name, value, min, max } => {
+            let (flag, unit) = if name == "max_speed" { ("--max-speed", "mm/s") } else { ("--max-accel", "mm/s²") };
+            let short = platform_ctl::pose::Short;
+            anyhow::anyhow!(
+                "{flag} {} is outside the {} to {} {unit} the legs can do",
+                short(value),
+                short(min),
+                short(max)
+            )
         }
         PlanError::Duration(d) => anyhow::anyhow!(
             "--duration {d} must be a finite number of seconds, > 0 and at most {}",
@@ -396,7 +405,7 @@ fn exit_status(end: &platform_ctl::run::LoopEnd) -> ExitCode {
 }
 
 fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
-    use platform_ctl::follow::{self, FollowLimits, Follower, Ingest, InputKind, Workspace};
+    use platform_ctl::follow::{self, Follower, Ingest, InputKind, Workspace};
     let config = config_with_ports(&args.ports)?;
     // Everything is checked here, before the telemetry file, the socket or a port is opened.
     platform_ctl::plan::check_link_writing(&config, args.gains == cli::Gains::NearLimit)?;
@@ -409,20 +418,11 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
         bail!("--stream-timeout-ms must be at least 1");
     }
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
-    let mut limits = FollowLimits::for_config(&config);
-    limits.max_speed = args.max_speed.unwrap_or(limits.max_speed);
-    limits.max_acceleration = args.max_accel.unwrap_or(limits.max_acceleration);
-    limits.max_jerk = args
-        .max_jerk
-        .unwrap_or(config.actuator_model().a * limits.max_acceleration);
-    if let Err((name, value)) = limits.check() {
-        let flag = match name {
-            "max_speed" => "--max-speed",
-            "max_acceleration" => "--max-accel",
-            _ => "--max-jerk",
-        };
-        bail!("{flag} {value} must be a positive number");
-    }
+    let limits = cli::follow_limits(&config, args)?;
+    // None: standard input.
+    let listen = (!args.stdin)
+        .then(|| cli::listen_addr(&args.listen))
+        .transpose()?;
     let mut options = platform_ctl::RunOptions::with_config_gains(&config, duration_s)?;
     options.homed = args.homed;
     if matches!(args.gains, cli::Gains::Designed | cli::Gains::NearLimit) {
@@ -471,15 +471,18 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     let feed = ingest.feed();
     // The receiver is started before the loop asks for real-time scheduling, so it keeps
     // normal scheduling and never competes with the loop.
-    let (listening, receiver) = if args.stdin {
-        let handle = ingest.spawn_lines(io::BufReader::new(io::stdin()))?;
-        ("listening on standard input".to_owned(), handle)
-    } else {
-        let socket = std::net::UdpSocket::bind(&args.listen)
-            .with_context(|| format!("cannot listen on {}", args.listen))?;
-        let at = socket.local_addr()?;
-        let handle = ingest.spawn_udp(socket)?;
-        (format!("listening on udp {at}"), handle)
+    let (listening, receiver) = match listen {
+        None => {
+            let handle = ingest.spawn_lines(io::BufReader::new(io::stdin()))?;
+            ("listening on standard input".to_owned(), handle)
+        }
+        Some(listen) => {
+            let socket = std::net::UdpSocket::bind(listen)
+                .with_context(|| format!("cannot listen on {}", args.listen))?;
+            let at = socket.local_addr()?;
+            let handle = ingest.spawn_udp(socket)?;
+            (format!("listening on udp {at}"), handle)
+        }
     };
     let mut follower = Follower::new(
         feed,

@@ -7,12 +7,14 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 use crate::config::{Config, ConfigError, ModelSource};
-use crate::control::designed::DesignedController;
+#[cfg(doc)]
+use crate::control::designed::DESIGNED_PEAK_SHARE;
+use crate::control::designed::{full_voltage_limits, DesignedController};
 use crate::control::{ControlError, FeedForward, Gains, NearLimitParams};
 use crate::motion::{
     CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory, TrajectoryError, MOVE_LIMITS,
 };
-use crate::pose::Pose;
+use crate::pose::{Pose, Short};
 use crate::run::link::{busiest_link, busiest_link_with, RAMPED_WRITE_COMMAND, WRITE_COMMAND};
 use crate::run::safety::{check_reachable, Unreachable};
 use crate::run::{RunError, RunOptions};
@@ -21,6 +23,29 @@ use crate::run::{RunError, RunOptions};
 /// summary (about 0.3 kB a cycle), so an unbounded run would exhaust memory; live motion of
 /// unbounded length is `follow`'s job.
 pub const MAX_RUN_S: f64 = 3600.0;
+
+/// The lowest leg limits a planned move may be given: 1 mm/s and 1 mm/s² (below them a move
+/// across the stroke outlasts the longest run).
+pub const MIN_MOVE_LIMITS: LegLimits = LegLimits {
+    max_speed: 1.0,
+    max_acceleration: 1.0,
+};
+
+/// The highest peak leg speed and acceleration of a planned move, as a share of what a leg does
+/// at full voltage: 15/8, the quintic time scaling's peak-to-mean speed ratio. A plan peaking
+/// higher asks for more than the full-voltage speed on average over its move, which no leg of
+/// the plant can follow; the designed controller's share ([`DESIGNED_PEAK_SHARE`]) is below it.
+pub const MAX_MOVE_PEAK_SHARE: f64 = 15.0 / 8.0;
+
+/// The highest leg limits a planned move on `config` may be given: [`MAX_MOVE_PEAK_SHARE`] of
+/// the full-voltage speed and acceleration of its actuator model (eqs. 9 and 14).
+pub fn highest_move_limits(config: &Config) -> LegLimits {
+    let full = full_voltage_limits(&config.actuator, &config.actuator_model());
+    LegLimits {
+        max_speed: MAX_MOVE_PEAK_SHARE * full.max_speed,
+        max_acceleration: MAX_MOVE_PEAK_SHARE * full.max_acceleration,
+    }
+}
 
 /// What the platform is asked to do, from the home pose at t = 0.
 #[derive(Debug, Clone, PartialEq)]
@@ -96,6 +121,23 @@ pub enum PlanError {
         /// Its value.
         value: f64,
     },
+    /// A leg limit outside what the legs can do.
+    #[error(
+        "leg limit `{name}` = {} is outside the {} to {} the legs can do",
+        Short(*value),
+        Short(*min),
+        Short(*max)
+    )]
+    LimitOutOfRange {
+        /// Which limit.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The lowest allowed ([`MIN_MOVE_LIMITS`]).
+        min: f64,
+        /// The highest allowed ([`highest_move_limits`]).
+        max: f64,
+    },
     /// The config cannot be used (geometry).
     #[error(transparent)]
     Config(#[from] ConfigError),
@@ -158,13 +200,32 @@ impl PlanError {
 pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError> {
     let duration_s = request.duration_s;
     check_run_length(duration_s)?;
-    for (name, given) in [
-        ("max_speed", request.max_speed),
-        ("max_acceleration", request.max_acceleration),
+    let highest = highest_move_limits(config);
+    for (name, given, min, max) in [
+        (
+            "max_speed",
+            request.max_speed,
+            MIN_MOVE_LIMITS.max_speed,
+            highest.max_speed,
+        ),
+        (
+            "max_acceleration",
+            request.max_acceleration,
+            MIN_MOVE_LIMITS.max_acceleration,
+            highest.max_acceleration,
+        ),
     ] {
         if let Some(value) = given {
             if !(value.is_finite() && value > 0.0) {
                 return Err(PlanError::InvalidLimit { name, value });
+            }
+            if !(min..=max).contains(&value) {
+                return Err(PlanError::LimitOutOfRange {
+                    name,
+                    value,
+                    min,
+                    max,
+                });
             }
         }
     }
@@ -604,5 +665,68 @@ mod tests {
         .err()
         .expect("refused");
         assert!(matches!(err, PlanError::Trajectory(_)), "{err}");
+    }
+
+    #[test]
+    fn leg_limits_beyond_what_the_legs_can_do_are_refused_naming_the_limit_and_range() {
+        let config = shipped();
+        let highest = highest_move_limits(&config);
+        let designed = DesignedController::for_config(&config).unwrap().limits;
+        // The designed controller's own peaks are within the range.
+        assert!(designed.max_speed < highest.max_speed);
+        assert!(designed.max_acceleration < highest.max_acceleration);
+        for (k, name) in ["max_speed", "max_acceleration"].into_iter().enumerate() {
+            let high = [highest.max_speed, highest.max_acceleration][k];
+            for value in [1e308, 1e12, 1e6, high * (1.0 + 1e-12), 0.999, 1e-300] {
+                let mut r = request(dz(50.0), ControllerChoice::Designed);
+                *[&mut r.max_speed, &mut r.max_acceleration][k] = Some(value);
+                let err = plan(&config, &r).err().expect("refused");
+                let PlanError::LimitOutOfRange {
+                    name: named,
+                    min,
+                    max,
+                    ..
+                } = err
+                else {
+                    panic!("{value}: {err}");
+                };
+                assert_eq!((named, min, max), (name, 1.0, high), "{value}");
+            }
+            for value in [1.0, high] {
+                let mut r = request(dz(50.0), ControllerChoice::Designed);
+                *[&mut r.max_speed, &mut r.max_acceleration][k] = Some(value);
+                assert!(plan(&config, &r).is_ok(), "{name} {value}");
+            }
+        }
+        let mut r = request(dz(50.0), ControllerChoice::Designed);
+        r.max_speed = Some(1e308);
+        let text = plan(&config, &r).err().expect("refused").to_string();
+        assert!(
+            text.starts_with("leg limit `max_speed` = 1e308 is outside the 1 to 1"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_trajectory_below_the_base_is_refused_before_any_io() {
+        // The plate mirrored through the base plane has the same leg lengths as home.
+        let dir = std::env::temp_dir().join(format!("plan-below-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("below.csv");
+        std::fs::write(
+            &path,
+            "t,x,y,z,roll,pitch,yaw\n0,0,0,-350,0,0,0\n1,0,0,-350,0,0,0\n",
+        )
+        .unwrap();
+        let err = plan(
+            &shipped(),
+            &request(Motion::Csv(path), ControllerChoice::ConfigGains),
+        )
+        .err()
+        .expect("refused");
+        assert!(matches!(err, PlanError::Trajectory(_)), "{err}");
+        assert!(err.to_string().contains("line 2"), "{err}");
+        assert!(err.to_string().contains("below the base"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

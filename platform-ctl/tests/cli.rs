@@ -328,3 +328,160 @@ fn help_lists_the_exit_codes_and_a_usage_error_exits_2() {
     let out = platform_ctl(&["run", "--no-such-flag"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// Stderr of a command refused with exit 1 and one line, nothing on stdout.
+fn refused_in_one_line(out: &Output, what: &str) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{what}: {err}");
+    assert!(out.stdout.is_empty(), "{what}: {err}");
+    assert_eq!(err.lines().count(), 1, "{what}: {err}");
+    assert!(err.starts_with("platform-ctl: error: "), "{what}: {err}");
+    err
+}
+
+#[test]
+fn ik_refuses_an_angle_past_half_a_turn_and_a_plate_below_the_base_naming_them() {
+    for (pose, named) in [
+        ("0,0,350,0,0,1e308", "yaw 1e308° is beyond ±180°"),
+        ("0,0,350,190,0,0", "roll 190° is beyond ±180°"),
+        ("0,0,350,0,-180.5,0", "pitch -180.5° is beyond ±180°"),
+        ("0,0,-350,0,0,0", "z -350 mm is at or below the base"),
+        ("0,0,0,0,0,0", "z 0 mm is at or below the base"),
+    ] {
+        let err = refused_in_one_line(&shipped_json("ik", "--pose", pose), pose);
+        assert!(err.contains(named), "{pose}: {err}");
+    }
+    // Half a turn is an angle a pose has (the legs cannot reach it: refused as unreachable).
+    let out = shipped_json("ik", "--pose", "0,0,350,0,0,180");
+    let err = refused_in_one_line(&out, "yaw 180");
+    assert!(err.contains("leg") && err.contains("limit"), "{err}");
+}
+
+#[test]
+fn fk_refuses_leg_lengths_outside_the_legs_range_naming_the_leg() {
+    for (legs, named) in [
+        (
+            "1000,396.3,396.3,396.3,396.3,396.3",
+            "leg 1 length 1000 mm is outside the leg's range 300 to 500 mm",
+        ),
+        (
+            "396.3,396.3,396.3,299.99,396.3,396.3",
+            "leg 4 length 299.99 mm",
+        ),
+        (
+            "396.3,396.3,396.3,396.3,396.3,500.01",
+            "leg 6 length 500.01 mm",
+        ),
+    ] {
+        let err = refused_in_one_line(&shipped_json("fk", "--legs", legs), legs);
+        assert!(err.contains(named), "{legs}: {err}");
+    }
+}
+
+#[test]
+fn run_refuses_move_limits_the_legs_cannot_meet_and_out_of_range_poses_before_the_port() {
+    for (extra, named) in [
+        (
+            &[
+                "--step",
+                "dz=50",
+                "--gains",
+                "designed",
+                "--max-speed",
+                "1e308",
+            ][..],
+            "--max-speed 1e308 is outside the 1 to ",
+        ),
+        (
+            &[
+                "--step",
+                "dz=50",
+                "--gains",
+                "designed",
+                "--max-accel",
+                "1e-300",
+            ][..],
+            "--max-accel 1e-300 is outside the 1 to ",
+        ),
+        (
+            &["--move", "0,0,350,0,0,200"][..],
+            "yaw 200° is beyond ±180°",
+        ),
+        (
+            &["--move", "0,0,-350,0,0,0"][..],
+            "z -350 mm is at or below the base",
+        ),
+        (
+            &["--step", "droll=400"][..],
+            "step `droll=400`: 400° is beyond ±180°",
+        ),
+    ] {
+        let out = run_without_port("bounds.csv", "1", extra);
+        let err = refused_before_the_port(&out, &format!("{extra:?}"));
+        assert_eq!(err.lines().count(), 1, "{extra:?}: {err}");
+        assert!(err.contains(named), "{extra:?}: {err}");
+    }
+}
+
+/// `follow` on a port that does not exist, taking datagrams on `listen`, with `extra`
+/// arguments.
+fn follow_with(listen: &str, extra: &[&str]) -> Output {
+    let telemetry = scratch("follow.csv");
+    let mut args = vec![
+        "follow",
+        "--config",
+        SHIPPED,
+        "--port",
+        "/dev/does-not-exist",
+        "--listen",
+        listen,
+        "--duration",
+        "1",
+        "--telemetry",
+        telemetry.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    platform_ctl(&args)
+}
+
+#[test]
+fn follow_refuses_motion_limits_the_legs_cannot_meet_naming_the_flag_and_range() {
+    for (extra, named) in [
+        (
+            &["--max-speed", "1e308"][..],
+            "--max-speed 1e308 is outside the 1 to ",
+        ),
+        (
+            &["--max-speed", "1e-300"][..],
+            "--max-speed 1e-300 is outside",
+        ),
+        (
+            &["--max-accel", "1e9"][..],
+            "--max-accel 1e9 is outside the 1 to ",
+        ),
+        (
+            &["--max-jerk", "1e-300"][..],
+            "--max-jerk 1e-300 is outside the 1 to ",
+        ),
+        (&["--max-jerk", "1e12"][..], "--max-jerk 1e12 is outside"),
+        (&["--max-speed", "NaN"][..], "--max-speed NaN is outside"),
+    ] {
+        let out = follow_with("127.0.0.1:0", extra);
+        let err = refused_before_the_port(&out, &format!("{extra:?}"));
+        assert_eq!(err.lines().count(), 1, "{extra:?}: {err}");
+        assert!(err.contains(named), "{extra:?}: {err}");
+        assert!(err.contains("the legs can do"), "{extra:?}: {err}");
+    }
+}
+
+#[test]
+fn follow_takes_a_bare_port_to_listen_on_as_loopback_and_documents_it() {
+    // A bare port gets as far as the controllers' port: the address was taken.
+    let out = follow_with("0", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/dev/does-not-exist"), "{err}");
+    let out = follow_with("not an address", &[]);
+    let err = refused_before_the_port(&out, "bad --listen");
+    assert!(err.contains("--listen not an address"), "{err}");
+    assert_help_contains(&["follow", "--help"], &["PORT` alone for 127.0.0.1"]);
+}

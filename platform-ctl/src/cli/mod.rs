@@ -1,10 +1,13 @@
 //! Command-line arguments of `platform-ctl` and their parsing at the edge (degrees to radians,
 //! `axis=value` steps, port lists).
 
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, ToSocketAddrs as _};
 use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use platform_ctl::follow::FollowLimits;
+use platform_ctl::pose::{Short, MAX_ANGLE_RAD};
 use platform_ctl::{Config, Pose, LEGS};
 
 /// Port used when neither the command line nor the config names one.
@@ -67,7 +70,8 @@ pub struct IkArgs {
     /// Platform config (TOML).
     #[arg(long)]
     pub config: PathBuf,
-    /// x,y,z,roll,pitch,yaw in mm and degrees; z is the plate centre above the base centre.
+    /// x,y,z,roll,pitch,yaw in mm and degrees; z is the plate centre above the base centre
+    /// (> 0), angles within ±180°.
     #[arg(long, allow_hyphen_values = true)]
     pub pose: String,
     /// Print JSON.
@@ -81,7 +85,8 @@ pub struct FkArgs {
     /// Platform config (TOML).
     #[arg(long)]
     pub config: PathBuf,
-    /// Six joint-to-joint leg lengths, mm, comma separated.
+    /// Six joint-to-joint leg lengths, mm, comma separated, each within the legs' range
+    /// (retracted length to retracted length plus stroke).
     #[arg(long)]
     pub legs: String,
     /// Print JSON.
@@ -196,8 +201,13 @@ pub struct FollowArgs {
     /// Config and ports.
     #[command(flatten)]
     pub ports: PortArgs,
-    /// UDP address to take datagrams on.
-    #[arg(long, default_value = "127.0.0.1:4123", conflicts_with = "stdin")]
+    /// UDP address to take datagrams on: `HOST:PORT`, or `PORT` alone for 127.0.0.1.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        default_value = "127.0.0.1:4123",
+        conflicts_with = "stdin"
+    )]
     pub listen: String,
     /// Read lines from standard input instead of UDP.
     #[arg(long)]
@@ -235,13 +245,16 @@ pub struct FollowArgs {
     /// after a fast stream.
     #[arg(long, value_enum, default_value_t = Gains::Config)]
     pub gains: Gains,
-    /// Leg speed limit of the motion, mm/s (default: 0.8 of the full-voltage speed).
+    /// Leg speed limit of the motion, mm/s: 1 up to the full-voltage speed (default: 0.8 of
+    /// it).
     #[arg(long, value_name = "MM_S")]
     pub max_speed: Option<f64>,
-    /// Leg acceleration limit, mm/s² (default: 0.8 of the full-voltage acceleration).
+    /// Leg acceleration limit, mm/s²: 1 up to the full-voltage acceleration (default: 0.8 of
+    /// it).
     #[arg(long, value_name = "MM_S2")]
     pub max_accel: Option<f64>,
-    /// Leg jerk limit, mm/s³ (default: the acceleration limit times the model's pole a).
+    /// Leg jerk limit, mm/s³: 1 up to the model's pole a times the full-voltage acceleration
+    /// (default: the acceleration limit times a).
     #[arg(long, value_name = "MM_S3")]
     pub max_jerk: Option<f64>,
     /// The live dashboard (with the stream's counters).
@@ -293,17 +306,19 @@ pub fn parse_six(text: &str, what: &str) -> Result<[f64; 6]> {
     Ok(out)
 }
 
-/// A pose given in mm and degrees.
+/// A pose given in mm and degrees, one a plate can have (angles within ±180°, above the base).
 pub fn parse_pose(text: &str) -> Result<Pose> {
     let [x, y, z, roll, pitch, yaw] = parse_six(text, "pose")?;
-    Ok(Pose::new(
+    let pose = Pose::new(
         x,
         y,
         z,
         roll.to_radians(),
         pitch.to_radians(),
         yaw.to_radians(),
-    ))
+    );
+    pose.check()?;
+    Ok(pose)
 }
 
 /// Six leg lengths in mm.
@@ -330,7 +345,42 @@ pub fn parse_step(text: &str) -> Result<[f64; 6]> {
         .ok_or_else(|| anyhow!("step axis `{axis}` is not one of {}", axes.join(", ")))?;
     let mut delta = [0.0; 6];
     delta[k] = if k < 3 { value } else { value.to_radians() };
+    if k >= 3 && delta[k].abs() > MAX_ANGLE_RAD {
+        bail!("step `{text}`: {}° is beyond ±180°", Short(value));
+    }
     Ok(delta)
+}
+
+/// `follow`'s motion limits: the config's, with those the flags give in their place, each
+/// within what the legs can do; a refusal names the flag and its range.
+pub fn follow_limits(config: &Config, args: &FollowArgs) -> Result<FollowLimits> {
+    FollowLimits::with_overrides(config, args.max_speed, args.max_accel, args.max_jerk).map_err(
+        |e| {
+            let flag = match e.name {
+                "max_speed" => "--max-speed",
+                "max_acceleration" => "--max-accel",
+                _ => "--max-jerk",
+            };
+            anyhow!(
+                "{flag} {} is outside the {} to {} {} the legs can do",
+                Short(e.value),
+                Short(e.min),
+                Short(e.max),
+                e.unit
+            )
+        },
+    )
+}
+
+/// `follow --listen`'s address: `HOST:PORT`, or `PORT` alone for 127.0.0.1 (as `--dashboard`).
+pub fn listen_addr(text: &str) -> Result<SocketAddr> {
+    if let Ok(port) = text.parse::<u16>() {
+        return Ok(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), port));
+    }
+    text.to_socket_addrs()
+        .with_context(|| format!("--listen {text}: not HOST:PORT or PORT"))?
+        .next()
+        .ok_or_else(|| anyhow!("--listen {text}: the host has no address"))
 }
 
 /// Applies `--port` to the config's controllers: one port for all, or one per controller.

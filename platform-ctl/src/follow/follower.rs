@@ -13,7 +13,7 @@ use crate::control::LegSetpoint;
 use crate::follow::stream::{Received, TargetFeed};
 use crate::follow::workspace::{Target, Workspace};
 use crate::geometry::Geometry;
-use crate::pose::{PerLeg, LEGS};
+use crate::pose::{PerLeg, Short, LEGS};
 use crate::run::safety::StopReason;
 use crate::run::SetpointSource;
 
@@ -51,30 +51,114 @@ pub struct FollowLimits {
     pub max_jerk: f64,
 }
 
+/// The lowest limits a follower may be given: 1 mm/s, 1 mm/s², 1 mm/s³. Below them a motion
+/// across the stroke takes minutes, and far below them (1e-300) the motion cannot be computed
+/// at all: the follower holds where it is and never moves.
+pub const MIN_FOLLOW_LIMITS: FollowLimits = FollowLimits {
+    max_speed: 1.0,
+    max_acceleration: 1.0,
+    max_jerk: 1.0,
+};
+
+/// A follow limit outside what the legs can do.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{name} {} {unit} is outside the {} to {} {unit} the legs can do", Short(*value), Short(*min), Short(*max))]
+pub struct FollowLimitError {
+    /// Which limit: `max_speed`, `max_acceleration` or `max_jerk`.
+    pub name: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// The lowest allowed ([`MIN_FOLLOW_LIMITS`]).
+    pub min: f64,
+    /// The highest allowed ([`FollowLimits::highest`]).
+    pub max: f64,
+    /// Its unit.
+    pub unit: &'static str,
+}
+
 impl FollowLimits {
     /// From the config's actuator model: [`FOLLOW_LIMIT_SHARE`] of the full-voltage speed
     /// and acceleration (eqs. 9 and 14), and the jerk at which the first-order part of eq. 9
     /// (pole `a`) builds that acceleration up: `a` times it.
     pub fn for_config(config: &Config) -> Self {
-        let model = config.actuator_model();
-        let full = full_voltage_limits(&config.actuator, &model);
-        let max_acceleration = FOLLOW_LIMIT_SHARE * full.max_acceleration;
+        let highest = Self::highest(config);
+        let max_acceleration = FOLLOW_LIMIT_SHARE * highest.max_acceleration;
         Self {
-            max_speed: FOLLOW_LIMIT_SHARE * full.max_speed,
+            max_speed: FOLLOW_LIMIT_SHARE * highest.max_speed,
             max_acceleration,
-            max_jerk: model.a * max_acceleration,
+            max_jerk: config.actuator_model().a * max_acceleration,
         }
     }
 
-    /// Checks every limit is a positive finite number, naming the first that is not.
-    pub fn check(&self) -> Result<(), (&'static str, f64)> {
-        for (name, v) in [
-            ("max_speed", self.max_speed),
-            ("max_acceleration", self.max_acceleration),
-            ("max_jerk", self.max_jerk),
+    /// The highest limits the legs of `config` can meet: the full-voltage speed and
+    /// acceleration of the actuator model (eqs. 9 and 14), and `a` times that acceleration
+    /// for the jerk (eq. 9's first-order part builds its acceleration up at that rate).
+    pub fn highest(config: &Config) -> Self {
+        let model = config.actuator_model();
+        let full = full_voltage_limits(&config.actuator, &model);
+        Self {
+            max_speed: full.max_speed,
+            max_acceleration: full.max_acceleration,
+            max_jerk: model.a * full.max_acceleration,
+        }
+    }
+
+    /// The limits of `config` ([`FollowLimits::for_config`]) with those given in place of
+    /// its defaults, checked ([`FollowLimits::check`]); the jerk, when not given, is the
+    /// model's pole `a` times the acceleration limit.
+    pub fn with_overrides(
+        config: &Config,
+        max_speed: Option<f64>,
+        max_acceleration: Option<f64>,
+        max_jerk: Option<f64>,
+    ) -> Result<Self, FollowLimitError> {
+        let defaults = Self::for_config(config);
+        let max_acceleration = max_acceleration.unwrap_or(defaults.max_acceleration);
+        let limits = Self {
+            max_speed: max_speed.unwrap_or(defaults.max_speed),
+            max_acceleration,
+            max_jerk: max_jerk.unwrap_or(config.actuator_model().a * max_acceleration),
+        };
+        limits.check(config)?;
+        Ok(limits)
+    }
+
+    /// Checks every limit lies within [`MIN_FOLLOW_LIMITS`] and [`FollowLimits::highest`] of
+    /// `config`, naming the first that does not (a NaN one too).
+    pub fn check(&self, config: &Config) -> Result<(), FollowLimitError> {
+        let highest = Self::highest(config);
+        let lowest = MIN_FOLLOW_LIMITS;
+        for (name, value, min, max, unit) in [
+            (
+                "max_speed",
+                self.max_speed,
+                lowest.max_speed,
+                highest.max_speed,
+                "mm/s",
+            ),
+            (
+                "max_acceleration",
+                self.max_acceleration,
+                lowest.max_acceleration,
+                highest.max_acceleration,
+                "mm/s²",
+            ),
+            (
+                "max_jerk",
+                self.max_jerk,
+                lowest.max_jerk,
+                highest.max_jerk,
+                "mm/s³",
+            ),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err((name, v));
+            if !(min..=max).contains(&value) {
+                return Err(FollowLimitError {
+                    name,
+                    value,
+                    min,
+                    max,
+                    unit,
+                });
             }
         }
         Ok(())
@@ -331,6 +415,13 @@ mod tests {
     const PERIOD_S: f64 = 0.01;
 
     fn follower(datagrams: Vec<(f64, String)>) -> (Follower<Scheduled>, Workspace) {
+        follower_with(datagrams, FollowLimits::for_config(&Config::shipped()))
+    }
+
+    fn follower_with(
+        datagrams: Vec<(f64, String)>,
+        limits: FollowLimits,
+    ) -> (Follower<Scheduled>, Workspace) {
         let config = Config::shipped();
         let workspace = Workspace::new(
             config.geometry().unwrap(),
@@ -347,7 +438,6 @@ mod tests {
             feed: ingest.feed(),
             ingest,
         };
-        let limits = FollowLimits::for_config(&config);
         (
             Follower::new(feed, &workspace, limits, 0.5, PERIOD_S),
             workspace,
@@ -441,5 +531,136 @@ mod tests {
         for leg in 0..LEGS {
             assert!((last[leg] - target.strokes[leg]).abs() < 1e-3, "{last:?}");
         }
+    }
+
+    #[test]
+    fn the_bounds_are_the_models_full_voltage_figures_and_hold_the_defaults() {
+        let config = Config::shipped();
+        let model = config.actuator_model();
+        let full = full_voltage_limits(&config.actuator, &model);
+        let highest = FollowLimits::highest(&config);
+        assert_eq!(highest.max_speed, full.max_speed);
+        assert_eq!(highest.max_acceleration, full.max_acceleration);
+        assert_eq!(highest.max_jerk, model.a * full.max_acceleration);
+        // The shipped plant: about 59 mm/s, 752 mm/s², 9620 mm/s³.
+        assert!((55.0..65.0).contains(&highest.max_speed), "{highest:?}");
+        let defaults = FollowLimits::for_config(&config);
+        assert_eq!(defaults.check(&config), Ok(()));
+        assert_eq!(highest.check(&config), Ok(()));
+        assert_eq!(MIN_FOLLOW_LIMITS.check(&config), Ok(()));
+        assert_eq!(
+            FollowLimits::with_overrides(&config, None, None, None),
+            Ok(defaults)
+        );
+        // A given acceleration carries the default jerk with it.
+        let slow = FollowLimits::with_overrides(&config, Some(10.0), Some(100.0), None).unwrap();
+        assert_eq!(
+            slow,
+            FollowLimits {
+                max_speed: 10.0,
+                max_acceleration: 100.0,
+                max_jerk: model.a * 100.0,
+            }
+        );
+    }
+
+    #[test]
+    fn a_limit_the_legs_cannot_meet_is_refused_naming_it_and_the_range() {
+        let config = Config::shipped();
+        let highest = FollowLimits::highest(&config);
+        let bad = [
+            1e308,
+            1e12,
+            1e9,
+            1e6,
+            1e-300,
+            0.999,
+            0.0,
+            -1.0,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        for (k, name) in ["max_speed", "max_acceleration", "max_jerk"]
+            .into_iter()
+            .enumerate()
+        {
+            let high = [
+                highest.max_speed,
+                highest.max_acceleration,
+                highest.max_jerk,
+            ][k];
+            for value in bad.into_iter().chain([high * (1.0 + 1e-12)]) {
+                let mut given = [None; 3];
+                given[k] = Some(value);
+                let err = FollowLimits::with_overrides(&config, given[0], given[1], given[2])
+                    .unwrap_err();
+                assert_eq!(err.name, name, "{value}");
+                assert_eq!((err.min, err.max), (1.0, high), "{name}");
+                assert!(err.value == value || value.is_nan(), "{err:?}");
+            }
+            for value in [1.0, high] {
+                let mut given = [None; 3];
+                given[k] = Some(value);
+                // A low acceleration brings the default jerk down with it, still in range.
+                assert!(
+                    FollowLimits::with_overrides(&config, given[0], given[1], given[2]).is_ok(),
+                    "{name} {value}"
+                );
+            }
+        }
+        let err = FollowLimits::with_overrides(&config, Some(1e308), None, None).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.starts_with("max_speed 1e308 mm/s is outside the 1 to 5")
+                && text.ends_with(" mm/s the legs can do"),
+            "{text}"
+        );
+    }
+
+    /// Cycles the follower runs towards a 10 mm heave held by a 50 Hz stream, and the largest
+    /// distance any leg's setpoint went from home.
+    fn run_towards_a_heave(limits: FollowLimits, cycles: usize) -> (FollowCounters, f64) {
+        let datagrams = (0..(cycles / 2))
+            .map(|k| (k as f64 * 0.02, heave(10.0)))
+            .collect();
+        let (mut f, workspace) = follower_with(datagrams, limits);
+        let home = workspace.home().strokes;
+        let mut moved = 0.0_f64;
+        for k in 0..cycles {
+            let s = f.setpoint(k as f64 * PERIOD_S).unwrap();
+            for (now, at_home) in s.length.iter().zip(&home) {
+                moved = moved.max((now - at_home).abs());
+            }
+        }
+        (f.counters(), moved)
+    }
+
+    #[test]
+    fn the_motion_is_computed_and_moves_at_every_corner_of_the_bounds() {
+        let config = Config::shipped();
+        let (low, high) = (MIN_FOLLOW_LIMITS, FollowLimits::highest(&config));
+        for corner in 0..8 {
+            let pick = |bit: usize, l: f64, h: f64| if corner & bit == 0 { l } else { h };
+            let limits = FollowLimits {
+                max_speed: pick(1, low.max_speed, high.max_speed),
+                max_acceleration: pick(2, low.max_acceleration, high.max_acceleration),
+                max_jerk: pick(4, low.max_jerk, high.max_jerk),
+            };
+            let (counters, moved) = run_towards_a_heave(limits, 200);
+            assert_eq!(counters.trajectory_errors, 0, "{limits:?}");
+            assert!(moved > 0.01, "{limits:?}: moved {moved} mm");
+        }
+    }
+
+    #[test]
+    fn far_below_the_lowest_bound_the_motion_cannot_be_computed_and_never_moves() {
+        // What the lower bound keeps out: the motion holds the setpoint every cycle.
+        let limits = FollowLimits {
+            max_jerk: 1e-300,
+            ..FollowLimits::for_config(&Config::shipped())
+        };
+        let (counters, moved) = run_towards_a_heave(limits, 50);
+        assert!(counters.trajectory_errors > 0, "{counters:?}");
+        assert!(moved < 1e-9, "{moved}");
     }
 }

@@ -15,8 +15,8 @@ use std::sync::atomic::AtomicBool;
 
 pub use compare::{fit_lag, two_sine_heave, LagFit};
 pub use follower::{
-    FollowCounters, FollowLimits, Follower, StreamState, DEFAULT_STREAM_TIMEOUT_MS,
-    FOLLOW_LIMIT_SHARE,
+    FollowCounters, FollowLimitError, FollowLimits, Follower, StreamState,
+    DEFAULT_STREAM_TIMEOUT_MS, FOLLOW_LIMIT_SHARE, MIN_FOLLOW_LIMITS,
 };
 pub use parse::{parse_datagram, InputKind, Rejection};
 pub use stream::{Ingest, Received, Shared, SharedFeed, StreamStats, TargetFeed};
@@ -286,7 +286,7 @@ mod tests {
                 received: 120,
                 accepted: 100,
                 clamped: 3,
-                rejected: [1, 2, 3, 4, 5, 5],
+                rejected: [1, 2, 3, 4, 5, 5, 6],
                 rate_hz: 50.0,
                 jitter_ms: 1.0,
                 max_gap_ms: 22.0,
@@ -301,7 +301,7 @@ mod tests {
                 received: 120,
                 accepted: 100,
                 clamped: 3,
-                rejected: [1, 2, 3, 4, 5, 5],
+                rejected: [1, 2, 3, 4, 5, 5, 6],
             }),
             "{text}"
         );

@@ -27,17 +27,21 @@ pub enum Rejection {
     NotFinite,
     /// A pose or strokes outside the workspace, when out-of-workspace targets are dropped.
     Unreachable,
+    /// Values no platform can have, whatever the policy: an angle beyond ±180°, the plate at
+    /// or below the base, or a stroke outside the leg's range.
+    OutOfRange,
 }
 
 impl Rejection {
     /// Every reason, in the order the counters print them.
-    pub const ALL: [Rejection; 6] = [
+    pub const ALL: [Rejection; 7] = [
         Rejection::NotUtf8,
         Rejection::TooLong,
         Rejection::FieldCount,
         Rejection::NotANumber,
         Rejection::NotFinite,
         Rejection::Unreachable,
+        Rejection::OutOfRange,
     ];
 
     /// The reason's name in the summary.
@@ -49,6 +53,7 @@ impl Rejection {
             Rejection::NotANumber => "not a number",
             Rejection::NotFinite => "not finite",
             Rejection::Unreachable => "unreachable",
+            Rejection::OutOfRange => "out of range",
         }
     }
 

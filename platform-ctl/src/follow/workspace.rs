@@ -146,9 +146,22 @@ impl Workspace {
         }
     }
 
+    /// Whether `values` (a pose, or strokes) are ones the platform can have at all: a pose
+    /// [`Pose::check`] passes, or every stroke within the leg's range. Values outside are
+    /// refused whatever the policy: clamping them would aim at what their numbers alias to.
+    fn in_range(&self, values: &[f64; 6]) -> bool {
+        match self.kind {
+            InputKind::Pose => Pose::from_array(*values).check().is_ok(),
+            InputKind::Legs => values
+                .iter()
+                .all(|s| (0.0..=self.geometry.stroke_mm()).contains(s)),
+        }
+    }
+
     /// The target of a datagram's six numbers (mm and degrees for a pose, mm for strokes), and
     /// whether it was clamped; a target outside the workspace is clamped or refused as
-    /// [`Rejection::Unreachable`], as the policy says.
+    /// [`Rejection::Unreachable`], as the policy says, and values no platform can have are
+    /// refused as [`Rejection::OutOfRange`].
     pub fn target(&self, sent: &[f64; 6]) -> Result<(Target, bool), Rejection> {
         let values: [f64; 6] = match self.kind {
             InputKind::Pose => {
@@ -164,6 +177,9 @@ impl Workspace {
             }
             InputKind::Legs => *sent,
         };
+        if !self.in_range(&values) {
+            return Err(Rejection::OutOfRange);
+        }
         if let Some(target) = self.reach(&values) {
             return Ok((target, false));
         }
@@ -239,7 +255,9 @@ mod tests {
         let (t, clamped) = w.target(&home).unwrap();
         assert!(!clamped);
         assert!((t.pose.z - w.home().pose.z).abs() < 1e-6);
-        let far = home.map(|s| s + 1000.0);
+        // Every stroke a leg can have, but the longest within the margin of its end.
+        let mut far = home.map(|s| s + 40.0);
+        far[0] = 199.9;
         let (t, clamped) = w.target(&far).unwrap();
         assert!(clamped);
         let (low, high) = w.stroke_bounds();
@@ -266,5 +284,74 @@ mod tests {
         let (base, plate) = w.geometry().max_joint_angles(&t.pose);
         assert!(base.max(plate) <= 35f64.to_radians() + 1e-12);
         assert!(base.max(plate) > 35f64.to_radians() - 1e-3);
+    }
+
+    #[test]
+    fn an_angle_past_half_a_turn_is_refused_not_clamped_under_either_policy() {
+        for policy in [OutOfWorkspace::Clamp, OutOfWorkspace::Drop] {
+            let w = workspace(InputKind::Pose, policy);
+            for k in 3..6 {
+                for deg in [1e308, 180.5, -180.5, 540.0] {
+                    let mut sent = [0.0; 6];
+                    sent[k] = deg;
+                    assert_eq!(w.target(&sent), Err(Rejection::OutOfRange), "{k} {deg}");
+                }
+                // Half a turn itself is in range: unreachable, so clamped or dropped.
+                let mut sent = [0.0; 6];
+                sent[k] = 180.0;
+                let got = w.target(&sent);
+                match policy {
+                    OutOfWorkspace::Clamp => assert!(matches!(got, Ok((_, true))), "{got:?}"),
+                    OutOfWorkspace::Drop => assert_eq!(got, Err(Rejection::Unreachable)),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_pose_at_or_below_the_base_is_refused_in_both_frames() {
+        let home_z = workspace(InputKind::Pose, OutOfWorkspace::Clamp)
+            .home()
+            .pose
+            .z;
+        for (absolute, z) in [
+            (false, -home_z),
+            (false, -2.0 * home_z),
+            (true, 0.0),
+            (true, -home_z),
+        ] {
+            let geometry = Config::shipped().geometry().unwrap();
+            let w = Workspace::new(
+                geometry,
+                DEFAULT_MAX_JOINT_ANGLE_DEG,
+                InputKind::Pose,
+                absolute,
+                OutOfWorkspace::Clamp,
+            )
+            .unwrap();
+            assert_eq!(
+                w.target(&[0.0, 0.0, z, 0.0, 0.0, 0.0]),
+                Err(Rejection::OutOfRange),
+                "absolute {absolute}, z {z}"
+            );
+        }
+    }
+
+    #[test]
+    fn strokes_outside_the_legs_range_are_refused_at_both_ends() {
+        let w = workspace(InputKind::Legs, OutOfWorkspace::Clamp);
+        let stroke = w.geometry().stroke_mm();
+        let home = w.home().strokes;
+        for (k, s) in [(0, -1e-9), (2, stroke + 1e-9), (5, 1e308), (1, -1e308)] {
+            let mut sent = home;
+            sent[k] = s;
+            assert_eq!(w.target(&sent), Err(Rejection::OutOfRange), "{k} {s}");
+        }
+        // The ends themselves are strokes a leg has: within the margin, so clamped.
+        for (k, s) in [(0, 0.0), (3, stroke)] {
+            let mut sent = home;
+            sent[k] = s;
+            assert!(matches!(w.target(&sent), Ok((_, true))), "{k} {s}");
+        }
     }
 }

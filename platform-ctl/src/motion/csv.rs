@@ -1,4 +1,5 @@
-//! Timed poses from a CSV file (`t,x,y,z,roll,pitch,yaw` in s, mm, deg), interpolated.
+//! Timed poses from a CSV file (`t,x,y,z,roll,pitch,yaw` in s, mm, deg), interpolated; every
+//! row's pose one a plate can have (angles within ±180°, above the base).
 
 use std::io;
 use std::path::Path;
@@ -66,15 +67,18 @@ impl CsvTrajectory {
                     return Err(TrajectoryError::NotTimeOrdered { line, t, previous });
                 }
             }
-            times.push(t);
-            poses.push(Pose::new(
+            let pose = Pose::new(
                 values[1],
                 values[2],
                 values[3],
                 values[4].to_radians(),
                 values[5].to_radians(),
                 values[6].to_radians(),
-            ));
+            );
+            pose.check()
+                .map_err(|source| TrajectoryError::Pose { line, source })?;
+            times.push(t);
+            poses.push(pose);
         }
         if times.is_empty() {
             return Err(TrajectoryError::Empty);

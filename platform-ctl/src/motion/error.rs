@@ -3,7 +3,7 @@
 use std::io;
 
 use super::CSV_HEADER;
-use crate::pose::Pose;
+use crate::pose::{Pose, PoseError};
 
 /// What went wrong building a trajectory, for callers that branch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,6 +57,14 @@ pub enum TrajectoryError {
         /// The text found.
         value: String,
     },
+    /// A row's pose is one no plate can have (an angle beyond ±180°, at or below the base).
+    #[error("line {line}: {source}")]
+    Pose {
+        /// 1-based line number.
+        line: u64,
+        /// What is wrong with the pose.
+        source: PoseError,
+    },
     /// Times must increase strictly from row to row.
     #[error("line {line}: time {t} s does not come after the previous row's {previous} s")]
     NotTimeOrdered {
@@ -89,6 +97,7 @@ impl TrajectoryError {
             Self::Header { .. }
             | Self::Row { .. }
             | Self::Field { .. }
+            | Self::Pose { .. }
             | Self::NotTimeOrdered { .. }
             | Self::Empty => ErrorKind::Format,
             Self::Kinematics { .. } => ErrorKind::Kinematics,

@@ -179,6 +179,52 @@ fn csv_errors_name_the_line() {
 }
 
 #[test]
+fn csv_rows_no_plate_can_have_are_refused_naming_the_line_and_value() {
+    use crate::pose::PoseError;
+    let header = "t,x,y,z,roll,pitch,yaw\n0,0,0,350,0,0,0\n";
+    for (row, want) in [
+        (
+            "1,0,0,-350,0,0,0",
+            "line 3: pose z -350 mm is at or below the base",
+        ),
+        (
+            "1,0,0,0,0,0,0",
+            "line 3: pose z 0 mm is at or below the base",
+        ),
+        (
+            "1,0,0,350,0,0,1e308",
+            "line 3: pose yaw 1e308° is beyond ±180°",
+        ),
+        (
+            "1,0,0,350,-180.5,0,0",
+            "line 3: pose roll -180.5° is beyond ±180°",
+        ),
+        (
+            "1,0,0,350,0,200,0",
+            "line 3: pose pitch 200° is beyond ±180°",
+        ),
+    ] {
+        let text = format!("{header}{row}\n");
+        let err = CsvTrajectory::from_reader(text.as_bytes()).expect_err(row);
+        assert!(
+            matches!(
+                err,
+                TrajectoryError::Pose {
+                    line: 3,
+                    source: PoseError::BelowBase { .. } | PoseError::AngleOutOfRange { .. }
+                }
+            ),
+            "{row}: {err:?}"
+        );
+        assert!(err.to_string().starts_with(want), "{row}: {err}");
+        assert_eq!(err.kind(), ErrorKind::Format);
+    }
+    // Half a turn either way is a pose's angle.
+    let edge = format!("{header}1,0,0,350,180,-180,180\n");
+    assert!(CsvTrajectory::from_reader(edge.as_bytes()).is_ok());
+}
+
+#[test]
 fn csv_with_a_wrong_header_or_no_rows_is_refused() {
     let err = CsvTrajectory::from_reader("t,x,y,z,yaw,pitch,roll\n0,0,0,0,0,0,0\n".as_bytes())
         .expect_err("wrong header");
