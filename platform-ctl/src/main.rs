@@ -185,16 +185,12 @@ fn flag_error(e: PlanError) -> anyhow::Error {
             let flag = if name == "max_speed" { "--max-speed" } else { "--max-accel" };
             anyhow::anyhow!("{flag} {value} must be a positive number")
         }
-        PlanError::LimitOutOfRange { name, value, min, max } => {
-            let (flag, unit) = if name == "max_speed" { ("--max-speed", "mm/s") } else { ("--max-accel", "mm/s²") };
-            let short = platform_ctl::pose::Short;
-            anyhow::anyhow!(
-                "{flag} {} is outside the {} to {} {unit} the legs can do",
-                short(value),
-                short(min),
-                short(max)
-            )
-        }
+        PlanError::LimitOutOfRange {
+            name,
+            value,
+            min,
+            max,
+        } => cli::move_limit_error(name, value, min, max),
         PlanError::Duration(d) => anyhow::anyhow!(
             "--duration {d} must be a finite number of seconds, > 0 and at most {}",
             platform_ctl::plan::MAX_RUN_S

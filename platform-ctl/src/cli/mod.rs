@@ -372,6 +372,22 @@ pub fn follow_limits(config: &Config, args: &FollowArgs) -> Result<FollowLimits>
     )
 }
 
+/// `run`'s refusal of a planned-move limit (`max_speed` or `max_acceleration`) outside
+/// `min..=max`, naming its flag.
+pub fn move_limit_error(name: &str, value: f64, min: f64, max: f64) -> anyhow::Error {
+    let (flag, unit) = if name == "max_speed" {
+        ("--max-speed", "mm/s")
+    } else {
+        ("--max-accel", "mm/s²")
+    };
+    anyhow!(
+        "{flag} {} is outside the {} to {} {unit} the legs can do",
+        Short(value),
+        Short(min),
+        Short(max)
+    )
+}
+
 /// `follow --listen`'s address: `HOST:PORT`, or `PORT` alone for 127.0.0.1 (as `--dashboard`).
 pub fn listen_addr(text: &str) -> Result<SocketAddr> {
     if let Ok(port) = text.parse::<u16>() {

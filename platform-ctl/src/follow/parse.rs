@@ -201,4 +201,15 @@ mod tests {
             Err(Rejection::NotANumber)
         );
     }
+
+    #[test]
+    fn every_reason_sits_at_its_index_under_a_name_of_its_own() {
+        for (k, reason) in Rejection::ALL.iter().enumerate() {
+            assert_eq!(reason.index(), k, "{reason}");
+            for other in &Rejection::ALL[k + 1..] {
+                assert_ne!(reason.name(), other.name());
+            }
+        }
+        assert_eq!(Rejection::OutOfRange.to_string(), "out of range");
+    }
 }
