@@ -22,6 +22,8 @@ pub fn bad_datagrams() -> Vec<(Vec<u8>, Rejection)> {
         (br#"{"z": "up"}"#.to_vec(), Rejection::NotANumber),
         (br#"{"z": 3"#.to_vec(), Rejection::NotANumber),
         (vec![b'1'; 4000], Rejection::TooLong),
+        // A yaw no orientation is written as: refused, not clamped to what it aliases to.
+        (b"0,0,0,0,0,1e308".to_vec(), Rejection::OutOfRange),
         // 200 mm up: past every leg's stroke.
         (b"0,0,200,0,0,0".to_vec(), Rejection::Unreachable),
     ]
