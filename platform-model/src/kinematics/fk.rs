@@ -245,7 +245,7 @@ impl Geometry {
 
     /// Wraps the angles of a converged pose, rejects non-physical branches, and re-checks the
     /// legs by IK.
-    fn accept(
+    pub(super) fn accept(
         &self,
         pose: Pose,
         iterations: u32,

@@ -590,3 +590,119 @@ fn angles_of_the_solution_are_wrapped() {
         .unwrap();
     assert!(pose_error_mm(&fk.pose, &pose) < 1e-9, "{:?}", fk.pose);
 }
+
+#[test]
+fn strokes_at_either_end_of_the_range_pass_the_check() {
+    let g = geometry();
+    assert_eq!(
+        g.check_strokes(&[0.0, 200.0, 0.0, 200.0, 100.0, 0.0]),
+        Ok(())
+    );
+}
+
+#[test]
+fn a_start_pose_that_is_not_finite_is_refused_as_such() {
+    let g = geometry();
+    let strokes = g.strokes(&g.home_pose()).unwrap();
+    for start in [
+        Pose::new(0.0, 0.0, HOME_Z, f64::NAN, 0.0, 0.0),
+        Pose::new(0.0, f64::INFINITY, HOME_Z, 0.0, 0.0, 0.0),
+    ] {
+        let err = g.forward(&strokes, &start).unwrap_err();
+        assert!(matches!(err, FkError::NonFiniteStart(_)), "{err:?}");
+        assert_eq!(err.kind(), FkErrorKind::InvalidInput);
+    }
+}
+
+#[test]
+fn a_start_with_a_leg_of_no_length_is_refused_as_singular_before_a_step() {
+    // Plate joint 1 placed 0.5 nm above base joint 1: that leg has no direction.
+    let g = geometry();
+    let strokes = g.strokes(&g.home_pose()).unwrap();
+    let (f1, m1) = (g.base_joints()[0], g.platform_joints()[0]);
+    let start = Pose::new(f1.x - m1.x, f1.y - m1.y, 5e-10, 0.0, 0.0, 0.0);
+    let length = g.leg_lengths(&start)[0];
+    assert!(length > 0.0 && length < 1e-9, "{length}");
+    let err = g.forward(&strokes, &start).unwrap_err();
+    assert!(
+        matches!(err, FkError::SingularJacobian { iterations: 0, .. }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn a_start_next_to_a_singularity_is_refused_before_a_step_not_only_an_exact_one() {
+    // The plate 1e-13 mm above the base plane: the z column is tiny but not zero, so the LU
+    // still solves; only the pivot ratio tells the step is meaningless.
+    let g = geometry();
+    let strokes = g.strokes(&g.home_pose()).unwrap();
+    let start = Pose::new(0.0, 0.0, 1e-13, 0.0, 0.0, 0.0);
+    let err = g.forward(&strokes, &start).unwrap_err();
+    assert!(
+        matches!(err, FkError::SingularJacobian { iterations: 0, .. }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn accepting_wraps_roll_and_pitch_too_and_refuses_a_tilt_of_either() {
+    let g = geometry();
+    let options = FkOptions::default();
+    let pose = Pose::new(3.0, -2.0, HOME_Z, 0.05, -0.04, 0.1);
+    let target = g.leg_lengths(&pose);
+    let wound = Pose {
+        roll: pose.roll - TAU,
+        pitch: pose.pitch + TAU,
+        yaw: pose.yaw + TAU,
+        ..pose
+    };
+    let got = g.accept(wound, 3, &target, &options).unwrap();
+    assert!(pose_error_mm(&got.pose, &pose) < 1e-9, "{:?}", got.pose);
+    assert!(got.pose.pitch.abs() < 0.1 && got.pose.roll.abs() < 0.1);
+    for tilted in [
+        Pose { roll: 1.6, ..pose },
+        Pose {
+            pitch: -1.6,
+            ..pose
+        },
+    ] {
+        let target = g.leg_lengths(&tilted);
+        let err = g.accept(tilted, 3, &target, &options).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                FkError::WrongBranch {
+                    reason: "plate tilted 90° or more",
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+    }
+}
+
+#[test]
+fn accepting_a_pose_whose_legs_miss_the_target_past_the_tolerance_is_a_mismatch() {
+    let g = geometry();
+    let home = g.home_pose();
+    let mut target = g.leg_lengths(&home);
+    target[2] += 0.5;
+    let residual = max_abs(g.leg_lengths(&home).iter().zip(&target).map(|(l, t)| l - t));
+    // Exactly at the tolerance passes; any tighter tolerance refuses.
+    let at = FkOptions {
+        tolerance_mm: residual,
+        ..FkOptions::default()
+    };
+    let fk = g.accept(home, 1, &target, &at).unwrap();
+    assert_eq!(fk.residual_mm, residual);
+    let tighter = FkOptions {
+        tolerance_mm: 0.4,
+        ..FkOptions::default()
+    };
+    let err = g.accept(home, 1, &target, &tighter).unwrap_err();
+    assert!(
+        matches!(err, FkError::Mismatch { residual_mm, .. } if residual_mm == residual),
+        "{err:?}"
+    );
+    assert_eq!(err.kind(), FkErrorKind::Mismatch);
+}
