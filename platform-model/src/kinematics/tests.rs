@@ -616,11 +616,14 @@ fn a_start_pose_that_is_not_finite_is_refused_as_such() {
 
 #[test]
 fn a_start_with_a_leg_of_no_length_is_refused_as_singular_before_a_step() {
-    // Plate joint 1 placed 0.5 nm above base joint 1: that leg has no direction.
+    // A tilted plate with its joint 1 placed 0.5 nm above base joint 1: that leg has no
+    // direction, while the other five keep the Jacobian well conditioned (smallest pivot 0.9),
+    // so only the leg length tells.
     let g = geometry();
     let strokes = g.strokes(&g.home_pose()).unwrap();
     let (f1, m1) = (g.base_joints()[0], g.platform_joints()[0]);
-    let start = Pose::new(f1.x - m1.x, f1.y - m1.y, 5e-10, 0.0, 0.0, 0.0);
+    let c = f1 - plate_rotation(&Pose::new(0.0, 0.0, 0.0, 0.4, -0.3, 0.0)) * m1;
+    let start = Pose::new(c.x, c.y, c.z + 5e-10, 0.4, -0.3, 0.0);
     let length = g.leg_lengths(&start)[0];
     assert!(length > 0.0 && length < 1e-9, "{length}");
     let err = g.forward(&strokes, &start).unwrap_err();
@@ -632,11 +635,12 @@ fn a_start_with_a_leg_of_no_length_is_refused_as_singular_before_a_step() {
 
 #[test]
 fn a_start_next_to_a_singularity_is_refused_before_a_step_not_only_an_exact_one() {
-    // The plate 1e-13 mm above the base plane: the z column is tiny but not zero, so the LU
-    // still solves; only the pivot ratio tells the step is meaningless.
+    // The plate 1e-8 mm above the base plane: the z column is tiny but not zero, so the LU
+    // still solves; only the pivot ratio tells the step is meaningless. Its smallest pivot is
+    // 1.04e-10 against a largest of 1.61: a ratio of 6.4e-11, under the 1e-10 bound.
     let g = geometry();
     let strokes = g.strokes(&g.home_pose()).unwrap();
-    let start = Pose::new(0.0, 0.0, 1e-13, 0.0, 0.0, 0.0);
+    let start = Pose::new(0.0, 0.0, 1e-8, 0.0, 0.0, 0.0);
     let err = g.forward(&strokes, &start).unwrap_err();
     assert!(
         matches!(err, FkError::SingularJacobian { iterations: 0, .. }),
