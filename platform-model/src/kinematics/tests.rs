@@ -10,7 +10,7 @@ use std::f64::consts::{PI, TAU};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 use crate::geometry::Dimensions;
-use crate::pose::{PerLeg, Pose, LEGS};
+use crate::pose::{PerLeg, Pose, PoseError, LEGS};
 
 const RF: f64 = 300.0;
 const RM: f64 = 150.0;
@@ -226,12 +226,97 @@ fn non_finite_pose_is_rejected_by_component() {
         .unwrap_err();
     assert!(matches!(
         err,
-        IkError::InvalidPose {
+        IkError::InvalidPose(PoseError::NotFinite {
             component: "pitch",
             ..
-        }
+        })
     ));
     assert_eq!(err.kind(), IkErrorKind::InvalidPose);
+}
+
+#[test]
+fn the_mirror_of_a_pose_below_the_base_has_its_legs_but_is_refused() {
+    // Joints lie in z = 0 on both plates: the leg lengths cannot tell z from −z.
+    let g = geometry();
+    let home = g.home_pose();
+    let mirror = Pose::new(0.0, 0.0, -HOME_Z, 0.0, 0.0, 0.0);
+    assert_eq!(g.leg_lengths(&mirror), g.leg_lengths(&home));
+    let err = g.strokes(&mirror).unwrap_err();
+    assert_eq!(
+        err,
+        IkError::InvalidPose(PoseError::BelowBase { z_mm: -HOME_Z })
+    );
+    assert_eq!(err.kind(), IkErrorKind::InvalidPose);
+}
+
+#[test]
+fn a_yaw_past_half_a_turn_is_refused_though_it_aliases_to_a_reachable_one() {
+    let g = geometry();
+    // 360° + 2° is the orientation of 2°, which the legs reach.
+    let reachable = Pose::new(0.0, 0.0, HOME_Z, 0.0, 0.0, 2f64.to_radians());
+    assert!(g.strokes(&reachable).is_ok());
+    let aliased = Pose {
+        yaw: 362f64.to_radians(),
+        ..reachable
+    };
+    let err = g.strokes(&aliased).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            IkError::InvalidPose(PoseError::AngleOutOfRange {
+                component: "yaw",
+                ..
+            })
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn leg_lengths_outside_the_legs_range_are_refused_naming_the_leg() {
+    let g = geometry();
+    let home = g.leg_lengths(&g.home_pose());
+    let fk = g.forward_lengths(&home).unwrap();
+    assert!(pose_error_mm(&fk.pose, &g.home_pose()) < 1e-9);
+    // Both ends of the range are lengths a leg has.
+    for (k, length_mm) in [(0, RETRACTED), (1, RETRACTED + 200.0)] {
+        let mut lengths = home;
+        lengths[k] = length_mm;
+        let err = g.forward_lengths(&lengths).err();
+        assert!(
+            !matches!(err, Some(FkError::LegOutOfRange { .. })),
+            "{length_mm}: {err:?}"
+        );
+    }
+    for (k, length_mm) in [
+        (0, 1000.0),
+        (3, RETRACTED - 1e-9),
+        (5, RETRACTED + 200.0 + 1e-9),
+        (2, f64::NAN),
+        (1, -1.0),
+    ] {
+        let mut lengths = home;
+        lengths[k] = length_mm;
+        let err = g.forward_lengths(&lengths).unwrap_err();
+        let FkError::LegOutOfRange {
+            leg,
+            min_mm,
+            max_mm,
+            ..
+        } = err
+        else {
+            panic!("{length_mm}: {err:?}");
+        };
+        assert_eq!(leg, k + 1);
+        assert_eq!((min_mm, max_mm), (RETRACTED, RETRACTED + 200.0));
+        assert_eq!(err.kind(), FkErrorKind::InvalidInput);
+    }
+    let mut lengths = home;
+    lengths[0] = 1000.0;
+    assert_eq!(
+        g.forward_lengths(&lengths).unwrap_err().to_string(),
+        "leg 1 length 1000 mm is outside the leg's range 300 to 500 mm"
+    );
 }
 
 /// A small deterministic generator (SplitMix64) so the round trip is the same on every run.
@@ -504,4 +589,124 @@ fn angles_of_the_solution_are_wrapped() {
         .forward(&strokes, &Pose::new(0.0, 0.0, HOME_Z, 0.0, 0.0, 0.2 + TAU))
         .unwrap();
     assert!(pose_error_mm(&fk.pose, &pose) < 1e-9, "{:?}", fk.pose);
+}
+
+#[test]
+fn strokes_at_either_end_of_the_range_pass_the_check() {
+    let g = geometry();
+    assert_eq!(
+        g.check_strokes(&[0.0, 200.0, 0.0, 200.0, 100.0, 0.0]),
+        Ok(())
+    );
+}
+
+#[test]
+fn a_start_pose_that_is_not_finite_is_refused_as_such() {
+    let g = geometry();
+    let strokes = g.strokes(&g.home_pose()).unwrap();
+    for start in [
+        Pose::new(0.0, 0.0, HOME_Z, f64::NAN, 0.0, 0.0),
+        Pose::new(0.0, f64::INFINITY, HOME_Z, 0.0, 0.0, 0.0),
+    ] {
+        let err = g.forward(&strokes, &start).unwrap_err();
+        assert!(matches!(err, FkError::NonFiniteStart(_)), "{err:?}");
+        assert_eq!(err.kind(), FkErrorKind::InvalidInput);
+    }
+}
+
+#[test]
+fn a_start_with_a_leg_of_no_length_is_refused_as_singular_before_a_step() {
+    // A tilted plate with its joint 1 placed 0.5 nm above base joint 1: that leg has no
+    // direction, while the other five keep the Jacobian well conditioned (smallest pivot 0.9),
+    // so only the leg length tells.
+    let g = geometry();
+    let strokes = g.strokes(&g.home_pose()).unwrap();
+    let (f1, m1) = (g.base_joints()[0], g.platform_joints()[0]);
+    let c = f1 - plate_rotation(&Pose::new(0.0, 0.0, 0.0, 0.4, -0.3, 0.0)) * m1;
+    let start = Pose::new(c.x, c.y, c.z + 5e-10, 0.4, -0.3, 0.0);
+    let length = g.leg_lengths(&start)[0];
+    assert!(length > 0.0 && length < 1e-9, "{length}");
+    let err = g.forward(&strokes, &start).unwrap_err();
+    assert!(
+        matches!(err, FkError::SingularJacobian { iterations: 0, .. }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn a_start_next_to_a_singularity_is_refused_before_a_step_not_only_an_exact_one() {
+    // The plate 1e-8 mm above the base plane: the z column is tiny but not zero, so the LU
+    // still solves; only the pivot ratio tells the step is meaningless. Its smallest pivot is
+    // 1.04e-10 against a largest of 1.61: a ratio of 6.4e-11, under the 1e-10 bound.
+    let g = geometry();
+    let strokes = g.strokes(&g.home_pose()).unwrap();
+    let start = Pose::new(0.0, 0.0, 1e-8, 0.0, 0.0, 0.0);
+    let err = g.forward(&strokes, &start).unwrap_err();
+    assert!(
+        matches!(err, FkError::SingularJacobian { iterations: 0, .. }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn accepting_wraps_roll_and_pitch_too_and_refuses_a_tilt_of_either() {
+    let g = geometry();
+    let options = FkOptions::default();
+    let pose = Pose::new(3.0, -2.0, HOME_Z, 0.05, -0.04, 0.1);
+    let target = g.leg_lengths(&pose);
+    let wound = Pose {
+        roll: pose.roll - TAU,
+        pitch: pose.pitch + TAU,
+        yaw: pose.yaw + TAU,
+        ..pose
+    };
+    let got = g.accept(wound, 3, &target, &options).unwrap();
+    assert!(pose_error_mm(&got.pose, &pose) < 1e-9, "{:?}", got.pose);
+    assert!(got.pose.pitch.abs() < 0.1 && got.pose.roll.abs() < 0.1);
+    for tilted in [
+        Pose { roll: 1.6, ..pose },
+        Pose {
+            pitch: -1.6,
+            ..pose
+        },
+    ] {
+        let target = g.leg_lengths(&tilted);
+        let err = g.accept(tilted, 3, &target, &options).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                FkError::WrongBranch {
+                    reason: "plate tilted 90° or more",
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+    }
+}
+
+#[test]
+fn accepting_a_pose_whose_legs_miss_the_target_past_the_tolerance_is_a_mismatch() {
+    let g = geometry();
+    let home = g.home_pose();
+    let mut target = g.leg_lengths(&home);
+    target[2] += 0.5;
+    let residual = max_abs(g.leg_lengths(&home).iter().zip(&target).map(|(l, t)| l - t));
+    // Exactly at the tolerance passes; any tighter tolerance refuses.
+    let at = FkOptions {
+        tolerance_mm: residual,
+        ..FkOptions::default()
+    };
+    let fk = g.accept(home, 1, &target, &at).unwrap();
+    assert_eq!(fk.residual_mm, residual);
+    let tighter = FkOptions {
+        tolerance_mm: 0.4,
+        ..FkOptions::default()
+    };
+    let err = g.accept(home, 1, &target, &tighter).unwrap_err();
+    assert!(
+        matches!(err, FkError::Mismatch { residual_mm, .. } if residual_mm == residual),
+        "{err:?}"
+    );
+    assert_eq!(err.kind(), FkErrorKind::Mismatch);
 }
