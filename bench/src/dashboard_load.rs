@@ -1,8 +1,9 @@
 //! `bench dashboard-load`: whether open dashboards cost the control loop anything. The
 //! designed dz = 50 mm run goes through the real binaries in real time, alternately without a
 //! dashboard and with `--dashboard` and N clients polling its state as the page does (20 Hz,
-//! keep-alive), round after round; each run prints its cycle-time p99, and the rounds pair
-//! them so the host's drift between runs cancels.
+//! keep-alive), round after round; each run prints its cycle-time p99 and missed deadlines,
+//! and the rounds pair them so the host's drift between runs cancels. `--flood` makes the
+//! clients ask for the history back to back instead, as a hostile or broken client would.
 
 use std::io::{BufRead as _, BufReader, Read as _, Write as _};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -15,10 +16,12 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use hil_cli::realtime::DEFAULT_PRIORITY;
 
+use platform_ctl::run::PrintedCounters;
+
 use crate::hil::{locate_binaries, run_one_with, HilExtra};
 use crate::record::DEFAULT_CONFIG;
 use crate::robustness::percentile;
-use crate::scenario::{Scenario, Setup};
+use crate::scenario::{Scenario, Setup, DURATION_S};
 use crate::tty_workers::RaisedTtyWorkers;
 
 /// How often each client asks for the state, as the page does.
@@ -47,9 +50,38 @@ pub struct DashboardLoadArgs {
     /// the dashboard's time-shared threads compete with them for a core).
     #[arg(long, default_value_t = DEFAULT_PRIORITY - 1)]
     pub tty_workers_priority: u8,
+    /// The clients ask for `/api/history` back to back (no pause between requests) instead
+    /// of the state at the page's 20 Hz.
+    #[arg(long)]
+    pub flood: bool,
 }
 
-/// Clients polling a dashboard until dropped; each counts the states it read.
+/// What each client asks for, and how often.
+#[derive(Debug, Clone, Copy)]
+enum Load {
+    /// `/api/state` at [`POLL_HZ`], as the page does.
+    Page,
+    /// `/api/history` back to back.
+    Flood,
+}
+
+impl Load {
+    fn request(self) -> &'static [u8] {
+        match self {
+            Self::Page => b"GET /api/state HTTP/1.1\r\nHost: bench\r\n\r\n",
+            Self::Flood => b"GET /api/history HTTP/1.1\r\nHost: bench\r\n\r\n",
+        }
+    }
+
+    fn period(self) -> Duration {
+        match self {
+            Self::Page => Duration::from_secs_f64(1.0 / POLL_HZ),
+            Self::Flood => Duration::ZERO,
+        }
+    }
+}
+
+/// Clients polling a dashboard until dropped; each counts the responses it read.
 struct Clients {
     stop: Arc<AtomicBool>,
     reads: Arc<AtomicU64>,
@@ -57,13 +89,13 @@ struct Clients {
 }
 
 impl Clients {
-    fn start(n: usize, addr: SocketAddr) -> Self {
+    fn start(n: usize, addr: SocketAddr, load: Load) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let reads = Arc::new(AtomicU64::new(0));
         let threads = (0..n)
             .map(|_| {
                 let (stop, reads) = (Arc::clone(&stop), Arc::clone(&reads));
-                std::thread::spawn(move || poll(addr, &stop, &reads))
+                std::thread::spawn(move || poll(addr, load, &stop, &reads))
             })
             .collect();
         Self {
@@ -73,7 +105,7 @@ impl Clients {
         }
     }
 
-    /// Stops the clients; the states they read in all.
+    /// Stops the clients; the responses they read in all.
     fn finish(mut self) -> u64 {
         self.stop.store(true, Ordering::Relaxed);
         for t in self.threads.drain(..) {
@@ -84,13 +116,14 @@ impl Clients {
     }
 }
 
-/// One client: connects (again) until `stop`, then asks for the state at [`POLL_HZ`] on one
-/// keep-alive connection, reading each whole response.
-fn poll(addr: SocketAddr, stop: &AtomicBool, reads: &AtomicU64) {
-    let period = Duration::from_secs_f64(1.0 / POLL_HZ);
+/// One client: connects (again) until `stop`, then asks as `load` says on one keep-alive
+/// connection, reading each whole response.
+fn poll(addr: SocketAddr, load: Load, stop: &AtomicBool, reads: &AtomicU64) {
+    let period = load.period();
+    let pause = Duration::from_millis(50);
     while !stop.load(Ordering::Relaxed) {
         let Ok(stream) = TcpStream::connect_timeout(&addr, Duration::from_millis(200)) else {
-            std::thread::sleep(Duration::from_millis(50));
+            std::thread::sleep(pause);
             continue;
         };
         let _ = stream.set_read_timeout(Some(Duration::from_secs(1)));
@@ -100,9 +133,17 @@ fn poll(addr: SocketAddr, stop: &AtomicBool, reads: &AtomicU64) {
         let mut reader = BufReader::new(stream);
         let mut next = Instant::now();
         while !stop.load(Ordering::Relaxed) {
-            let asked = writer.write_all(b"GET /api/state HTTP/1.1\r\nHost: bench\r\n\r\n");
-            if asked.is_err() || read_response(&mut reader).is_err() {
+            if writer.write_all(load.request()).is_err() {
                 break;
+            }
+            match read_response(&mut reader) {
+                Ok(200) => {}
+                // Refused (too many connections) or closed: back off before connecting again,
+                // as a browser does.
+                _ => {
+                    std::thread::sleep(pause);
+                    break;
+                }
             }
             reads.fetch_add(1, Ordering::Relaxed);
             next += period;
@@ -111,10 +152,18 @@ fn poll(addr: SocketAddr, stop: &AtomicBool, reads: &AtomicU64) {
     }
 }
 
-/// Reads one HTTP response with a Content-Length body.
-fn read_response(reader: &mut BufReader<TcpStream>) -> std::io::Result<()> {
+/// Reads one HTTP response with a Content-Length body; its status code.
+fn read_response(reader: &mut BufReader<TcpStream>) -> std::io::Result<u16> {
     let mut length = None;
     let mut line = String::new();
+    if reader.read_line(&mut line)? == 0 {
+        return Err(std::io::ErrorKind::UnexpectedEof.into());
+    }
+    let status = line
+        .split_whitespace()
+        .nth(1)
+        .and_then(|code| code.parse().ok())
+        .ok_or(std::io::ErrorKind::InvalidData)?;
     loop {
         line.clear();
         if reader.read_line(&mut line)? == 0 {
@@ -132,7 +181,8 @@ fn read_response(reader: &mut BufReader<TcpStream>) -> std::io::Result<()> {
     }
     let length = length.ok_or(std::io::ErrorKind::InvalidData)?;
     let mut body = vec![0; length];
-    reader.read_exact(&mut body)
+    reader.read_exact(&mut body)?;
+    Ok(status)
 }
 
 /// The `cycle time p99 X ms` figure platform-ctl printed, ms.
@@ -155,7 +205,8 @@ fn median(mut v: Vec<f64>) -> f64 {
     percentile(&v, 50.0).unwrap_or(f64::NAN)
 }
 
-/// Runs the rounds and prints each run's p99, the medians and the median paired difference.
+/// Runs the rounds and prints each run's p99 and missed deadlines, the medians and the median
+/// paired difference.
 pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     let setup = Setup::load(&args.config)?;
     let bins = locate_binaries(args.bin_dir.as_deref())?;
@@ -164,10 +215,16 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
     let workers = RaisedTtyWorkers::raise_unless_zero(args.tty_workers_priority)
         .context("raising the kernel's tty workers")?;
+    let load = if args.flood { Load::Flood } else { Load::Page };
     let (mut without, mut with, mut diffs) = (Vec::new(), Vec::new(), Vec::new());
+    let mut missed: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     println!(
-        "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients at {POLL_HZ} Hz; tty workers {}",
+        "designed dz=50 through the binaries at 115200 baud, 10 s each; with: --dashboard and {} clients {}; tty workers {}",
         args.clients,
+        match load {
+            Load::Page => format!("polling /api/state at {POLL_HZ} Hz"),
+            Load::Flood => "asking for /api/history back to back".to_owned(),
+        },
         match args.tty_workers_priority {
             0 => "time-shared".to_owned(),
             p => format!("at SCHED_FIFO {p}"),
@@ -182,7 +239,7 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
                 extra
                     .controller
                     .extend(["--dashboard".into(), addr.to_string()]);
-                Some(Clients::start(args.clients, addr))
+                Some(Clients::start(args.clients, addr, load))
             } else {
                 None
             };
@@ -198,10 +255,15 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
             let reads = clients.map(Clients::finish);
             let (_, stdout) = result?;
             let p99 = printed_p99_ms(&stdout).context("platform-ctl printed no cycle-time p99")?;
+            let late = PrintedCounters::parse(&stdout)?.missed_deadlines;
             pair[k] = p99;
+            missed[k].push(late as f64);
             match reads {
-                Some(n) => println!("  round {round} with:    p99 {p99:.3} ms, {n} states read"),
-                None => println!("  round {round} without: p99 {p99:.3} ms"),
+                Some(n) => println!(
+                    "  round {round} with:    p99 {p99:.3} ms, missed deadlines {late}, {n} responses read ({:.0}/s)",
+                    n as f64 / DURATION_S
+                ),
+                None => println!("  round {round} without: p99 {p99:.3} ms, missed deadlines {late}"),
             }
         }
         without.push(pair[0]);
@@ -221,6 +283,12 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
         p10,
         p90
     );
+    let [missed_without, missed_with] = missed;
+    println!(
+        "missed deadlines per run, median: without {}, with {}",
+        median(missed_without),
+        median(missed_with)
+    );
     Ok(())
 }
 
@@ -233,6 +301,26 @@ mod tests {
         let out = "scheduling: SCHED_FIFO 50\ncycle time p99 6.123 ms over 1000 cycles\n";
         assert_eq!(printed_p99_ms(out), Some(6.123));
         assert_eq!(printed_p99_ms("nothing here"), None);
+    }
+
+    #[test]
+    fn a_response_is_read_whole_and_its_status_returned() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let server = std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().unwrap();
+            s.write_all(b"HTTP/1.1 200 OK\r\nContent-Length: 3\r\n\r\nabc")
+                .unwrap();
+            s.write_all(b"HTTP/1.1 503 Service Unavailable\r\ncontent-length: 0\r\n\r\n")
+                .unwrap();
+            s.write_all(b"HTTP/1.1 200 OK\r\n\r\n").unwrap();
+        });
+        let mut reader = BufReader::new(TcpStream::connect(addr).unwrap());
+        assert_eq!(read_response(&mut reader).unwrap(), 200);
+        assert_eq!(read_response(&mut reader).unwrap(), 503);
+        // No length: not a response this client can read.
+        assert!(read_response(&mut reader).is_err());
+        server.join().unwrap();
     }
 
     #[test]
