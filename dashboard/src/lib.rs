@@ -11,6 +11,13 @@
 //! into the last [`HISTORY_S`] seconds (`/api/history`), so a page opened mid-run or after it
 //! plots them at once. Nothing the server answers moves the platform: it has no route that
 //! takes input.
+//!
+//! However it is used, the server costs the loop no deadline: its thread runs at SCHED_IDLE,
+//! below every other thread (the kernel's tty workers that carry the boards' bytes included),
+//! the history's body is serialized once per recorded cycle rather than per request, and
+//! [`Limits`] bound what clients can hold: a connection that has not sent a whole request's
+//! headers within [`Limits::header_timeout`] of opening, or of its last response, is closed,
+//! and beyond [`Limits::max_connections`] a connection is answered 503 and closed.
 
 mod history;
 mod server;
@@ -20,6 +27,7 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 pub use history::{History, Sample, HISTORY_S};
 pub use snapshot::{
@@ -29,6 +37,32 @@ pub use snapshot::{
 
 /// How often the page asks for the state, ms (20 Hz: the plots update at least 10 times a second).
 pub const POLL_PERIOD_MS: u32 = 50;
+
+/// What the server lets clients hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// A connection that has not sent a whole request's headers this long after it opened, or
+    /// after its last response (an idle keep-alive one), is closed.
+    pub header_timeout: Duration,
+    /// Connections served at once; one more is answered 503 and closed.
+    pub max_connections: usize,
+}
+
+impl Limits {
+    /// What [`Dashboard::serve`] uses: 5 s (the page asks every 50 ms) and 64 connections
+    /// (a browser opens up to 6 per page; 64 stay well inside a process's 256 file
+    /// descriptors).
+    pub const DEFAULT: Self = Self {
+        header_timeout: Duration::from_secs(5),
+        max_connections: 64,
+    };
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
 
 /// Errors starting the dashboard.
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +75,9 @@ pub enum DashboardError {
         /// What the OS said.
         source: std::io::Error,
     },
+    /// A limit that would serve nothing: no connection, or no time to send a request.
+    #[error("dashboard: {0}")]
+    Limits(&'static str),
     /// The server's thread or runtime could not be started.
     #[error("dashboard: cannot start the server: {0}")]
     Start(std::io::Error),
@@ -132,8 +169,24 @@ pub struct Dashboard {
 
 impl Dashboard {
     /// Listens on `addr` (port 0 picks a free one) and serves the page from a thread of its
-    /// own; returns once the socket is bound, so a browser may connect at once.
+    /// own, within [`Limits::DEFAULT`]; returns once the socket is bound, so a browser may
+    /// connect at once.
     pub fn serve(addr: SocketAddr, info: RunInfo) -> Result<(Self, Publisher), DashboardError> {
+        Self::serve_with(addr, info, Limits::DEFAULT)
+    }
+
+    /// [`Self::serve`] within `limits`.
+    pub fn serve_with(
+        addr: SocketAddr,
+        info: RunInfo,
+        limits: Limits,
+    ) -> Result<(Self, Publisher), DashboardError> {
+        if limits.max_connections == 0 {
+            return Err(DashboardError::Limits("max_connections must be at least 1"));
+        }
+        if limits.header_timeout.is_zero() {
+            return Err(DashboardError::Limits("header_timeout must be above 0"));
+        }
         let listener = std::net::TcpListener::bind(addr)
             .map_err(|source| DashboardError::Bind { addr, source })?;
         let bound = listener
@@ -155,7 +208,12 @@ impl Dashboard {
         let served = Arc::clone(&shared);
         let thread = std::thread::Builder::new()
             .name("dashboard".into())
-            .spawn(move || runtime.block_on(server::serve(listener, served, stopped)))
+            .spawn(move || {
+                if let Err(e) = server::lowest_priority() {
+                    tracing::warn!(error = %e, "dashboard: cannot lower the server's priority");
+                }
+                runtime.block_on(server::serve(listener, served, limits, stopped));
+            })
             .map_err(DashboardError::Start)?;
         Ok((
             Self {

@@ -1,20 +1,37 @@
-//! The HTTP side: the embedded page, its JSON state and history, on axum.
+//! The HTTP side: the embedded page, its JSON state and history, on axum over hyper's HTTP/1
+//! connections, with the connection limits of [`Limits`].
 
-use std::future::IntoFuture as _;
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
+use axum::body::Bytes;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::service::TowerToHyperService;
 use serde::Serialize;
+use tokio::sync::Semaphore;
 
-use crate::{History, RunInfo, Sample, Shared, Snapshot, HISTORY_S, POLL_PERIOD_MS};
+use crate::{History, Limits, RunInfo, Sample, Shared, Snapshot, HISTORY_S, POLL_PERIOD_MS};
 
 const INDEX_HTML: &str = include_str!("page/index.html");
 const APP_JS: &str = include_str!("page/app.js");
 const STYLE_CSS: &str = include_str!("page/style.css");
+
+/// The whole answer to a connection beyond [`Limits::max_connections`].
+const REFUSED: &[u8] = b"HTTP/1.1 503 Service Unavailable\r\n\
+Content-Type: text/plain; charset=utf-8\r\n\
+Content-Length: 32\r\n\
+Retry-After: 5\r\n\
+Connection: close\r\n\
+\r\n\
+dashboard: too many connections\n";
+
+/// How long the server waits after a failed accept (out of file descriptors, say) before it
+/// accepts again, rather than spinning.
+const ACCEPT_BACKOFF: Duration = Duration::from_millis(50);
 
 /// The body of `/api/state`.
 #[derive(Serialize)]
@@ -33,19 +50,52 @@ struct HistoryBody<'a> {
     samples: Vec<&'a Sample>,
 }
 
+/// The recorded history and its `/api/history` body, serialized once per recorded cycle so
+/// that a request costs a copy of it, however often it comes.
+#[derive(Debug, Default)]
+pub(crate) struct Recorded {
+    history: History,
+    body: Bytes,
+}
+
+impl Recorded {
+    fn new() -> Self {
+        let mut recorded = Self::default();
+        recorded.serialize();
+        recorded
+    }
+
+    fn record(&mut self, snapshot: &Snapshot) {
+        if self.history.record(snapshot) {
+            self.serialize();
+        }
+    }
+
+    fn serialize(&mut self) {
+        let body = HistoryBody {
+            window_s: HISTORY_S,
+            samples: self.history.samples().collect(),
+        };
+        match serde_json::to_vec(&body) {
+            Ok(json) => self.body = json.into(),
+            Err(e) => tracing::error!(error = %e, "dashboard: cannot serialize the history"),
+        }
+    }
+}
+
+fn json_headers() -> [(header::HeaderName, HeaderValue); 2] {
+    [
+        (
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        ),
+        (header::CACHE_CONTROL, HeaderValue::from_static("no-store")),
+    ]
+}
+
 fn json(body: &impl Serialize) -> Response {
     match serde_json::to_string(body) {
-        Ok(json) => (
-            [
-                (
-                    header::CONTENT_TYPE,
-                    HeaderValue::from_static("application/json"),
-                ),
-                (header::CACHE_CONTROL, HeaderValue::from_static("no-store")),
-            ],
-            json,
-        )
-            .into_response(),
+        Ok(json) => (json_headers(), json).into_response(),
         Err(e) => (StatusCode::INTERNAL_SERVER_ERROR, e.to_string()).into_response(),
     }
 }
@@ -73,24 +123,25 @@ async fn state(shared: Arc<Shared>) -> Response {
     })
 }
 
-async fn history(history: Arc<Mutex<History>>) -> Response {
+async fn history(recorded: Arc<Mutex<Recorded>>) -> Response {
     // Only the server's own tasks take this lock; the control loop never does.
-    let history = history.lock().unwrap_or_else(PoisonError::into_inner);
-    json(&HistoryBody {
-        window_s: HISTORY_S,
-        samples: history.samples().collect(),
-    })
+    let body = recorded
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .body
+        .clone();
+    (json_headers(), body).into_response()
 }
 
-/// Copies the latest snapshot into `history` at the page's poll rate while the server runs:
+/// Copies the latest snapshot into `recorded` at the page's poll rate while the server runs:
 /// the same short take of the slot a page's poll makes.
-async fn record(shared: Arc<Shared>, history: Arc<Mutex<History>>) {
+async fn record(shared: Arc<Shared>, recorded: Arc<Mutex<Recorded>>) {
     let mut tick = tokio::time::interval(Duration::from_millis(POLL_PERIOD_MS.into()));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         tick.tick().await;
         if let Some(snapshot) = shared.latest() {
-            history
+            recorded
                 .lock()
                 .unwrap_or_else(PoisonError::into_inner)
                 .record(&snapshot);
@@ -99,7 +150,7 @@ async fn record(shared: Arc<Shared>, history: Arc<Mutex<History>>) {
 }
 
 /// The routes: all `GET`, none takes input.
-pub(crate) fn router(shared: Arc<Shared>, recorded: Arc<Mutex<History>>) -> Router {
+pub(crate) fn router(shared: Arc<Shared>, recorded: Arc<Mutex<Recorded>>) -> Router {
     Router::new()
         .route(
             "/",
@@ -117,10 +168,56 @@ pub(crate) fn router(shared: Arc<Shared>, recorded: Arc<Mutex<History>>) -> Rout
         .route("/api/history", get(move || history(Arc::clone(&recorded))))
 }
 
+/// Accepts connections for ever, serving each on a task of its own while fewer than
+/// `limits.max_connections` are open and refusing the others at once.
+async fn accept(listener: tokio::net::TcpListener, app: Router, limits: Limits) {
+    let open = Arc::new(Semaphore::new(limits.max_connections));
+    let mut http = hyper::server::conn::http1::Builder::new();
+    // The timer runs from a connection's start and from the end of each response: it closes a
+    // connection that is slow to send its headers and one left idle between requests alike.
+    http.timer(TokioTimer::new())
+        .header_read_timeout(limits.header_timeout);
+    loop {
+        let stream = match listener.accept().await {
+            Ok((stream, _)) => stream,
+            Err(e) => {
+                tracing::debug!(error = %e, "dashboard: accept failed");
+                tokio::time::sleep(ACCEPT_BACKOFF).await;
+                continue;
+            }
+        };
+        let Ok(permit) = Arc::clone(&open).try_acquire_owned() else {
+            refuse(&stream);
+            continue;
+        };
+        let _ = stream.set_nodelay(true);
+        let connection =
+            http.serve_connection(TokioIo::new(stream), TowerToHyperService::new(app.clone()));
+        tokio::spawn(async move {
+            if let Err(e) = connection.await {
+                tracing::debug!(error = %e, "dashboard: connection ended");
+            }
+            drop(permit);
+        });
+    }
+}
+
+/// Answers 503 on a connection beyond the cap, without waiting for anything: the socket is
+/// closed as soon as this returns.
+fn refuse(stream: &tokio::net::TcpStream) {
+    // The request already received is read first: closing a socket with unread bytes resets
+    // the connection, and the client would see a reset instead of the answer.
+    let mut request = [0; 4096];
+    let _ = stream.try_read(&mut request);
+    // A client that does not read gets no more than the socket takes at once.
+    let _ = stream.try_write(REFUSED);
+}
+
 /// Serves until `stopped` fires (or its sender is dropped).
 pub(crate) async fn serve(
     listener: std::net::TcpListener,
     shared: Arc<Shared>,
+    limits: Limits,
     stopped: tokio::sync::oneshot::Receiver<()>,
 ) {
     let listener = match tokio::net::TcpListener::from_std(listener) {
@@ -133,17 +230,29 @@ pub(crate) async fn serve(
     // No graceful shutdown: a stalled client must not hold the binary's exit. When
     // `stopped` fires the serve future is dropped, and the runtime with its connections when
     // the thread returns.
-    let recorded = Arc::new(Mutex::new(History::default()));
+    let recorded = Arc::new(Mutex::new(Recorded::new()));
     let recorder = record(Arc::clone(&shared), Arc::clone(&recorded));
     tokio::select! {
-        served = axum::serve(listener, router(shared, recorded)).into_future() => {
-            if let Err(e) = served {
-                tracing::error!(error = %e, "dashboard: server failed");
-            }
-        }
+        // Never ends: it accepts until the server stops.
+        () = accept(listener, router(shared, recorded), limits) => {}
         // Never ends: it records until the server stops.
         () = recorder => {}
         // An error means the Dashboard was dropped without a send: stop all the same.
         _ = stopped => {}
     }
+}
+
+/// Puts the calling thread at the lowest scheduling priority there is (SCHED_IDLE): any other
+/// thread that wants the core, the kernel's tty workers included, runs before it, so however
+/// much it is asked to serve it takes only time nothing else wants.
+pub(crate) fn lowest_priority() -> Result<(), thread_priority::Error> {
+    use thread_priority::unix::{
+        set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy,
+        ThreadSchedulePolicy,
+    };
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        thread_priority::ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle),
+    )
 }

@@ -36,6 +36,23 @@ fn get(addr: SocketAddr, path: &str) -> (String, String) {
     (head.lines().next().unwrap().to_owned(), body.to_owned())
 }
 
+/// The status line of `GET path`, `None` when the connection failed or was reset (as one
+/// refused while the server had not yet seen a client leave may be).
+fn try_get_status(addr: SocketAddr, path: &str) -> Option<String> {
+    let mut stream = TcpStream::connect(addr).ok()?;
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .ok()?;
+    write!(
+        stream,
+        "GET {path} HTTP/1.1\r\nHost: dashboard\r\nConnection: close\r\n\r\n"
+    )
+    .ok()?;
+    let mut text = String::new();
+    stream.read_to_string(&mut text).ok()?;
+    text.lines().next().map(str::to_owned)
+}
+
 /// Publishes `snapshot`, again if the server's recorder held the slot at that instant.
 fn publish(publisher: &Publisher, snapshot: &Snapshot) {
     for _ in 0..1_000_000 {
@@ -248,4 +265,150 @@ fn a_page_opened_late_gets_the_cycles_published_before_it() {
     assert_eq!(samples[2]["error_mm"][1], 2.5);
     assert_eq!(samples[2]["time_s"], 0.02);
     assert!(samples[2]["pose"].is_null());
+}
+
+/// Limits that shed an idle connection after `header_timeout_s` and serve `max` at once.
+fn limits(header_timeout_s: u64, max: usize) -> Limits {
+    Limits {
+        header_timeout: Duration::from_secs(header_timeout_s),
+        max_connections: max,
+    }
+}
+
+/// Far beyond any timeout the tests set: a connection still open then was never closed.
+const CLOSE_BOUND: Duration = Duration::from_secs(20);
+
+/// Reads until the server closes `stream` (end of file or a reset); what it sent before, and
+/// how long that took. Fails if it is still open after [`CLOSE_BOUND`].
+fn read_until_closed(stream: &mut TcpStream) -> (String, Duration) {
+    let started = std::time::Instant::now();
+    stream.set_read_timeout(Some(CLOSE_BOUND)).unwrap();
+    let mut got = Vec::new();
+    let mut buf = [0; 4096];
+    loop {
+        match stream.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => got.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => break,
+            Err(e) => panic!(
+                "still open after {:.1} s: {e}",
+                started.elapsed().as_secs_f64()
+            ),
+        }
+    }
+    (
+        String::from_utf8_lossy(&got).into_owned(),
+        started.elapsed(),
+    )
+}
+
+#[test]
+fn a_connection_that_sends_half_its_headers_is_closed_after_the_header_timeout() {
+    let (dashboard, _publisher) = Dashboard::serve_with(local(), info(), limits(1, 8)).unwrap();
+    let mut stalled = TcpStream::connect(dashboard.local_addr()).unwrap();
+    stalled.write_all(b"GET /api/state HTTP/1.1\r\nHo").unwrap();
+    let (answer, after) = read_until_closed(&mut stalled);
+    // No response to half a request: the connection is just closed.
+    assert!(!answer.contains("200 OK"), "{answer}");
+    eprintln!("closed after {:.2} s", after.as_secs_f64());
+    // The page still answers.
+    assert_eq!(get(dashboard.local_addr(), "/").0, "HTTP/1.1 200 OK");
+}
+
+#[test]
+fn an_idle_keep_alive_connection_is_closed_after_the_header_timeout() {
+    let (dashboard, _publisher) = Dashboard::serve_with(local(), info(), limits(1, 8)).unwrap();
+    let mut idle = TcpStream::connect(dashboard.local_addr()).unwrap();
+    idle.write_all(b"GET /api/state HTTP/1.1\r\nHost: d\r\n\r\n")
+        .unwrap();
+    // The response, then nothing more asked: the server closes it.
+    let (answer, _) = read_until_closed(&mut idle);
+    assert!(answer.starts_with("HTTP/1.1 200 OK"), "{answer}");
+    assert_eq!(answer.matches("HTTP/1.1").count(), 1, "{answer}");
+}
+
+#[test]
+fn connections_beyond_the_cap_are_refused_until_one_closes() {
+    // A timeout far beyond the test: only the cap sheds connections here.
+    let (dashboard, _publisher) = Dashboard::serve_with(local(), info(), limits(600, 4)).unwrap();
+    let addr = dashboard.local_addr();
+    let mut held: Vec<TcpStream> = (0..4).map(|_| TcpStream::connect(addr).unwrap()).collect();
+    for _ in 0..3 {
+        let mut extra = TcpStream::connect(addr).unwrap();
+        let (answer, _) = read_until_closed(&mut extra);
+        assert!(
+            answer.starts_with("HTTP/1.1 503 Service Unavailable"),
+            "{answer}"
+        );
+        assert!(answer.ends_with("too many connections\n"), "{answer}");
+    }
+    // One client goes away: its place is free for the page.
+    drop(held.pop());
+    let deadline = std::time::Instant::now() + CLOSE_BOUND;
+    while try_get_status(addr, "/").as_deref() != Some("HTTP/1.1 200 OK") {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the page never answered"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn idle_connections_filling_the_cap_are_shed_and_the_page_answers_again() {
+    let (dashboard, _publisher) = Dashboard::serve_with(local(), info(), limits(1, 4)).unwrap();
+    let addr = dashboard.local_addr();
+    // Connected, sending nothing, as a browser's spare connections or a hostile client do.
+    let mut idle: Vec<TcpStream> = (0..4).map(|_| TcpStream::connect(addr).unwrap()).collect();
+    for stream in &mut idle {
+        let (answer, _) = read_until_closed(stream);
+        assert_eq!(answer, "", "an idle connection is closed without an answer");
+    }
+    assert_eq!(get(addr, "/").0, "HTTP/1.1 200 OK");
+    assert_eq!(history(addr)["samples"], serde_json::json!([]));
+}
+
+#[test]
+fn limits_that_would_serve_nothing_are_refused() {
+    for bad in [limits(5, 0), limits(0, 8)] {
+        let err = Dashboard::serve_with(local(), info(), bad).unwrap_err();
+        assert!(matches!(err, DashboardError::Limits(_)), "{err}");
+        assert_eq!(err.to_string().lines().count(), 1, "{err}");
+    }
+}
+
+/// The scheduling policy of each of this process's threads named `name` (`/proc`'s number).
+fn policies_of_threads(name: &str) -> Vec<u32> {
+    let mut policies = Vec::new();
+    for task in std::fs::read_dir("/proc/self/task").unwrap() {
+        let dir = task.unwrap().path();
+        let Ok(comm) = std::fs::read_to_string(dir.join("comm")) else {
+            continue;
+        };
+        if comm.trim_end() != name {
+            continue;
+        }
+        let Ok(sched) = std::fs::read_to_string(dir.join("sched")) else {
+            continue;
+        };
+        let policy = sched
+            .lines()
+            .find_map(|l| l.strip_prefix("policy"))
+            .and_then(|rest| rest.trim_start_matches([' ', ':']).trim().parse().ok())
+            .expect("a policy line in /proc/.../sched");
+        policies.push(policy);
+    }
+    policies
+}
+
+#[test]
+fn the_server_runs_below_every_other_thread() {
+    const SCHED_IDLE: u32 = 5;
+    let (dashboard, _publisher) = Dashboard::serve(local(), info()).unwrap();
+    // The thread lowers itself as it starts: once it answers, it has.
+    assert_eq!(get(dashboard.local_addr(), "/").0, "HTTP/1.1 200 OK");
+    let policies = policies_of_threads("dashboard");
+    assert!(!policies.is_empty(), "no thread named dashboard");
+    // Other tests' servers run in this process too: every one of them is lowered.
+    assert!(policies.iter().all(|&p| p == SCHED_IDLE), "{policies:?}");
 }
