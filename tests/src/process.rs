@@ -184,6 +184,11 @@ impl PlatformCtl {
         Self::spawn(dir, args)?.wait(limit)
     }
 
+    /// Its process id, until it is waited for.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
     /// Time since it was started.
     pub fn elapsed(&self) -> Duration {
         self.started.elapsed()
