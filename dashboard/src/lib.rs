@@ -17,7 +17,9 @@
 //! the history's body is serialized once per recorded cycle rather than per request, and
 //! [`Limits`] bound what clients can hold: a connection that has not sent a whole request's
 //! headers within [`Limits::header_timeout`] of opening, or of its last response, is closed,
-//! and beyond [`Limits::max_connections`] a connection is answered 503 and closed.
+//! one open for [`Limits::lifetime`] is closed after its response under way, beyond
+//! [`Limits::max_connections`] a connection is answered 503 and closed, and requests beyond
+//! [`Limits::max_requests_per_s`] wait their turn.
 
 mod history;
 mod server;
@@ -46,15 +48,23 @@ pub struct Limits {
     pub header_timeout: Duration,
     /// Connections served at once; one more is answered 503 and closed.
     pub max_connections: usize,
+    /// A connection open this long is closed after its response under way, and at once if
+    /// that has not ended a header timeout later: a client that stops reading its responses
+    /// cannot keep its place (a browser reconnects for its next request).
+    pub lifetime: Duration,
+    /// Requests answered per second, all connections together; more wait their turn.
+    pub max_requests_per_s: u32,
 }
 
 impl Limits {
-    /// What [`Dashboard::serve`] uses: 5 s (the page asks every 50 ms) and 64 connections
-    /// (a browser opens up to 6 per page; 64 stay well inside a process's 256 file
-    /// descriptors).
+    /// What [`Dashboard::serve`] uses: 5 s (the page asks every 50 ms), 64 connections (a
+    /// browser opens up to 6 per page; 64 stay well inside a process's 256 file
+    /// descriptors), 60 s, and 500 requests a second (25 open pages).
     pub const DEFAULT: Self = Self {
         header_timeout: Duration::from_secs(5),
         max_connections: 64,
+        lifetime: Duration::from_secs(60),
+        max_requests_per_s: 500,
     };
 }
 
@@ -186,6 +196,14 @@ impl Dashboard {
         }
         if limits.header_timeout.is_zero() {
             return Err(DashboardError::Limits("header_timeout must be above 0"));
+        }
+        if limits.lifetime.is_zero() {
+            return Err(DashboardError::Limits("lifetime must be above 0"));
+        }
+        if limits.max_requests_per_s == 0 {
+            return Err(DashboardError::Limits(
+                "max_requests_per_s must be at least 1",
+            ));
         }
         let listener = std::net::TcpListener::bind(addr)
             .map_err(|source| DashboardError::Bind { addr, source })?;

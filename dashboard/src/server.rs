@@ -149,8 +149,49 @@ async fn record(shared: Arc<Shared>, recorded: Arc<Mutex<Recorded>>) {
     }
 }
 
-/// The routes: all `GET`, none takes input.
-pub(crate) fn router(shared: Arc<Shared>, recorded: Arc<Mutex<Recorded>>) -> Router {
+/// When the server may answer its next request: requests are answered at most
+/// [`Limits::max_requests_per_s`], in the order they came.
+#[derive(Debug)]
+struct Pace {
+    period: Duration,
+    next: Mutex<tokio::time::Instant>,
+}
+
+impl Pace {
+    fn new(max_per_s: u32) -> Self {
+        Self {
+            period: Duration::from_secs(1) / max_per_s,
+            next: Mutex::new(tokio::time::Instant::now()),
+        }
+    }
+
+    /// The instant this request may be answered at, the next one's reserved.
+    fn slot(&self) -> tokio::time::Instant {
+        let mut next = self.next.lock().unwrap_or_else(PoisonError::into_inner);
+        let slot = (*next).max(tokio::time::Instant::now());
+        *next = slot + self.period;
+        slot
+    }
+}
+
+/// Holds each request until its [`Pace`] slot: a client asking back to back waits between
+/// answers, which costs nothing, instead of being served as fast as the host allows.
+async fn paced(
+    axum::extract::State(pace): axum::extract::State<Arc<Pace>>,
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    tokio::time::sleep_until(pace.slot()).await;
+    next.run(request).await
+}
+
+/// The routes: all `GET`, none takes input; answered at most `max_requests_per_s`.
+pub(crate) fn router(
+    shared: Arc<Shared>,
+    recorded: Arc<Mutex<Recorded>>,
+    max_requests_per_s: u32,
+) -> Router {
+    let pace = Arc::new(Pace::new(max_requests_per_s));
     Router::new()
         .route(
             "/",
@@ -166,6 +207,7 @@ pub(crate) fn router(shared: Arc<Shared>, recorded: Arc<Mutex<Recorded>>) -> Rou
         )
         .route("/api/state", get(move || state(Arc::clone(&shared))))
         .route("/api/history", get(move || history(Arc::clone(&recorded))))
+        .layer(axum::middleware::from_fn_with_state(pace, paced))
 }
 
 /// Accepts connections for ever, serving each on a task of its own while fewer than
@@ -194,12 +236,33 @@ async fn accept(listener: tokio::net::TcpListener, app: Router, limits: Limits) 
         let connection =
             http.serve_connection(TokioIo::new(stream), TowerToHyperService::new(app.clone()));
         tokio::spawn(async move {
-            if let Err(e) = connection.await {
+            if let Err(e) = serve_for(connection, limits).await {
                 tracing::debug!(error = %e, "dashboard: connection ended");
             }
             drop(permit);
         });
     }
+}
+
+/// One HTTP/1 connection of the server's.
+type Connection = hyper::server::conn::http1::Connection<
+    TokioIo<tokio::net::TcpStream>,
+    TowerToHyperService<Router>,
+>;
+
+/// Serves `connection` until the client closes it, for at most `limits.lifetime`: then it
+/// ends after the response under way, or at once if that has not ended a header timeout later
+/// (a client that stopped reading).
+async fn serve_for(connection: Connection, limits: Limits) -> hyper::Result<()> {
+    let mut connection = std::pin::pin!(connection);
+    tokio::select! {
+        ended = connection.as_mut() => return ended,
+        () = tokio::time::sleep(limits.lifetime) => {}
+    }
+    connection.as_mut().graceful_shutdown();
+    tokio::time::timeout(limits.header_timeout, connection)
+        .await
+        .unwrap_or(Ok(()))
 }
 
 /// Answers 503 on a connection beyond the cap, without waiting for anything: the socket is
@@ -234,7 +297,7 @@ pub(crate) async fn serve(
     let recorder = record(Arc::clone(&shared), Arc::clone(&recorded));
     tokio::select! {
         // Never ends: it accepts until the server stops.
-        () = accept(listener, router(shared, recorded), limits) => {}
+        () = accept(listener, router(shared, recorded, limits.max_requests_per_s), limits) => {}
         // Never ends: it records until the server stops.
         () = recorder => {}
         // An error means the Dashboard was dropped without a send: stop all the same.

@@ -267,11 +267,13 @@ fn a_page_opened_late_gets_the_cycles_published_before_it() {
     assert!(samples[2]["pose"].is_null());
 }
 
-/// Limits that shed an idle connection after `header_timeout_s` and serve `max` at once.
+/// Limits that shed an idle connection after `header_timeout_s` and serve `max` at once,
+/// for the default lifetime.
 fn limits(header_timeout_s: u64, max: usize) -> Limits {
     Limits {
         header_timeout: Duration::from_secs(header_timeout_s),
         max_connections: max,
+        ..Limits::DEFAULT
     }
 }
 
@@ -369,8 +371,78 @@ fn idle_connections_filling_the_cap_are_shed_and_the_page_answers_again() {
 }
 
 #[test]
+fn a_client_that_stops_reading_loses_its_place_after_the_lifetime() {
+    let (dashboard, _publisher) = Dashboard::serve_with(
+        local(),
+        info(),
+        Limits {
+            lifetime: Duration::from_secs(1),
+            ..limits(1, 1)
+        },
+    )
+    .unwrap();
+    let addr = dashboard.local_addr();
+    // Asks for the script again and again and reads none of it: the server's writes stall
+    // once the sockets' buffers are full, and no header timeout runs while one is pending.
+    let hog = TcpStream::connect(addr).unwrap();
+    let mut asking = hog.try_clone().unwrap();
+    let writer = std::thread::spawn(move || {
+        for _ in 0..4000 {
+            if asking
+                .write_all(b"GET /app.js HTTP/1.1\r\nHost: d\r\n\r\n")
+                .is_err()
+            {
+                break;
+            }
+        }
+    });
+    // The only place is the hog's until the server closes it.
+    let deadline = std::time::Instant::now() + CLOSE_BOUND;
+    while try_get_status(addr, "/").as_deref() != Some("HTTP/1.1 200 OK") {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the stalled client kept its place"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Its writes fail once it is closed.
+    writer.join().unwrap();
+    drop(hog);
+}
+
+#[test]
+fn requests_beyond_the_rate_wait_their_turn() {
+    let (dashboard, _publisher) = Dashboard::serve_with(
+        local(),
+        info(),
+        Limits {
+            max_requests_per_s: 4,
+            ..Limits::DEFAULT
+        },
+    )
+    .unwrap();
+    let addr = dashboard.local_addr();
+    let started = std::time::Instant::now();
+    for _ in 0..9 {
+        assert_eq!(get(addr, "/api/state").0, "HTTP/1.1 200 OK");
+    }
+    // Nine answers at 4 a second: the ninth no sooner than 2 s after the first. A lower
+    // bound only: a slow host makes it later, never sooner.
+    let took = started.elapsed();
+    assert!(took >= Duration::from_millis(1990), "{took:?}");
+}
+
+#[test]
 fn limits_that_would_serve_nothing_are_refused() {
-    for bad in [limits(5, 0), limits(0, 8)] {
+    let no_lifetime = Limits {
+        lifetime: Duration::ZERO,
+        ..limits(5, 8)
+    };
+    let no_rate = Limits {
+        max_requests_per_s: 0,
+        ..limits(5, 8)
+    };
+    for bad in [limits(5, 0), limits(0, 8), no_lifetime, no_rate] {
         let err = Dashboard::serve_with(local(), info(), bad).unwrap_err();
         assert!(matches!(err, DashboardError::Limits(_)), "{err}");
         assert_eq!(err.to_string().lines().count(), 1, "{err}");
