@@ -12,10 +12,10 @@
 //! plots them at once. Nothing the server answers moves the platform: it has no route that
 //! takes input.
 //!
-//! However it is used, the server costs the loop no deadline: its thread runs at SCHED_IDLE,
-//! below every other thread (the kernel's tty workers that carry the boards' bytes included),
-//! the history's body is serialized once per recorded cycle rather than per request, and
-//! [`Limits`] bound what clients can hold: a connection that has not sent a whole request's
+//! However clients use it, the server's work is bounded and yields to the loop's: its thread
+//! runs at SCHED_IDLE, below every other thread (the kernel's tty workers that carry the
+//! boards' bytes included), the history's body is serialized once per recorded cycle rather
+//! than per request, and [`Limits`] bound what clients can hold: a connection that has not sent a whole request's
 //! headers within [`Limits::header_timeout`] of opening, or of its last response, is closed,
 //! one open for [`Limits::lifetime`] is closed after its response under way, beyond
 //! [`Limits::max_connections`] a connection is answered 503 and closed, and requests beyond
