@@ -53,7 +53,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match hil_cli::usage::parse_or_exit::<Cli>("bench") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
