@@ -30,9 +30,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _};
 use plant_emulator::faults::Rng;
+use plant_emulator::limits::{parse_probability, parse_stall_ms};
 use plant_emulator::{
-    Direction, Emulator, EmulatorConfig, FaultConfig, Faults, SimBus, TraceRecord, VirtualTime,
-    Wiring,
+    Direction, Emulator, EmulatorConfig, FaultConfig, FaultConfigError, Faults, SimBus,
+    TraceRecord, VirtualTime, Wiring,
 };
 use roboclaw_driver::client::DEFAULT_DRAIN_QUIET;
 use roboclaw_driver::{parse_reply, ClientBuilder, ErrorKind, Reply, Request, Response, MAX_DUTY};
@@ -62,19 +63,20 @@ pub struct SoakArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Probability that a reply is dropped.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = parse_probability)]
     pub drop: f64,
     /// Probability that one bit of a reply is flipped.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = parse_probability)]
     pub corrupt: f64,
     /// Probability of 1-4 stray bytes before a reply.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = parse_probability)]
     pub garbage: f64,
     /// Probability that a reply stalls mid-way.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = parse_probability)]
     pub stall: f64,
-    /// Length of a stall, ms (longer than the 20 ms timeout: the reply's tail comes late).
-    #[arg(long, default_value_t = 25)]
+    /// Length of a stall, ms (longer than the 20 ms timeout: the reply's tail comes late), at
+    /// most 10 000.
+    #[arg(long, default_value_t = 25, value_parser = parse_stall_ms)]
     pub stall_ms: u64,
     /// Platform config (reads [plant], [actuator], [[controllers]]).
     #[arg(long, default_value = "config/platform.toml")]
@@ -225,9 +227,9 @@ pub enum SoakError {
     /// The emulator could not be built from the config.
     #[error("emulator: {0}")]
     Emulator(#[from] plant_emulator::EmulatorError),
-    /// A fault probability is not in [0, 1].
-    #[error("--{0} must be a probability in [0, 1]")]
-    Probability(&'static str),
+    /// A fault setting is out of its bound (a probability outside [0, 1], a stall too long).
+    #[error(transparent)]
+    Faults(#[from] FaultConfigError),
     /// The emulator's trace did not parse or does not show the transaction.
     #[error("ground truth unavailable: {0}")]
     Trace(String),
@@ -308,7 +310,7 @@ pub fn soak(
     if transactions == 0 {
         return Err(SoakError::NoTransactions);
     }
-    faults.validate().map_err(SoakError::Probability)?;
+    faults.validate()?;
     let trace = TraceBuffer::default();
     let emulator = Emulator::new(config, Wiring::SharedBus, Faults::new(faults))?
         .with_trace(Box::new(trace.clone()));
@@ -652,5 +654,51 @@ mod tests {
         }
         assert_eq!(commands.len(), 12, "{commands:?}");
         assert!((600..1000).contains(&writes), "{writes} writes in 2000");
+    }
+
+    #[test]
+    fn the_soak_arguments_bound_the_stall_and_the_probabilities() {
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            soak: SoakArgs,
+        }
+        let parse = |args: &[&str]| {
+            <Cli as clap::Parser>::try_parse_from([&["soak"], args].concat()).map(|c| c.soak)
+        };
+        assert_eq!(parse(&["--stall-ms", "10000"]).unwrap().stall_ms, 10_000);
+        for args in [
+            &["--stall-ms", "18446744073709551615"][..],
+            &["--stall-ms", "10001"],
+            &["--stall", "1.5"],
+            &["--drop", "NaN"],
+        ] {
+            let err = parse(args).expect_err("refused");
+            assert_eq!(err.kind(), clap::error::ErrorKind::ValueValidation, "{err}");
+            assert!(err.to_string().contains(args[0]), "{err}");
+        }
+    }
+
+    #[test]
+    fn a_stall_beyond_the_bound_is_refused_and_one_at_it_soaks_without_a_wrong_value() {
+        let config = EmulatorConfig::three_controllers(plant_emulator::Config::default());
+        let stall = |stall| FaultConfig {
+            seed: 5,
+            stall,
+            stall_p: 1.0,
+            ..FaultConfig::default()
+        };
+        let too_long = soak(&config, stall(Duration::from_millis(u64::MAX)), 10, 5);
+        assert!(
+            matches!(
+                too_long,
+                Err(SoakError::Faults(FaultConfigError::Stall { .. }))
+            ),
+            "{too_long:?}"
+        );
+        let longest = Duration::from_millis(plant_emulator::limits::MAX_STALL_MS);
+        let report = soak(&config, stall(longest), 40, 5).expect("soaks");
+        assert_eq!(report.silently_wrong, 0, "{report}");
+        assert_eq!(report.transactions, 40);
     }
 }

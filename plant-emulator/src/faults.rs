@@ -12,6 +12,8 @@ use std::time::Duration;
 
 use roboclaw_driver::ACK;
 
+use crate::limits::MAX_STALL_MS;
+
 /// Most stray bytes put before one reply.
 const MAX_GARBAGE: u64 = 4;
 
@@ -32,18 +34,43 @@ pub struct FaultConfig {
     pub stall_p: f64,
 }
 
+/// A fault setting out of its bound, named as the command lines name it.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum FaultConfigError {
+    /// A probability outside [0, 1] (or not a number).
+    #[error("--{name} must be a probability in [0, 1] (got {value})")]
+    Probability {
+        /// The setting: `drop`, `corrupt`, `garbage` or `stall`.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A stall longer than [`MAX_STALL_MS`].
+    #[error("--stall-ms must be at most {MAX_STALL_MS} ms (got {ms} ms)")]
+    Stall {
+        /// The stall asked for, ms.
+        ms: u128,
+    },
+}
+
 impl FaultConfig {
-    /// Whether every probability is a number in [0, 1]; names the first bad one.
-    pub fn validate(&self) -> Result<(), &'static str> {
-        for (name, p) in [
+    /// Whether every probability is a number in [0, 1] and the stall at most
+    /// [`MAX_STALL_MS`]; names the first bad setting.
+    pub fn validate(&self) -> Result<(), FaultConfigError> {
+        for (name, value) in [
             ("drop", self.drop),
             ("corrupt", self.corrupt),
             ("garbage", self.garbage),
             ("stall", self.stall_p),
         ] {
-            if !(0.0..=1.0).contains(&p) {
-                return Err(name);
+            if !(0.0..=1.0).contains(&value) {
+                return Err(FaultConfigError::Probability { name, value });
             }
+        }
+        let ms = self.stall.as_millis();
+        // Above the bound by any fraction of a ms too: the line model is sized for the bound.
+        if self.stall > Duration::from_millis(MAX_STALL_MS) {
+            return Err(FaultConfigError::Stall { ms });
         }
         Ok(())
     }
@@ -188,5 +215,64 @@ impl Faults {
             frame.fault = Fault::Delivered;
         }
         frame
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_probability_is_checked_and_named() {
+        assert_eq!(FaultConfig::default().validate(), Ok(()));
+        let all_one = FaultConfig {
+            drop: 1.0,
+            corrupt: 1.0,
+            garbage: 1.0,
+            stall_p: 1.0,
+            ..FaultConfig::default()
+        };
+        assert_eq!(all_one.validate(), Ok(()));
+        type Set = fn(&mut FaultConfig, f64);
+        let cases: [(&str, Set); 4] = [
+            ("drop", |c, p| c.drop = p),
+            ("corrupt", |c, p| c.corrupt = p),
+            ("garbage", |c, p| c.garbage = p),
+            ("stall", |c, p| c.stall_p = p),
+        ];
+        for (name, set) in cases {
+            for bad in [-0.5, 1.5] {
+                let mut config = FaultConfig::default();
+                set(&mut config, bad);
+                assert_eq!(
+                    config.validate(),
+                    Err(FaultConfigError::Probability { name, value: bad })
+                );
+            }
+            let mut config = FaultConfig::default();
+            set(&mut config, f64::NAN);
+            assert!(config.validate().is_err(), "{name} NaN");
+        }
+    }
+
+    #[test]
+    fn a_stall_longer_than_the_bound_is_refused_naming_the_flag() {
+        let stall = |stall| FaultConfig {
+            stall,
+            ..FaultConfig::default()
+        };
+        let max = Duration::from_millis(MAX_STALL_MS);
+        assert_eq!(stall(max).validate(), Ok(()));
+        assert_eq!(
+            stall(max + Duration::from_nanos(1)).validate(),
+            Err(FaultConfigError::Stall { ms: 10_000 })
+        );
+        let err = stall(Duration::from_millis(u64::MAX))
+            .validate()
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "--stall-ms must be at most 10000 ms (got 18446744073709551615 ms)"
+        );
     }
 }

@@ -8,6 +8,7 @@
 //! - [`controller`] / [`devices`]: emulated RoboClaws answering the driver's typed requests.
 //! - [`faults`], [`trace`], [`emulator`]: timestamped bytes in, one buffer per reply out.
 //! - [`line`]: when each byte a client wrote lands on a UART line at its baud.
+//! - [`limits`]: the bounds of the line and fault parameters, and their parsers.
 //! - [`bus`]: the in-memory bus in virtual time, a driver `Transport`.
 //! - `process` (feature `process`): the binary as a child process that printed `ready`.
 
@@ -18,6 +19,7 @@ pub mod device_config;
 pub mod devices;
 pub mod emulator;
 pub mod faults;
+pub mod limits;
 pub mod line;
 pub mod plant;
 #[cfg(feature = "process")]
@@ -31,7 +33,7 @@ pub use config::{
 pub use device_config::{ControllerConfig, EmulatorConfig, EmulatorSettings};
 pub use devices::{Devices, VERSION};
 pub use emulator::{Emulator, EmulatorError, EmulatorErrorKind, Wiring};
-pub use faults::{Fault, FaultConfig, Faults, OutFrame};
+pub use faults::{Fault, FaultConfig, FaultConfigError, Faults, OutFrame};
 pub use line::{ReplyLine, UartLine};
 pub use plant::{LegId, LegReading, Plant, PlantError, PlantErrorKind, LEG_COUNT};
 // Duty full scale is the platform model's (duty ↔ volts); re-exported for the emulator's users.

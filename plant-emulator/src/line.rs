@@ -114,10 +114,10 @@ impl ReplyLine {
         for (i, &byte) in reply.wire.iter().enumerate() {
             if let Some((at, pause)) = reply.stall {
                 if i == at {
-                    t += pause;
+                    t = t.saturating_add(pause);
                 }
             }
-            t += self.byte_time;
+            t = t.saturating_add(self.byte_time);
             self.queue.push_back((t, byte, reply.address));
         }
         if collides {
@@ -126,7 +126,8 @@ impl ReplyLine {
         }
     }
 
-    /// Merges `bytes` with the queued ones they overlap, bit by bit on the wire.
+    /// Merges `bytes` with the queued ones they overlap, bit by bit on the wire
+    /// ([`uart_read`]).
     fn collide(&mut self, bytes: Vec<(Duration, u8, u8)>) {
         self.collisions += 1;
         let first_start = bytes[0].0 - self.byte_time;
@@ -146,36 +147,17 @@ impl ReplyLine {
             .map(|&(end, _)| end - self.byte_time)
             .min()
             .unwrap_or(first_start);
-        let offset = |end: Duration| ((end - self.byte_time - origin).as_nanos() + bit / 2) / bit;
-        let bits = BITS_PER_BYTE as usize;
-        let len = sending
+        // Each byte's frame: the bit its start bit falls on (from `origin`) and the byte.
+        let frames: Vec<(u128, u8)> = sending
             .iter()
-            .map(|&(end, _)| offset(end) as usize + bits)
-            .max()
-            .unwrap_or(0);
-        // Idle high; a start bit, eight data bits LSB first, a stop bit.
-        let mut line = vec![true; len];
-        for &(end, byte) in &sending {
-            let at = offset(end) as usize;
-            line[at] = false;
-            for b in 0..8 {
-                line[at + 1 + b] &= byte >> b & 1 == 1;
-            }
-        }
-        // The host's UART: a falling edge starts a byte; a low stop bit is a framing error,
-        // which a raw tty without INPCK delivers as the byte read.
-        let mut at = 0;
-        while at < len {
-            if line[at] {
-                at += 1;
-                continue;
-            }
-            let byte = (0..8).fold(0u8, |acc, b| {
-                acc | (u8::from(*line.get(at + 1 + b).unwrap_or(&true)) << b)
-            });
-            let end = origin + Duration::from_nanos(((at + bits) as u128 * bit) as u64);
+            .map(|&(end, byte)| {
+                let start = (end - self.byte_time - origin).as_nanos();
+                ((start + bit / 2) / bit, byte)
+            })
+            .collect();
+        for (end_bit, byte) in uart_read(frames) {
+            let end = origin.saturating_add(nanos(end_bit.saturating_mul(bit)));
             self.queue.push_back((end, byte, address));
-            at += bits;
         }
     }
 
@@ -203,6 +185,71 @@ impl ReplyLine {
     pub fn collisions(&self) -> u64 {
         self.collisions
     }
+}
+
+/// `ns` nanoseconds as a duration, the longest one beyond it.
+fn nanos(ns: u128) -> Duration {
+    const PER_S: u128 = 1_000_000_000;
+    match u64::try_from(ns / PER_S) {
+        Ok(secs) => Duration::new(secs, (ns % PER_S) as u32),
+        Err(_) => Duration::MAX,
+    }
+}
+
+/// What the host's UART reads from a wire carrying `frames` (each a start-bit position and a
+/// byte, 8N1, overlapping ones ANDed): each byte read with the bit its stop bit ends at.
+///
+/// A falling edge starts a byte; a low stop bit is a framing error, which a raw tty without
+/// INPCK delivers as the byte read. Only the bits under some frame are looked at: between
+/// frames the line idles high and the UART waits for the next start bit, so the work is in
+/// proportion to the frames, whatever pause a stall put between them.
+fn uart_read(mut frames: Vec<(u128, u8)>) -> Vec<(u128, u8)> {
+    let bits = u128::from(BITS_PER_BYTE);
+    frames.sort_by_key(|&(start, _)| start);
+    let len = frames
+        .iter()
+        .map(|&(start, _)| start + bits)
+        .max()
+        .unwrap_or(0);
+    let mut read = Vec::with_capacity(frames.len());
+    let mut at = frames.first().map_or(len, |&(first, _)| first);
+    while at < len {
+        match wire_level(&frames, at) {
+            Some(false) => {
+                let byte = (0..8u8).fold(0u8, |acc, b| {
+                    let high = wire_level(&frames, at + 1 + u128::from(b)) != Some(false);
+                    acc | (u8::from(high) << b)
+                });
+                read.push((at + bits, byte));
+                at += bits;
+            }
+            Some(true) => at += 1,
+            // Idle: on to the next frame's start bit.
+            None => {
+                at = frames
+                    .iter()
+                    .map(|&(start, _)| start)
+                    .find(|&start| start > at)
+                    .unwrap_or(len);
+            }
+        }
+    }
+    read
+}
+
+/// The level of the wire at bit `at` under `frames` (each a start-bit position and a byte,
+/// 8N1): the AND of every frame over it, `None` where none is (the line idles high).
+fn wire_level(frames: &[(u128, u8)], at: u128) -> Option<bool> {
+    let bits = u128::from(BITS_PER_BYTE);
+    frames
+        .iter()
+        .filter(|&&(start, _)| start <= at && at < start + bits)
+        .map(|&(start, byte)| match at - start {
+            0 => false,
+            k if k <= 8 => byte >> (k - 1) & 1 == 1,
+            _ => true,
+        })
+        .reduce(|a, b| a && b)
 }
 
 #[cfg(test)]
@@ -338,6 +385,93 @@ mod reply_tests {
         let got: Vec<u8> = drain(&mut line).into_iter().map(|(_, b)| b).collect();
         assert_eq!(got[0], 0xFF, "the byte before the overlap is untouched");
         assert_ne!(got[1], 0xFF, "{got:02X?}");
+    }
+
+    /// The UART read over a dense bit vector of the whole span: the model `uart_read` must
+    /// agree with, bit for bit.
+    fn dense_read(frames: &[(u128, u8)]) -> Vec<(u128, u8)> {
+        let bits = BITS_PER_BYTE as usize;
+        let len = frames
+            .iter()
+            .map(|&(at, _)| at as usize + bits)
+            .max()
+            .unwrap_or(0);
+        let mut line = vec![true; len];
+        for &(at, byte) in frames {
+            let at = at as usize;
+            line[at] = false;
+            for b in 0..8 {
+                line[at + 1 + b] &= byte >> b & 1 == 1;
+            }
+        }
+        let mut read = Vec::new();
+        let mut at = 0;
+        while at < len {
+            if line[at] {
+                at += 1;
+                continue;
+            }
+            let byte = (0..8).fold(0u8, |acc, b| {
+                acc | (u8::from(*line.get(at + 1 + b).unwrap_or(&true)) << b)
+            });
+            read.push(((at + bits) as u128, byte));
+            at += bits;
+        }
+        read
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_uart_read_matches_a_bit_by_bit_wire(
+            frames in proptest::collection::vec((0u128..200, proptest::prelude::any::<u8>()), 1..12)
+        ) {
+            proptest::prop_assert_eq!(uart_read(frames.clone()), dense_read(&frames));
+        }
+    }
+
+    #[test]
+    fn nanoseconds_beyond_a_u64_still_make_their_duration() {
+        assert_eq!(nanos(0), Duration::ZERO);
+        assert_eq!(nanos(1_500_000_001), Duration::new(1, 500_000_001));
+        let beyond = u128::from(u64::MAX) * 3 + 7;
+        assert_eq!(nanos(beyond).as_nanos(), beyond);
+        assert_eq!(nanos(u128::MAX), Duration::MAX);
+    }
+
+    #[test]
+    fn a_frame_read_is_where_the_bytes_are_however_far_apart() {
+        // Two bytes a very long way apart, the second over a third: three reads, no more.
+        let far = u128::from(u64::MAX) * 1_000;
+        let got = uart_read(vec![(0, 0x55), (far, 0xFF), (far + 3, 0x0F)]);
+        assert_eq!(got.len(), 3, "{got:?}");
+        assert_eq!(got[0], (10, 0x55));
+        assert_eq!(got[1].0, far + 10);
+        assert_eq!(uart_read(Vec::new()), Vec::new());
+    }
+
+    #[test]
+    fn a_collision_after_a_stall_of_any_length_queues_only_its_bytes() {
+        for stall in [
+            Duration::from_secs(10),
+            Duration::from_millis(100_000_000),
+            Duration::from_millis(u64::MAX),
+        ] {
+            let mut line = ReplyLine::new(BAUD);
+            let bt = line.byte_time();
+            let mut stalled = reply(0x80, &[1, 2, 3, 4, 5, 6]);
+            stalled.stall = Some((3, stall));
+            line.send(&stalled, Duration::ZERO, Duration::ZERO);
+            // Another controller answers while the first is stalled and once it resumed.
+            line.send(&reply(0x81, &[7, 8]), bt * 4, Duration::ZERO);
+            line.send(&reply(0x82, &[9]), bt * 3 + stall + bt, Duration::ZERO);
+            let got = drain(&mut line);
+            assert_eq!(line.collisions(), 2, "{stall:?}");
+            assert!(got.len() >= 6 && got.len() <= 9, "{stall:?}: {got:?}");
+            assert!(
+                got.windows(2).all(|w| w[0].0 <= w[1].0),
+                "in order: {got:?}"
+            );
+        }
     }
 
     #[test]

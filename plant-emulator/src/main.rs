@@ -2,12 +2,14 @@
 //! real time.
 //!
 //! Opens a pty pair per link (raw mode), links each requested path to its slave (replacing a
-//! stale link), keeps the slave open so clients can come and go, prints `ready <PATH>` (or
+//! stale link, refusing one another emulator serves: each link is held by an advisory lock on
+//! `<PATH>.lock`), keeps the slave open so clients can come and go, prints `ready <PATH>` (or
 //! `ready A,B,C`) once it answers, and removes the links on SIGINT/SIGTERM.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Read, Write};
 use std::os::fd::{AsFd, OwnedFd};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -17,11 +19,14 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use hil_cli::report::one_line;
 use nix::errno::Errno;
-use nix::fcntl::{fcntl, FcntlArg, OFlag};
+use nix::fcntl::{fcntl, FcntlArg, Flock, FlockArg, OFlag};
 use nix::poll::{ppoll, PollFd, PollFlags};
 use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
 use nix::sys::time::TimeSpec;
 
+use plant_emulator::limits::{
+    parse_baud, parse_latency_us, parse_probability, parse_spin_us, parse_stall_ms,
+};
 use plant_emulator::{Emulator, EmulatorConfig, FaultConfig, Faults, ReplyLine, UartLine, Wiring};
 
 /// Longest wait of the poll loop, so the plant and the watchdog advance without traffic.
@@ -48,29 +53,29 @@ struct Args {
     /// Model a UART line at this baud (10 bits per byte), as on a real serial link: each
     /// request byte lands a byte time after the previous one, however the client split its
     /// writes, the reply starts when the last has landed and leaves a byte time a byte; off by
-    /// default.
-    #[arg(long)]
+    /// default. One of a RoboClaw's rates, 2400 to 460800.
+    #[arg(long, value_parser = parse_baud)]
     baud: Option<u32>,
-    /// Extra delay before each reply, µs (with or without --baud).
-    #[arg(long, default_value_t = 0)]
+    /// Extra delay before each reply, µs (with or without --baud), at most 10 s.
+    #[arg(long, default_value_t = 0, value_parser = parse_latency_us)]
     latency_us: u64,
     /// Seed of the fault sequence.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Probability that a reply is dropped.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
     drop: f64,
     /// Probability that one bit of a reply is flipped.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
     corrupt: f64,
     /// Probability of stray bytes before a reply.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
     garbage: f64,
-    /// Pause mid-reply, ms (0 = none).
-    #[arg(long, default_value_t = 0)]
+    /// Pause mid-reply, ms (0 = none), at most 10 000.
+    #[arg(long, default_value_t = 0, value_parser = parse_stall_ms)]
     stall_ms: u64,
     /// Probability of the stall per reply (every reply by default).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = parse_probability)]
     stall: f64,
     /// Write every frame in and out to this file (format: the library's `trace` module).
     #[arg(long)]
@@ -85,13 +90,13 @@ struct Args {
     firmware: Option<String>,
     /// SCHED_FIFO priority of the I/O loop (1-99), so a busy host cannot delay the replies;
     /// 0 (the default) keeps normal scheduling.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=99))]
     rt_priority: u8,
     /// Busy-wait this long before each reply byte is due and after each reply for the next
     /// request, µs, instead of sleeping: a UART takes a byte within microseconds, where a
     /// sleeping emulator wakes tens of µs late on each side of every transaction. Costs CPU
-    /// time in those windows; 0 (the default) always sleeps.
-    #[arg(long, default_value_t = 0, value_name = "US")]
+    /// time in those windows; 0 (the default) always sleeps; at most 10 000.
+    #[arg(long, default_value_t = 0, value_name = "US", value_parser = parse_spin_us)]
     spin_us: u64,
 }
 
@@ -137,6 +142,75 @@ fn open_pty(link: &Path, incoming: UartLine, outgoing: ReplyLine) -> Result<Pty>
     })
 }
 
+/// A link held against other emulators: an advisory lock on `<link>.lock`, which holds the
+/// holder's pid; the file goes when the holder does.
+struct LinkLock {
+    path: PathBuf,
+    _lock: Flock<File>,
+}
+
+impl Drop for LinkLock {
+    fn drop(&mut self) {
+        // Removed while still locked, so no one else's lock file is ever removed.
+        if let Err(e) = std::fs::remove_file(&self.path) {
+            tracing::warn!("cannot remove {}: {e}", self.path.display());
+        }
+    }
+}
+
+/// The lock file guarding `link`.
+fn lock_path(link: &Path) -> PathBuf {
+    let mut name = link.as_os_str().to_owned();
+    name.push(".lock");
+    PathBuf::from(name)
+}
+
+/// Takes `link` for this process; refused while another live emulator holds it (a lock left
+/// by one that died is free again: the kernel drops a dead process's locks).
+fn lock_link(link: &Path) -> Result<LinkLock> {
+    let path = lock_path(link);
+    loop {
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .with_context(|| format!("open {}", path.display()))?;
+        let mut lock = match Flock::lock(file, FlockArg::LockExclusiveNonblock) {
+            Ok(lock) => lock,
+            Err((mut file, Errno::EWOULDBLOCK)) => {
+                let mut pid = String::new();
+                let holder = match file
+                    .read_to_string(&mut pid)
+                    .map(|_| pid.trim().parse::<u32>())
+                {
+                    Ok(Ok(pid)) => format!("another plant-emulator (pid {pid})"),
+                    _ => "another plant-emulator".to_owned(),
+                };
+                bail!(
+                    "{} is served by {holder}; stop it or link another path",
+                    link.display()
+                );
+            }
+            Err((_, e)) => return Err(e).with_context(|| format!("lock {}", path.display())),
+        };
+        // The holder before may have removed the file between our open and lock: a lock on a
+        // file no longer at `path` guards nothing, so take the one there now.
+        let here = std::fs::metadata(&path).ok();
+        let held = lock.metadata().ok();
+        let same =
+            matches!((here, held), (Some(a), Some(b)) if a.ino() == b.ino() && a.dev() == b.dev());
+        if !same {
+            continue;
+        }
+        lock.set_len(0)
+            .and_then(|()| writeln!(lock, "{}", std::process::id()))
+            .with_context(|| format!("write {}", path.display()))?;
+        return Ok(LinkLock { path, _lock: lock });
+    }
+}
+
 fn main() -> std::process::ExitCode {
     // With RUST_LOG unset, errors only (what `EnvFilter::from_default_env` gave before).
     hil_cli::logging::init("error");
@@ -166,7 +240,10 @@ fn run(args: Args) -> Result<()> {
     let mut config = EmulatorConfig::load(&args.config)?;
     if let Some(stroke) = args.power_up_stroke {
         config.plant.power_up_stroke_mm = stroke;
-        config.plant.validate()?;
+        config
+            .plant
+            .validate()
+            .context("--power-up-stroke is off the stroke")?;
     }
     if let Some(firmware) = args.firmware {
         if platform_model::parse_firmware(&firmware).is_none() {
@@ -186,9 +263,7 @@ fn run(args: Args) -> Result<()> {
         stall: Duration::from_millis(args.stall_ms),
         stall_p: args.stall,
     };
-    if let Err(name) = faults.validate() {
-        bail!("--{name} must be a probability in [0, 1]");
-    }
+    faults.validate()?;
     let (wiring, paths) = match (&args.link, args.links.is_empty()) {
         (Some(link), true) => (Wiring::SharedBus, vec![link.clone()]),
         (None, false) => {
@@ -203,6 +278,11 @@ fn run(args: Args) -> Result<()> {
         }
         _ => bail!("give --link PATH or --links A,B,C"),
     };
+    // Before the trace is created: a refused emulator must not truncate the live one's.
+    let _locks = paths
+        .iter()
+        .map(|path| lock_link(path))
+        .collect::<Result<Vec<_>>>()?;
     let mut emulator = Emulator::new(&config, wiring, Faults::new(faults))?;
     if let Some(path) = &args.trace {
         let file = File::create(path).with_context(|| format!("create {}", path.display()))?;

@@ -12,6 +12,11 @@ use crate::transport::{classify_io, Transport, TransportError};
 /// bits, stop.
 pub const BITS_PER_BYTE: u32 = 10;
 
+/// The baud rates a RoboClaw's packet serial modes offer (USB ports ignore the baud).
+pub const BAUD_RATES: [u32; 8] = [
+    2_400, 9_600, 19_200, 38_400, 57_600, 115_200, 230_400, 460_800,
+];
+
 /// Wire time of `bytes` bytes at `baud`, in whole nanoseconds per byte (so that a frame takes
 /// exactly as long as its bytes one by one).
 pub fn wire_time(bytes: usize, baud: u32) -> Duration {
