@@ -6,11 +6,21 @@ use std::time::Duration;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
 use hil_cli::report::one_line;
-use roboclaw_driver::{Client, ErrorKind, SerialTransport, Status};
+use roboclaw_driver::client::MAX_SERIAL_TIMEOUT;
+use roboclaw_driver::{Client, ErrorKind, SerialTransport, Status, BAUD_RATES};
 use serde_json::json;
 
 /// First and last address `scan` probes.
 const SCAN_ADDRESSES: core::ops::RangeInclusive<u8> = 0x80..=0x87;
+/// Longest reply timeout per attempt, ms: with [`MAX_RETRIES`] a command gives up within
+/// about 11 s on a silent port.
+const MAX_TIMEOUT_MS: u64 = 1_000;
+/// Most extra attempts after the first.
+const MAX_RETRIES: u32 = 10;
+/// Serial timeout `duty` arms by default, ms: the control loop's own.
+const DEFAULT_SERIAL_TIMEOUT_MS: u64 = 300;
+/// Unit of the board's serial timeout, ms (cmd 14).
+const SERIAL_TIMEOUT_UNIT_MS: u64 = 100;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -22,8 +32,9 @@ struct Cli {
     /// Serial port (e.g. /dev/ttyACM0, or a pty).
     #[arg(long)]
     port: String,
-    /// Baud rate (ignored by USB controllers, used by TTL and ptys).
-    #[arg(long, default_value_t = 115_200)]
+    /// Baud rate (ignored by USB controllers, used by TTL and ptys): one of a RoboClaw's
+    /// rates, 2400 to 460800.
+    #[arg(long, default_value_t = 115_200, value_parser = parse_baud)]
     baud: u32,
     /// Controller address, 0x80..0x87.
     #[arg(long, default_value = "0x80", value_parser = parse_address)]
@@ -31,11 +42,11 @@ struct Cli {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// Reply timeout per attempt, in milliseconds.
-    #[arg(long, default_value_t = 20)]
+    /// Reply timeout per attempt, in milliseconds (1 to 1000).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=MAX_TIMEOUT_MS))]
     timeout_ms: u64,
-    /// Extra attempts after the first.
-    #[arg(long, default_value_t = 2)]
+    /// Extra attempts after the first (0 to 10).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_RETRIES)))]
     retries: u32,
     #[command(subcommand)]
     command: Cmd,
@@ -55,13 +66,19 @@ enum Cmd {
     Battery,
     /// Motor currents in amps (cmd 49).
     Currents,
-    /// Drive one motor at a duty of -32767..=32767 (cmds 32, 33).
+    /// Drive one motor at a duty of -32767..=32767 (cmds 32, 33), after arming the board's
+    /// serial timeout (cmd 14) so the motor stops by itself that long after the last command.
     Duty {
         /// Which motor.
         motor: Motor,
         /// Duty, +-32767 = +-100 % of the supply.
         #[arg(allow_negative_numbers = true, value_parser = clap::value_parser!(i16).range(-32767..=32767))]
         value: i16,
+        /// Serial timeout armed before driving, ms, in steps of 100 up to 25500: the board
+        /// stops both motors when no command reached it for this long. 0 turns it off, and
+        /// the motor drives until told otherwise (`roboclaw stop`).
+        #[arg(long, default_value_t = DEFAULT_SERIAL_TIMEOUT_MS, value_parser = parse_serial_timeout_ms)]
+        serial_timeout_ms: u64,
     },
     /// Set one motor's default duty acceleration of cmds 32-34, duty counts/s (cmds 68, 69).
     DutyAccel {
@@ -97,6 +114,34 @@ fn parse_address(s: &str) -> Result<u8, String> {
         Ok(value)
     } else {
         Err(format!("address {value:#04X} is outside 0x80..0x87"))
+    }
+}
+
+fn parse_baud(s: &str) -> Result<u32, String> {
+    let baud: u32 = s.parse().map_err(|e| format!("not a baud rate: {e}"))?;
+    if BAUD_RATES.contains(&baud) {
+        Ok(baud)
+    } else {
+        let rates: Vec<String> = BAUD_RATES.iter().map(u32::to_string).collect();
+        Err(format!(
+            "a RoboClaw runs at one of {} baud",
+            rates.join(", ")
+        ))
+    }
+}
+
+/// A serial timeout cmd 14 carries exactly: 0 (off) or whole 100 ms units up to 25.5 s.
+fn parse_serial_timeout_ms(s: &str) -> Result<u64, String> {
+    let ms: u64 = s
+        .parse()
+        .map_err(|e| format!("not a whole number of ms: {e}"))?;
+    let max = MAX_SERIAL_TIMEOUT.as_millis();
+    if ms % SERIAL_TIMEOUT_UNIT_MS == 0 && u128::from(ms) <= max {
+        Ok(ms)
+    } else {
+        Err(format!(
+            "must be 0 (off) or a multiple of {SERIAL_TIMEOUT_UNIT_MS} ms up to {max} ms"
+        ))
     }
 }
 
@@ -175,7 +220,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             |i| format!("{i:.2} A"),
             "_a",
         ),
-        Cmd::Duty { motor, value } => {
+        Cmd::Duty {
+            motor,
+            value,
+            serial_timeout_ms,
+        } => {
+            // Armed first: a CLI that exits after one command must not leave a motor driving.
+            client.set_serial_timeout(a, Duration::from_millis(serial_timeout_ms))?;
             match motor {
                 Motor::M1 => client.duty_m1(a, value)?,
                 Motor::M2 => client.duty_m2(a, value)?,
@@ -185,8 +236,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Motor::M2 => "m2",
             };
             (
-                format!("{m} duty {value}"),
-                json!({ "address": addr, "motor": m, "duty": value }),
+                format!("{m} duty {value} (serial timeout {serial_timeout_ms} ms)"),
+                json!({
+                    "address": addr, "motor": m, "duty": value,
+                    "serial_timeout_ms": serial_timeout_ms,
+                }),
             )
         }
         Cmd::DutyAccel { motor, accel } => {
@@ -287,6 +341,76 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("roboclaw: {}", one_line(e.as_ref()));
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn retries_timeouts_and_bauds_beyond_their_bounds_are_refused_naming_them() {
+        let parse = |args: &[&str]| {
+            Cli::try_parse_from([&["roboclaw", "--port", "P"], args, &["encoders"]].concat())
+        };
+        let ok = parse(&["--retries", "10", "--timeout-ms", "1000"]).unwrap();
+        assert_eq!((ok.retries, ok.timeout_ms), (MAX_RETRIES, MAX_TIMEOUT_MS));
+        assert_eq!(
+            parse(&["--retries", "0", "--timeout-ms", "1"])
+                .unwrap()
+                .retries,
+            0
+        );
+        for (args, named) in [
+            (&["--retries", "11"][..], "--retries"),
+            (&["--retries", "4294967295"], "--retries"),
+            (&["--timeout-ms", "1001"], "--timeout-ms"),
+            (&["--timeout-ms", "0"], "--timeout-ms"),
+            (&["--baud", "0"], "--baud"),
+            (&["--baud", "115201"], "--baud"),
+        ] {
+            let err = parse(args).unwrap_err();
+            assert_eq!(err.kind(), clap::error::ErrorKind::ValueValidation, "{err}");
+            let line = err
+                .to_string()
+                .lines()
+                .next()
+                .unwrap_or_default()
+                .to_owned();
+            assert!(line.starts_with("error: invalid value"), "{line}");
+            assert!(line.contains(named), "{line}");
+        }
+        for baud in BAUD_RATES {
+            assert_eq!(parse(&["--baud", &baud.to_string()]).unwrap().baud, baud);
+        }
+    }
+
+    #[test]
+    fn duty_arms_a_300_ms_serial_timeout_unless_told_otherwise() {
+        let duty = |args: &[&str]| -> Result<u64, clap::Error> {
+            let cli = Cli::try_parse_from(
+                [&["roboclaw", "--port", "P", "duty", "m1", "5000"], args].concat(),
+            )?;
+            match cli.command {
+                Cmd::Duty {
+                    serial_timeout_ms, ..
+                } => Ok(serial_timeout_ms),
+                other => panic!("{other:?}"),
+            }
+        };
+        assert_eq!(duty(&[]).unwrap(), 300);
+        for ms in [0u64, 100, 1_000, 25_500] {
+            assert_eq!(duty(&["--serial-timeout-ms", &ms.to_string()]).unwrap(), ms);
+        }
+        for bad in ["50", "150", "25600", "-1", "x"] {
+            let arg = format!("--serial-timeout-ms={bad}");
+            let err = duty(&[&arg]).unwrap_err();
+            assert_eq!(err.kind(), clap::error::ErrorKind::ValueValidation, "{err}");
+            assert!(
+                err.to_string().contains("--serial-timeout-ms"),
+                "{bad}: {err}"
+            );
         }
     }
 }
