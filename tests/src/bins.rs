@@ -7,11 +7,11 @@
 //! beside each says which; see [`plant_emulator::process::newer_source`]): `cargo test -p
 //! stewart-hil-tests` alone does not rebuild them, and would otherwise test old code. When one
 //! is missing or stale they are built once per test process with `cargo build -p
-//! plant-emulator -p platform-ctl --bins`, into a target directory of their own: the `cargo
+//! plant-emulator -p platform-ctl -p roboclaw-driver --bins`, into a target directory of their own: the `cargo
 //! test` that runs this code holds the lock of its own target directory until the tests end,
 //! so a nested build there would wait forever. Cargo's lock on that second directory
 //! serialises test processes that build at the same time, and makes the build a no-op once
-//! fresh. `cargo test --workspace` (CI) builds both binaries beside the tests, so it never
+//! fresh. `cargo test --workspace` (CI) builds the binaries beside the tests, so it never
 //! builds them twice. `STEWART_HIL_BIN_DIR` names a directory to take them from instead (a CI
 //! job that built them already; no freshness check).
 
@@ -27,12 +27,16 @@ use crate::error::Error;
 pub const EMULATOR: &str = "plant-emulator";
 /// The controller binary's name.
 pub const PLATFORM_CTL: &str = "platform-ctl";
-/// Environment variable naming a directory holding both binaries.
+/// The diagnostic CLI's name (package `roboclaw-driver`).
+pub const ROBOCLAW: &str = "roboclaw";
+/// The package building [`ROBOCLAW`].
+const ROBOCLAW_PACKAGE: &str = "roboclaw-driver";
+/// Environment variable naming a directory holding the binaries.
 pub const BIN_DIR_VAR: &str = "STEWART_HIL_BIN_DIR";
 /// Target directory (under the workspace's) for binaries this code builds itself.
 const OWN_TARGET_DIR: &str = "e2e-bins";
 
-/// Path of the binary `name` (one of [`EMULATOR`], [`PLATFORM_CTL`]).
+/// Path of the binary `name` (one of [`EMULATOR`], [`PLATFORM_CTL`], [`ROBOCLAW`]).
 pub fn binary(name: &str) -> Result<PathBuf, Error> {
     if let Some(dir) = std::env::var_os(BIN_DIR_VAR) {
         let path = Path::new(&dir).join(name);
@@ -94,7 +98,7 @@ fn profile_dir() -> Result<PathBuf, Error> {
         })
 }
 
-/// Builds both binaries once per process; the directory they are in.
+/// Builds the binaries once per process; the directory they are in.
 fn built_dir(profile_dir: &Path) -> Result<PathBuf, Error> {
     /// The build's outcome: the directory, or cargo's exit status and error output.
     static BUILT: OnceLock<Result<PathBuf, (String, String)>> = OnceLock::new();
@@ -122,7 +126,15 @@ fn build(profile_dir: &Path) -> Result<PathBuf, Error> {
         .arg("build")
         .arg("--manifest-path")
         .arg(workspace.join("Cargo.toml"))
-        .args(["-p", EMULATOR, "-p", PLATFORM_CTL, "--bins"])
+        .args([
+            "-p",
+            EMULATOR,
+            "-p",
+            PLATFORM_CTL,
+            "-p",
+            ROBOCLAW_PACKAGE,
+            "--bins",
+        ])
         .arg("--target-dir")
         .arg(&target);
     if release {

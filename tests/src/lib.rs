@@ -18,7 +18,7 @@ pub mod stream;
 pub mod summary;
 pub mod trace;
 
-pub use bins::{binary, EMULATOR, PLATFORM_CTL};
+pub use bins::{binary, EMULATOR, PLATFORM_CTL, ROBOCLAW};
 pub use error::{Error, ErrorKind};
 pub use legs::LegMap;
 pub use process::{EmulatorProcess, Finished, PlatformCtl};

@@ -3,11 +3,11 @@
 //! so after a change to their sources the ones there are old and must not be the ones run.
 
 use plant_emulator::process::newer_source;
-use stewart_hil_tests::{binary, EMULATOR, PLATFORM_CTL};
+use stewart_hil_tests::{binary, EMULATOR, PLATFORM_CTL, ROBOCLAW};
 
 #[test]
 fn the_binaries_under_test_are_newer_than_every_source_they_were_built_from() {
-    for name in [EMULATOR, PLATFORM_CTL] {
+    for name in [EMULATOR, PLATFORM_CTL, ROBOCLAW] {
         let bin = binary(name).expect("the binary is found or built");
         assert_eq!(
             newer_source(&bin).expect("its dep-info reads"),
