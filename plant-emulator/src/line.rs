@@ -447,6 +447,7 @@ mod reply_tests {
         assert_eq!(got[0], (10, 0x55));
         assert_eq!(got[1].0, far + 10);
         assert_eq!(uart_read(Vec::new()), Vec::new());
+        assert_eq!(uart_read(vec![(0, 0xA5)]), vec![(10, 0xA5)]);
     }
 
     #[test]
@@ -472,6 +473,34 @@ mod reply_tests {
                 "in order: {got:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_stall_pauses_the_reply_after_its_first_bytes_only() {
+        let mut line = ReplyLine::new(BAUD);
+        let bt = line.byte_time();
+        let pause = Duration::from_millis(30);
+        let mut stalled = reply(0x80, &[1, 2, 3]);
+        stalled.stall = Some((1, pause));
+        line.send(&stalled, Duration::ZERO, Duration::ZERO);
+        assert_eq!(
+            drain(&mut line),
+            vec![(bt, 1), (bt * 2 + pause, 2), (bt * 3 + pause, 3)]
+        );
+    }
+
+    #[test]
+    fn a_collision_is_read_on_the_bit_grid_of_the_earliest_byte_wherever_it_starts() {
+        let t0 = Duration::from_secs(1);
+        let mut line = ReplyLine::new(BAUD);
+        let bt = line.byte_time();
+        let bit = Duration::from_nanos((bt.as_nanos() / 10) as u64);
+        line.send(&reply(0x80, &[0xFF]), t0, Duration::ZERO);
+        // 0.6 bit later: its start bit rounds onto the first byte's bit 1, so its data bit 0
+        // (low) falls on bit 2 and the host reads bits 0 and 1 low.
+        line.send(&reply(0x81, &[0xFE]), t0 + bit * 6 / 10, Duration::ZERO);
+        assert_eq!(line.collisions(), 1);
+        assert_eq!(drain(&mut line), vec![(t0 + bit * 10, 0xFC)]);
     }
 
     #[test]

@@ -274,6 +274,14 @@ fn run(args: Args) -> Result<()> {
                     config.controllers.len()
                 );
             }
+            if let Some(twice) = args
+                .links
+                .iter()
+                .enumerate()
+                .find_map(|(i, path)| args.links[..i].contains(path).then_some(path))
+            {
+                bail!("--links names {} twice", twice.display());
+            }
             (Wiring::LinkPerController, args.links.clone())
         }
         _ => bail!("give --link PATH or --links A,B,C"),

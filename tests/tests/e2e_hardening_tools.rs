@@ -134,6 +134,19 @@ fn line_and_fault_parameters_beyond_the_line_model_are_refused_in_one_line_witho
     assert_eq!(ended.code, Some(EXIT_ERROR), "{ended:?}");
     assert_eq!(ended.stderr_lines().len(), 1, "{ended:?}");
     assert!(ended.stderr.contains("--power-up-stroke"), "{ended:?}");
+
+    // One path twice in --links would lock itself out: said as what it is.
+    let config = rig.config.to_str().expect("utf-8 path");
+    let other = rig.scratch.path("other");
+    let links = format!("{link},{link},{}", other.display());
+    let ended = run(EMULATOR, &["--config", config, "--links", &links]);
+    assert_no_panic(&ended);
+    assert_eq!(ended.code, Some(EXIT_ERROR), "{ended:?}");
+    assert_eq!(
+        ended.stderr_lines(),
+        [format!("plant-emulator: error: --links names {link} twice")],
+        "{ended:?}"
+    );
 }
 
 #[test]
