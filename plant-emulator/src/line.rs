@@ -226,24 +226,24 @@ fn uart_read(mut frames: Vec<(u128, u8)>) -> Vec<(u128, u8)> {
             Some(true) => at += 1,
             // Idle: on to the next frame's start bit.
             None => {
-                at = frames
-                    .iter()
-                    .map(|&(start, _)| start)
-                    .find(|&start| start > at)
-                    .unwrap_or(len);
+                let next = frames.partition_point(|&(start, _)| start <= at);
+                at = frames.get(next).map_or(len, |&(start, _)| start);
             }
         }
     }
     read
 }
 
-/// The level of the wire at bit `at` under `frames` (each a start-bit position and a byte,
-/// 8N1): the AND of every frame over it, `None` where none is (the line idles high).
+/// The level of the wire at bit `at` under `frames` (sorted by start bit, each a start-bit
+/// position and a byte, 8N1): the AND of every frame over it, `None` where none is (the line
+/// idles high).
 fn wire_level(frames: &[(u128, u8)], at: u128) -> Option<bool> {
     let bits = u128::from(BITS_PER_BYTE);
-    frames
+    // The frames over `at` started in the last `bits` bits up to it.
+    let first = frames.partition_point(|&(start, _)| start + bits <= at);
+    let end = frames.partition_point(|&(start, _)| start <= at);
+    frames[first..end.max(first)]
         .iter()
-        .filter(|&&(start, _)| start <= at && at < start + bits)
         .map(|&(start, byte)| match at - start {
             0 => false,
             k if k <= 8 => byte >> (k - 1) & 1 == 1,
