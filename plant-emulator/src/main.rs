@@ -214,7 +214,11 @@ fn lock_link(link: &Path) -> Result<LinkLock> {
 fn main() -> std::process::ExitCode {
     // With RUST_LOG unset, errors only (what `EnvFilter::from_default_env` gave before).
     hil_cli::logging::init("error");
-    match run(Args::parse()) {
+    let args = match hil_cli::usage::parse_or_exit::<Args>("plant-emulator") {
+        Ok(args) => args,
+        Err(code) => return code,
+    };
+    match run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("plant-emulator: error: {}", one_line(e.as_ref()));

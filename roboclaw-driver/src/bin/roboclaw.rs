@@ -333,7 +333,10 @@ fn scan(
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match hil_cli::usage::parse_or_exit::<Cli>("roboclaw") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     // Library warnings would add lines to the one-line error; show them only when asked.
     hil_cli::logging::init("off");
     match run(cli) {
