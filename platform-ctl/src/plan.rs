@@ -153,10 +153,10 @@ pub enum PlanError {
     /// The trajectory leaves the workspace.
     #[error(transparent)]
     Unreachable(#[from] Unreachable),
-    /// A cycle whose every transaction on the busiest port spends all its attempts would
-    /// hold the loop past the command-gap limit, where no stop can be sent in time.
+    /// A bus operation whose every transaction on the busiest port spends all its attempts
+    /// would hold the loop past the command-gap limit between two of its checks.
     #[error(
-        "link.timeout_ms {timeout_ms} and link.retries {retries}: a cycle on {port} \
+        "link.timeout_ms {timeout_ms} and link.retries {retries}: one bus operation on {port} \
          ({transactions} transactions, each up to {attempts} attempts of {attempt_ms:.0} ms) can \
          take {worst_ms:.0} ms, over the {limit_ms} ms command-gap limit (half of \
          safety.serial_timeout_ms)"
@@ -168,13 +168,13 @@ pub enum PlanError {
         retries: u32,
         /// The busiest port.
         port: String,
-        /// Transactions a cycle makes there.
+        /// Transactions one operation makes there.
         transactions: usize,
         /// Attempts each may take.
         attempts: u32,
         /// One failed attempt, ms.
         attempt_ms: f64,
-        /// The cycle's worst case, ms.
+        /// The operation's worst case, ms.
         worst_ms: f64,
         /// The command-gap limit, ms.
         limit_ms: u64,
@@ -457,9 +457,10 @@ pub fn check_link_writing(config: &Config, ramped: bool) -> Result<(), PlanError
     Ok(())
 }
 
-/// Refuses link settings with which one cycle could outlast the command-gap limit
-/// ([`crate::run::link::cycle_worst_case`]): the loop checks for a stop, a signal or a gap only
-/// between transactions.
+/// Refuses link settings with which one bus operation could outlast the command-gap limit
+/// ([`crate::run::link::cycle_worst_case`]): the loop checks for a stop, a signal or a gap
+/// between operations, so it then notices a gap at most that much late, still before the
+/// controllers' own serial timeout.
 pub fn check_cycle_worst_case(config: &Config) -> Result<(), PlanError> {
     let worst = crate::run::link::cycle_worst_case(config);
     let limit_ms = config.safety.serial_timeout_ms / 2;
@@ -706,10 +707,10 @@ mod tests {
         let config = shipped();
         let worst = crate::run::link::cycle_worst_case(&config);
         assert_eq!(worst.controllers, 3);
-        assert_eq!(worst.transactions, 6);
+        assert_eq!(worst.transactions, 3);
         assert_eq!(worst.attempts, 2);
-        assert_eq!(worst.attempt_ms, 12.0);
-        assert_eq!(worst.worst_ms(), 144.0);
+        assert_eq!(worst.attempt_ms, 22.0);
+        assert_eq!(worst.worst_ms(), 132.0);
         check_cycle_worst_case(&config).unwrap();
         check_link(&config).unwrap();
     }
@@ -726,23 +727,23 @@ mod tests {
                 limit_ms,
                 ..
             } => {
-                assert_eq!((transactions, attempts, limit_ms), (6, 2, 150));
-                assert_eq!(worst_ms, 504.0);
+                assert_eq!((transactions, attempts, limit_ms), (3, 2, 150));
+                assert_eq!(worst_ms, 252.0);
             }
             other => panic!("expected LinkWorstCase, got {other}"),
         }
-        // One port per controller: 2 transactions x 2 attempts x 42 ms = 168 ms, still over.
+        // One port per controller: 1 transaction x 2 attempts x 42 ms = 84 ms.
         config.set_ports("/dev/a,/dev/b,/dev/c").unwrap();
         let worst = crate::run::link::cycle_worst_case(&config);
-        assert_eq!((worst.controllers, worst.worst_ms()), (1, 168.0));
-        assert!(check_cycle_worst_case(&config).is_err());
-        // 36 ms: 2 x 2 x 38 = 152 ms is over, 35 ms: 148 ms is not.
-        config.link.timeout_ms = 36;
-        assert!(check_cycle_worst_case(&config).is_err());
-        config.link.timeout_ms = 35;
+        assert_eq!((worst.controllers, worst.worst_ms()), (1, 84.0));
         check_cycle_worst_case(&config).unwrap();
+        // Back on one port: 23 ms gives 3 x 2 x 25 = 150 ms, at the limit; 24 ms is over.
+        config.set_ports("/dev/a").unwrap();
+        config.link.timeout_ms = 23;
+        check_cycle_worst_case(&config).unwrap();
+        config.link.timeout_ms = 24;
+        assert!(check_cycle_worst_case(&config).is_err());
         // The limit is half the serial timeout.
-        config.link.timeout_ms = 40;
         config.safety.serial_timeout_ms = 400;
         check_cycle_worst_case(&config).unwrap();
     }

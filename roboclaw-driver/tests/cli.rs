@@ -81,19 +81,14 @@ fn cli_reads_and_drives_a_device_side_controller() {
     assert!(stdout.contains("MAIN_BATTERY_LOW_WARNING"), "{stdout}");
 
     // Refused while parsing the arguments (clap's usage exit code 2), before the port is used:
-    // one line that names the value and the range, then only clap's pointer to --help.
+    // one line that names the value and the range and points to --help.
     let (code, stdout, stderr) = run_coded(&["duty", "m1", "-32768"]);
     assert_eq!(code, Some(2), "duty -32768 must be refused: {stderr}");
     assert_eq!(stdout, "");
-    let mut lines = stderr.lines().filter(|l| !l.is_empty());
     assert_eq!(
-        lines.next(),
-        Some("error: invalid value '-32768' for '<VALUE>': -32768 is not in -32767..=32767"),
+        stderr.lines().collect::<Vec<_>>(),
+        ["roboclaw: usage: invalid value '-32768' for '<VALUE>': -32768 is not in -32767..=32767 (see 'roboclaw --help')"],
         "{stderr}"
-    );
-    assert_eq!(
-        lines.collect::<Vec<_>>(),
-        ["For more information, try '--help'."]
     );
 
     let (ok, stdout, stderr) = run(&["duty-accel", "m2", "1234"]);

@@ -106,7 +106,7 @@ fn the_dashboard_shows_the_run_live_in_a_browser_and_agrees_with_its_telemetry()
         // emulator on two shared cores must not stop the run by a reply timeout, the
         // failed-cycle rule or the command-gap rule.
         &[
-            ("timeout_ms = 10 ", "timeout_ms = 200 "),
+            ("timeout_ms = 20 ", "timeout_ms = 200 "),
             ("serial_timeout_ms = 300", "serial_timeout_ms = 20000"),
             ("max_failed_cycles = 3 ", "max_failed_cycles = 1000 "),
         ],

@@ -80,7 +80,7 @@ fn the_dashboard_sheds_stalled_and_idle_clients_and_refuses_beyond_its_cap() {
     let rig = Rig::new(
         "dashboard-limits",
         &[
-            ("timeout_ms = 10 ", "timeout_ms = 200 "),
+            ("timeout_ms = 20 ", "timeout_ms = 200 "),
             ("serial_timeout_ms = 300", "serial_timeout_ms = 20000"),
             ("max_failed_cycles = 3 ", "max_failed_cycles = 1000 "),
         ],

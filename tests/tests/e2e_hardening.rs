@@ -187,8 +187,8 @@ fn a_board_that_hangs_mid_run_cannot_make_the_loop_deaf_to_a_signal() {
         done.output()
     );
     assert_no_panic(&done);
-    // One cycle's worst case is inside 150 ms, the stop's own attempts as long again; a
-    // loop that sat in one transaction took 20-25 s here with `timeout_ms = 5000`.
+    // One bus operation's worst case is inside 150 ms, the stop's own attempts as long
+    // again; a loop that sat in one transaction took 20-25 s here with `timeout_ms = 5000`.
     assert!(
         took < Duration::from_secs(3),
         "exited {took:?} after SIGINT"
@@ -213,19 +213,19 @@ fn link_settings_that_could_hold_the_loop_past_the_command_gap_are_refused_at_th
         ),
         (
             "timeout-huge",
-            ("timeout_ms = 10 ", "timeout_ms = 5000 "),
+            ("timeout_ms = 20 ", "timeout_ms = 5000 "),
             &["link.timeout_ms", "5000"],
         ),
         (
             "attempts-over-gap",
-            ("timeout_ms = 10 ", "timeout_ms = 100 "),
+            ("timeout_ms = 20 ", "timeout_ms = 100 "),
             &["link.timeout_ms", "200 ms", "150 ms"],
         ),
-        // Each attempt fits, six of them on the shared port do not.
+        // Each attempt fits, three of them on the shared port do not.
         (
-            "cycle-over-gap",
-            ("timeout_ms = 10 ", "timeout_ms = 40 "),
-            &["link.timeout_ms 40", "6 transactions", "504 ms", "150 ms"],
+            "operation-over-gap",
+            ("timeout_ms = 20 ", "timeout_ms = 40 "),
+            &["link.timeout_ms 40", "3 transactions", "252 ms", "150 ms"],
         ),
     ];
     for (name, edit, says) in cases {

@@ -80,15 +80,15 @@ fn assert_no_panic(ended: &Ended) {
     }
 }
 
-/// A usage refusal: exit 2, one error line naming `flag`, then only clap's pointer to --help.
+/// A usage refusal: exit 2, one line naming `flag` with the pointer to --help.
 fn assert_usage_refusal(ended: &Ended, flag: &str) {
     assert_no_panic(ended);
     assert_eq!(ended.code, Some(EXIT_USAGE), "{ended:?}");
     let lines = ended.stderr_lines();
-    assert_eq!(lines.len(), 2, "{ended:?}");
-    assert!(lines[0].starts_with("error: invalid value"), "{ended:?}");
+    assert_eq!(lines.len(), 1, "{ended:?}");
+    assert!(lines[0].contains(": usage: invalid value"), "{ended:?}");
     assert!(lines[0].contains(flag), "names {flag}: {ended:?}");
-    assert_eq!(lines[1], "For more information, try '--help'.", "{ended:?}");
+    assert!(lines[0].ends_with(" --help')"), "{ended:?}");
 }
 
 fn emulator_args<'a>(rig: &'a Rig, link: &'a str, extra: &[&'a str]) -> Vec<&'a str> {

@@ -43,20 +43,17 @@ pub fn transaction_bytes(command: Command) -> (usize, usize) {
     (request, reply)
 }
 
-/// Transactions a cycle makes with each controller: one read of both encoders, one duty
-/// write.
-pub const TRANSACTIONS_PER_CONTROLLER: usize = 2;
-
-/// The longest one control cycle can hold the loop on the busiest port: every transaction
-/// there spending all its attempts, each its full reply timeout and the quiet that ends the
-/// drain after it.
+/// The longest one bus operation of a cycle (its read, or its write) can hold the loop on the
+/// busiest port: one transaction with each controller there, every one spending all its
+/// attempts, each its full reply timeout and the quiet that ends the drain after it. The loop
+/// checks the command gap between operations, so this is how late it can notice one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CycleWorstCase {
     /// The busiest port.
     pub port: String,
     /// Controllers on it.
     pub controllers: usize,
-    /// Transactions a cycle makes on it.
+    /// Transactions one operation makes on it.
     pub transactions: usize,
     /// Attempts each may take (`[link] retries` + 1).
     pub attempts: u32,
@@ -71,7 +68,7 @@ impl CycleWorstCase {
     }
 }
 
-/// The worst case of one cycle on the port with the most controllers.
+/// The worst case of one bus operation on the port with the most controllers.
 pub fn cycle_worst_case(config: &Config) -> CycleWorstCase {
     let (port, controllers) = config
         .controllers
@@ -90,7 +87,7 @@ pub fn cycle_worst_case(config: &Config) -> CycleWorstCase {
     CycleWorstCase {
         port,
         controllers,
-        transactions: controllers * TRANSACTIONS_PER_CONTROLLER,
+        transactions: controllers,
         attempts: config.link.retries.saturating_add(1),
         attempt_ms: config.link.timeout_ms as f64 + quiet_ms,
     }

@@ -192,10 +192,10 @@ const REJECTED: &[(&str, &str, &str)] = &[
     ("m2_leg = 6", "m2_leg = 5", "controllers[2].m2_leg"),
     ("address = 0x81\nport = \"/dev/ttyACM0\"", "address = 0x81\nport = \"\"", "controllers[1].port"),
     ("baud = 115200", "baud = 0", "link.baud"),
-    ("timeout_ms = 10", "timeout_ms = 0", "link.timeout_ms"),
-    ("timeout_ms = 10", "timeout_ms = 1001", "link.timeout_ms"),
+    ("timeout_ms = 20", "timeout_ms = 0", "link.timeout_ms"),
+    ("timeout_ms = 20", "timeout_ms = 1001", "link.timeout_ms"),
     // 2 attempts of 80 ms outlast the 150 ms command-gap limit.
-    ("timeout_ms = 10", "timeout_ms = 80", "link.timeout_ms"),
+    ("timeout_ms = 20", "timeout_ms = 80", "link.timeout_ms"),
     ("retries = 1 ", "retries = 11 ", "link.retries"),
     ("retries = 1 ", "retries = 4294967295 ", "link.retries"),
     ("rate_hz = 100.0", "rate_hz = 0.0", "control.rate_hz"),
@@ -416,7 +416,7 @@ fn emulator_default_duty_accel_is_the_vendor_factory_value_and_must_be_positive(
 fn link_edited(timeout_ms: u64, retries: u32, serial_timeout_ms: u64) -> Result<Config, String> {
     let text = shipped_text()
         .replacen(
-            "timeout_ms = 10 ",
+            "timeout_ms = 20 ",
             &format!("timeout_ms = {timeout_ms} "),
             1,
         )
