@@ -7,7 +7,7 @@
 //! beyond ten times that tests nothing a drop does not, and only ties up the line. A spin
 //! window longer than a byte time at the slowest baud (4.2 ms at 2400) only burns CPU time.
 
-pub use roboclaw_driver::BAUD_RATES;
+pub use roboclaw_driver::{parse_baud, BAUD_RATES};
 
 /// Longest pause mid-reply, ms (`--stall-ms`).
 pub const MAX_STALL_MS: u64 = 10_000;
@@ -15,20 +15,6 @@ pub const MAX_STALL_MS: u64 = 10_000;
 pub const MAX_LATENCY_US: u64 = 10_000_000;
 /// Longest busy-wait window around a reply, µs (`--spin-us`).
 pub const MAX_SPIN_US: u64 = 10_000;
-
-/// Parses a baud rate a RoboClaw offers (`--baud`).
-pub fn parse_baud(s: &str) -> Result<u32, String> {
-    let baud: u32 = s.parse().map_err(|e| format!("not a baud rate: {e}"))?;
-    if BAUD_RATES.contains(&baud) {
-        Ok(baud)
-    } else {
-        let rates: Vec<String> = BAUD_RATES.iter().map(u32::to_string).collect();
-        Err(format!(
-            "a RoboClaw runs at one of {} baud",
-            rates.join(", ")
-        ))
-    }
-}
 
 /// Parses a whole number of `unit`s at most `max` (`unit` is "ms" or "us").
 fn parse_at_most(s: &str, max: u64, unit: &str) -> Result<u64, String> {

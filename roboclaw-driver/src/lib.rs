@@ -40,7 +40,7 @@ pub use reply::{Reply, Response};
 pub use request::{
     clamp_duty, BufferMode, Motor, Request, VelocityPid, MAX_DEADBAND, MAX_DEFAULT_SPEED, MAX_DUTY,
 };
-pub use serial::{wire_time, SerialTransport, BAUD_RATES, BITS_PER_BYTE};
+pub use serial::{parse_baud, wire_time, SerialTransport, BAUD_RATES, BITS_PER_BYTE};
 pub use status::{
     firmware_version, EncoderStatus, Firmware, LegacyStatus, Status, StatusWidth, StatusWord,
     FIRST_32_BIT_STATUS_FIRMWARE,

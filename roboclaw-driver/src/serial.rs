@@ -17,6 +17,20 @@ pub const BAUD_RATES: [u32; 8] = [
     2_400, 9_600, 19_200, 38_400, 57_600, 115_200, 230_400, 460_800,
 ];
 
+/// Parses a baud rate a RoboClaw offers ([`BAUD_RATES`]), for a command line.
+pub fn parse_baud(s: &str) -> Result<u32, String> {
+    let baud: u32 = s.parse().map_err(|e| format!("not a baud rate: {e}"))?;
+    if BAUD_RATES.contains(&baud) {
+        Ok(baud)
+    } else {
+        let rates: Vec<String> = BAUD_RATES.iter().map(u32::to_string).collect();
+        Err(format!(
+            "a RoboClaw runs at one of {} baud",
+            rates.join(", ")
+        ))
+    }
+}
+
 /// Wire time of `bytes` bytes at `baud`, in whole nanoseconds per byte (so that a frame takes
 /// exactly as long as its bytes one by one).
 pub fn wire_time(bytes: usize, baud: u32) -> Duration {

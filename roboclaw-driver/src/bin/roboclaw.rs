@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
 use hil_cli::report::one_line;
 use roboclaw_driver::client::MAX_SERIAL_TIMEOUT;
-use roboclaw_driver::{Client, ErrorKind, SerialTransport, Status, BAUD_RATES};
+use roboclaw_driver::{parse_baud, Client, ErrorKind, SerialTransport, Status};
 use serde_json::json;
 
 /// First and last address `scan` probes.
@@ -114,19 +114,6 @@ fn parse_address(s: &str) -> Result<u8, String> {
         Ok(value)
     } else {
         Err(format!("address {value:#04X} is outside 0x80..0x87"))
-    }
-}
-
-fn parse_baud(s: &str) -> Result<u32, String> {
-    let baud: u32 = s.parse().map_err(|e| format!("not a baud rate: {e}"))?;
-    if BAUD_RATES.contains(&baud) {
-        Ok(baud)
-    } else {
-        let rates: Vec<String> = BAUD_RATES.iter().map(u32::to_string).collect();
-        Err(format!(
-            "a RoboClaw runs at one of {} baud",
-            rates.join(", ")
-        ))
     }
 }
 
@@ -351,6 +338,7 @@ fn main() -> ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use roboclaw_driver::BAUD_RATES;
 
     #[test]
     fn retries_timeouts_and_bauds_beyond_their_bounds_are_refused_naming_them() {
