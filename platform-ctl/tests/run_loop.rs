@@ -568,6 +568,10 @@ fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
     )
     .unwrap_err();
     assert_eq!(err.kind(), HomingErrorKind::Invalid);
+    assert!(
+        !err.after_motion(),
+        "refused before the legs moved: {err:?}"
+    );
     assert!(bus.writes.is_empty());
 }
 
@@ -679,26 +683,6 @@ fn homing_interrupted_after_the_legs_moved_says_so_and_leaves_duty_0() {
         "the seek drove the legs"
     );
     assert_eq!(bus.writes.last(), Some(&[0; LEGS]));
-}
-
-#[test]
-fn homing_refused_before_motion_is_not_after_motion() {
-    use platform_ctl::run::homing::{home, HomingOptions};
-    let config = config();
-    let mut bus = FakeBus::new(&config, 40.0);
-    let mut options = HomingOptions::for_config(&config);
-    options.seek_v = -1.0;
-    let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
-    let err = home(
-        &config,
-        &mut bus,
-        &mut VirtualClock::new(),
-        &options,
-        &mut telemetry,
-        &AtomicBool::new(false),
-    )
-    .unwrap_err();
-    assert!(!err.after_motion(), "{err:?}");
 }
 
 /// A sink that never takes a byte: a pipe whose reader went away without closing it.
