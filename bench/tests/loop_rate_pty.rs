@@ -82,7 +82,7 @@ fn the_cli_refuses_a_port_list_that_does_not_match_the_controllers() {
 fn beside_the_vendor_library_both_run_the_cycle_and_neither_beats_the_wire() {
     if !python_has_basicmicro() {
         assert!(
-            std::env::var_os("CI").is_none(),
+            !hil_cli::ci::in_ci(),
             "CI must install tests/vendor/requirements.txt (python3 -m pip install -r ...)"
         );
         eprintln!("skipped: python3 with basicmicro is not installed (see tests/vendor)");

@@ -115,8 +115,8 @@ fn the_dashboard_shows_the_run_live_in_a_browser_and_agrees_with_its_telemetry()
     let dir = rig.scratch.dir().to_path_buf();
     let Some(chromium) = Chromium::find(&dir) else {
         assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "CI=true and no `chromium` on PATH: .ci/run installs it"
+            !hil_cli::ci::in_ci(),
+            "CI and no `chromium` on PATH: .ci/run installs it"
         );
         eprintln!("skipped: no `chromium` on PATH (apt-get install chromium)");
         return;

@@ -20,7 +20,7 @@ fn python_has_basicmicro() -> bool {
 fn the_vendors_python_library_reads_and_drives_the_emulated_controllers() {
     if !python_has_basicmicro() {
         assert!(
-            std::env::var_os("CI").is_none(),
+            !hil_cli::ci::in_ci(),
             "CI must install tests/vendor/requirements.txt (python3 -m pip install -r ...)"
         );
         eprintln!("skipped: python3 with basicmicro is not installed (see tests/vendor)");
