@@ -21,17 +21,18 @@ const WINDOW: usize = 256;
 /// a few microseconds, too much to spend on every cycle for a figure shown at 20 Hz.
 const P99_EVERY: u64 = 8;
 
-/// `--dashboard`'s value: `HOST:PORT`, or a bare `PORT` on the loopback address.
-pub fn parse_addr(text: &str) -> Result<SocketAddr> {
+/// An address flag's value (`--dashboard`, `follow --listen`): `HOST:PORT`, or a bare `PORT`
+/// on the loopback address; an error names `flag`.
+pub fn parse_addr(flag: &str, text: &str) -> Result<SocketAddr> {
     if let Ok(port) = text.parse::<u16>() {
         return Ok(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), port));
     }
     let mut addrs = text
         .to_socket_addrs()
-        .with_context(|| format!("--dashboard {text}: not HOST:PORT or PORT"))?;
+        .with_context(|| format!("{flag} {text}: not HOST:PORT or PORT"))?;
     match addrs.next() {
         Some(addr) => Ok(addr),
-        None => bail!("--dashboard {text}: the host has no address"),
+        None => bail!("{flag} {text}: the host has no address"),
     }
 }
 
@@ -226,16 +227,23 @@ mod tests {
     #[test]
     fn a_bare_port_is_loopback_and_a_host_is_taken_as_given() {
         assert_eq!(
-            parse_addr("8080").unwrap(),
+            parse_addr("--dashboard", "8080").unwrap(),
             "127.0.0.1:8080".parse().unwrap()
         );
         assert_eq!(
-            parse_addr("0.0.0.0:9000").unwrap(),
+            parse_addr("--dashboard", "0.0.0.0:9000").unwrap(),
             "0.0.0.0:9000".parse().unwrap()
         );
-        assert!(parse_addr("localhost:80").unwrap().ip().is_loopback());
-        let e = parse_addr("nonsense").unwrap_err().to_string();
+        assert!(parse_addr("--dashboard", "localhost:80")
+            .unwrap()
+            .ip()
+            .is_loopback());
+        let e = parse_addr("--dashboard", "nonsense")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--dashboard nonsense"), "{e}");
+        let e = parse_addr("--listen", "nonsense").unwrap_err().to_string();
+        assert!(e.contains("--listen nonsense"), "{e}");
     }
 
     #[test]

@@ -294,7 +294,10 @@ fn motion_text(args: &cli::RunArgs) -> String {
 
 /// `--dashboard`'s address, checked before any port is opened.
 fn dashboard_addr(args: &cli::DashboardArgs) -> Result<Option<std::net::SocketAddr>> {
-    args.dashboard.as_deref().map(live::parse_addr).transpose()
+    args.dashboard
+        .as_deref()
+        .map(|text| live::parse_addr("--dashboard", text))
+        .transpose()
 }
 
 /// The cycle observer of a run and, with `--dashboard`, the server it feeds.
@@ -408,13 +411,7 @@ fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool) -> ExitCode {
         );
     }
     if let Some(e) = stop_failure {
-        // The one failure a user must never miss: a motor may still be driving (until the
-        // armed serial timeout stops it).
-        eprintln!(
-            "platform-ctl: error: the final duty 0 was not acknowledged, a motor may still be driving: {}",
-            one_line(e)
-        );
-        return ExitCode::from(EXIT_STOP_UNCONFIRMED);
+        return unconfirmed_stop(e);
     }
     match (outcome, flush_failure) {
         (platform_ctl::Outcome::Stopped(_), None) if ended_by_operator => ExitCode::SUCCESS,
@@ -438,7 +435,7 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     let limits = cli::follow_limits(&config, args)?;
     // None: standard input.
     let listen = (!args.stdin)
-        .then(|| cli::listen_addr(&args.listen))
+        .then(|| live::parse_addr("--listen", &args.listen))
         .transpose()?;
     let mut options = platform_ctl::RunOptions::with_config_gains(&config, duration_s)?;
     options.homed = args.homed;
@@ -608,15 +605,19 @@ fn homing_stopped(
 ) -> ExitCode {
     eprintln!("platform-ctl: stopped: homing: {}", one_line(cause));
     match stop_failure {
-        Some(e) => {
-            eprintln!(
-                "platform-ctl: error: the final duty 0 was not acknowledged, a motor may still be driving: {}",
-                one_line(e)
-            );
-            ExitCode::from(EXIT_STOP_UNCONFIRMED)
-        }
+        Some(e) => unconfirmed_stop(e),
         None => ExitCode::from(EXIT_STOPPED),
     }
+}
+
+/// Says that the final duty 0 failed, the one failure a user must never miss: a motor may
+/// still be driving (until the armed serial timeout stops it).
+fn unconfirmed_stop(e: &platform_ctl::BusError) -> ExitCode {
+    eprintln!(
+        "platform-ctl: error: the final duty 0 was not acknowledged, a motor may still be driving: {}",
+        one_line(e)
+    );
+    ExitCode::from(EXIT_STOP_UNCONFIRMED)
 }
 
 fn status(args: &cli::StatusArgs) -> Result<ExitCode> {

@@ -1,7 +1,6 @@
 //! Command-line arguments of `platform-ctl` and their parsing at the edge (degrees to radians,
 //! `axis=value` steps, port lists).
 
-use std::net::{IpAddr, Ipv4Addr, SocketAddr, ToSocketAddrs as _};
 use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Context as _, Result};
@@ -405,13 +404,7 @@ pub fn follow_limits(config: &Config, args: &FollowArgs) -> Result<FollowLimits>
                 "max_acceleration" => "--max-accel",
                 _ => "--max-jerk",
             };
-            anyhow!(
-                "{flag} {} is outside the {} to {} {} the legs can do",
-                Short(e.value),
-                Short(e.min),
-                Short(e.max),
-                e.unit
-            )
+            limit_outside(flag, e.value, e.min, e.max, e.unit)
         },
     )
 }
@@ -424,23 +417,17 @@ pub fn move_limit_error(name: &str, value: f64, min: f64, max: f64) -> anyhow::E
     } else {
         ("--max-accel", "mm/s²")
     };
+    limit_outside(flag, value, min, max, unit)
+}
+
+/// The one refusal of a motion limit flag outside what the legs can do.
+fn limit_outside(flag: &str, value: f64, min: f64, max: f64, unit: &str) -> anyhow::Error {
     anyhow!(
         "{flag} {} is outside the {} to {} {unit} the legs can do",
         Short(value),
         Short(min),
         Short(max)
     )
-}
-
-/// `follow --listen`'s address: `HOST:PORT`, or `PORT` alone for 127.0.0.1 (as `--dashboard`).
-pub fn listen_addr(text: &str) -> Result<SocketAddr> {
-    if let Ok(port) = text.parse::<u16>() {
-        return Ok(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), port));
-    }
-    text.to_socket_addrs()
-        .with_context(|| format!("--listen {text}: not HOST:PORT or PORT"))?
-        .next()
-        .ok_or_else(|| anyhow!("--listen {text}: the host has no address"))
 }
 
 /// Applies `--port` to the config's controllers: one port for all, or one per controller.

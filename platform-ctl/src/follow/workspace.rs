@@ -152,9 +152,7 @@ impl Workspace {
     fn in_range(&self, values: &[f64; 6]) -> bool {
         match self.kind {
             InputKind::Pose => Pose::from_array(*values).check().is_ok(),
-            InputKind::Legs => values
-                .iter()
-                .all(|s| (0.0..=self.geometry.stroke_mm()).contains(s)),
+            InputKind::Legs => self.geometry.check_strokes(values).is_ok(),
         }
     }
 
