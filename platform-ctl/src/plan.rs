@@ -15,7 +15,10 @@ use crate::motion::{
     CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory, TrajectoryError, MOVE_LIMITS,
 };
 use crate::pose::{Pose, Short};
-use crate::run::link::{busiest_link, busiest_link_with, RAMPED_WRITE_COMMAND, WRITE_COMMAND};
+use crate::run::link::{
+    busiest_link, busiest_link_with, operation_worst_case, OperationWorstCase,
+    RAMPED_WRITE_COMMAND, WRITE_COMMAND,
+};
 use crate::run::safety::{check_reachable, Unreachable};
 use crate::run::{RunError, RunOptions};
 
@@ -156,26 +159,22 @@ pub enum PlanError {
     /// A bus operation whose every transaction on the busiest port spends all its attempts
     /// would hold the loop past the command-gap limit between two of its checks.
     #[error(
-        "link.timeout_ms {timeout_ms} and link.retries {retries}: one bus operation on {port} \
-         ({transactions} transactions, each up to {attempts} attempts of {attempt_ms:.0} ms) can \
-         take {worst_ms:.0} ms, over the {limit_ms} ms command-gap limit (half of \
-         safety.serial_timeout_ms)"
+        "link.timeout_ms {timeout_ms} and link.retries {retries}: one bus operation on {} \
+         ({} transactions, each up to {} attempts of {:.0} ms) can take {:.0} ms, over the \
+         {limit_ms} ms command-gap limit (half of safety.serial_timeout_ms)",
+        .worst.port,
+        .worst.controllers,
+        .worst.attempts,
+        .worst.attempt_ms,
+        .worst.worst_ms()
     )]
     LinkWorstCase {
         /// `[link] timeout_ms`.
         timeout_ms: u64,
         /// `[link] retries`.
         retries: u32,
-        /// The busiest port.
-        port: String,
-        /// Transactions one operation makes there.
-        transactions: usize,
-        /// Attempts each may take.
-        attempts: u32,
-        /// One failed attempt, ms.
-        attempt_ms: f64,
-        /// The operation's worst case, ms.
-        worst_ms: f64,
+        /// The operation's worst case on the busiest port.
+        worst: OperationWorstCase,
         /// The command-gap limit, ms.
         limit_ms: u64,
     },
@@ -438,7 +437,7 @@ fn check_link_for(config: &Config, controller: ControllerChoice) -> Result<(), P
 /// As [`check_link`], for a cycle whose duty writes may all carry their own duty
 /// accelerations (`ramped`: cmd 54, as `--gains near-limit` brakes).
 pub fn check_link_writing(config: &Config, ramped: bool) -> Result<(), PlanError> {
-    check_cycle_worst_case(config)?;
+    check_operation_worst_case(config)?;
     let write = if ramped {
         RAMPED_WRITE_COMMAND
     } else {
@@ -458,21 +457,17 @@ pub fn check_link_writing(config: &Config, ramped: bool) -> Result<(), PlanError
 }
 
 /// Refuses link settings with which one bus operation could outlast the command-gap limit
-/// ([`crate::run::link::cycle_worst_case`]): the loop checks for a stop, a signal or a gap
-/// between operations, so it then notices a gap at most that much late, still before the
-/// controllers' own serial timeout.
-pub fn check_cycle_worst_case(config: &Config) -> Result<(), PlanError> {
-    let worst = crate::run::link::cycle_worst_case(config);
-    let limit_ms = config.safety.serial_timeout_ms / 2;
+/// ([`operation_worst_case`]): the loop checks for a stop, a signal or a gap between
+/// operations, so it then notices a gap at most that much late, still before the controllers'
+/// own serial timeout.
+pub fn check_operation_worst_case(config: &Config) -> Result<(), PlanError> {
+    let worst = operation_worst_case(config);
+    let limit_ms = config.safety.command_gap_ms();
     if worst.worst_ms() > limit_ms as f64 {
         return Err(PlanError::LinkWorstCase {
             timeout_ms: config.link.timeout_ms,
             retries: config.link.retries,
-            worst_ms: worst.worst_ms(),
-            port: worst.port,
-            transactions: worst.transactions,
-            attempts: worst.attempts,
-            attempt_ms: worst.attempt_ms,
+            worst,
             limit_ms,
         });
     }
@@ -703,49 +698,44 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_link_keeps_a_cycles_worst_case_inside_the_command_gap() {
+    fn the_shipped_link_keeps_a_bus_operations_worst_case_inside_the_command_gap() {
         let config = shipped();
-        let worst = crate::run::link::cycle_worst_case(&config);
+        let worst = operation_worst_case(&config);
         assert_eq!(worst.controllers, 3);
-        assert_eq!(worst.transactions, 3);
         assert_eq!(worst.attempts, 2);
         assert_eq!(worst.attempt_ms, 22.0);
         assert_eq!(worst.worst_ms(), 132.0);
-        check_cycle_worst_case(&config).unwrap();
+        check_operation_worst_case(&config).unwrap();
         check_link(&config).unwrap();
     }
 
     #[test]
-    fn a_cycle_that_could_outlast_the_command_gap_is_refused_on_a_shared_port_only() {
+    fn an_operation_that_could_outlast_the_command_gap_is_refused_on_a_shared_port_only() {
         let mut config = shipped();
         config.link.timeout_ms = 40;
         match check_link(&config).unwrap_err() {
             PlanError::LinkWorstCase {
-                transactions,
-                attempts,
-                worst_ms,
-                limit_ms,
-                ..
+                worst, limit_ms, ..
             } => {
-                assert_eq!((transactions, attempts, limit_ms), (3, 2, 150));
-                assert_eq!(worst_ms, 252.0);
+                assert_eq!((worst.controllers, worst.attempts, limit_ms), (3, 2, 150));
+                assert_eq!(worst.worst_ms(), 252.0);
             }
             other => panic!("expected LinkWorstCase, got {other}"),
         }
         // One port per controller: 1 transaction x 2 attempts x 42 ms = 84 ms.
         config.set_ports("/dev/a,/dev/b,/dev/c").unwrap();
-        let worst = crate::run::link::cycle_worst_case(&config);
+        let worst = operation_worst_case(&config);
         assert_eq!((worst.controllers, worst.worst_ms()), (1, 84.0));
-        check_cycle_worst_case(&config).unwrap();
+        check_operation_worst_case(&config).unwrap();
         // Back on one port: 23 ms gives 3 x 2 x 25 = 150 ms, at the limit; 24 ms is over.
         config.set_ports("/dev/a").unwrap();
         config.link.timeout_ms = 23;
-        check_cycle_worst_case(&config).unwrap();
+        check_operation_worst_case(&config).unwrap();
         config.link.timeout_ms = 24;
-        assert!(check_cycle_worst_case(&config).is_err());
+        assert!(check_operation_worst_case(&config).is_err());
         // The limit is half the serial timeout.
         config.safety.serial_timeout_ms = 400;
-        check_cycle_worst_case(&config).unwrap();
+        check_operation_worst_case(&config).unwrap();
     }
 
     #[test]

@@ -48,49 +48,50 @@ pub fn transaction_bytes(command: Command) -> (usize, usize) {
 /// attempts, each its full reply timeout and the quiet that ends the drain after it. The loop
 /// checks the command gap between operations, so this is how late it can notice one.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CycleWorstCase {
+pub struct OperationWorstCase {
     /// The busiest port.
     pub port: String,
-    /// Controllers on it.
+    /// Controllers on it: one transaction each.
     pub controllers: usize,
-    /// Transactions one operation makes on it.
-    pub transactions: usize,
     /// Attempts each may take (`[link] retries` + 1).
     pub attempts: u32,
     /// What one failed attempt costs, ms.
     pub attempt_ms: f64,
 }
 
-impl CycleWorstCase {
+impl OperationWorstCase {
     /// The whole worst case, ms.
     pub fn worst_ms(&self) -> f64 {
-        self.transactions as f64 * f64::from(self.attempts) * self.attempt_ms
+        self.controllers as f64 * f64::from(self.attempts) * self.attempt_ms
     }
 }
 
 /// The worst case of one bus operation on the port with the most controllers.
-pub fn cycle_worst_case(config: &Config) -> CycleWorstCase {
-    let (port, controllers) = config
-        .controllers
-        .iter()
-        .map(|c| {
-            let n = config
-                .controllers
-                .iter()
-                .filter(|o| o.port == c.port)
-                .count();
-            (c.port.clone(), n)
-        })
-        .max_by_key(|(_, n)| *n)
-        .unwrap_or_default();
+pub fn operation_worst_case(config: &Config) -> OperationWorstCase {
+    let (port, controllers) = busiest_port(config);
     let quiet_ms = roboclaw_driver::client::DEFAULT_DRAIN_QUIET.as_secs_f64() * 1e3;
-    CycleWorstCase {
-        port,
+    OperationWorstCase {
+        port: port.to_owned(),
         controllers,
-        transactions: controllers,
         attempts: config.link.retries.saturating_add(1),
         attempt_ms: config.link.timeout_ms as f64 + quiet_ms,
     }
+}
+
+/// The port with the most controllers (the first of those tied), and how many it has.
+fn busiest_port(config: &Config) -> (&str, usize) {
+    let mut busiest = ("", 0);
+    for c in &config.controllers {
+        let n = config
+            .controllers
+            .iter()
+            .filter(|o| o.port == c.port)
+            .count();
+        if n > busiest.1 {
+            busiest = (c.port.as_str(), n);
+        }
+    }
+    busiest
 }
 
 /// The wire-time limit of one control cycle on one link.
@@ -178,17 +179,6 @@ pub fn busiest_link(config: &Config) -> WireLimit {
 
 /// As [`busiest_link`], with `write` as every controller's duty write.
 pub fn busiest_link_with(config: &Config, write: Command) -> WireLimit {
-    let most = config
-        .controllers
-        .iter()
-        .map(|c| {
-            config
-                .controllers
-                .iter()
-                .filter(|o| o.port == c.port)
-                .count()
-        })
-        .max()
-        .unwrap_or(0);
+    let (_, most) = busiest_port(config);
     WireLimit::with_write(most, config.link.baud, config.link.pipelined_writes, write)
 }

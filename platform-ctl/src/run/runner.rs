@@ -430,7 +430,7 @@ impl<'a> Cycle<'a> {
             duration_s: options.duration_s,
             max_failed: config.safety.max_failed_cycles,
             max_missed: config.safety.max_missed_deadlines,
-            max_command_gap_s: config.safety.serial_timeout_ms as f64 / 2e3,
+            max_command_gap_s: config.safety.command_gap_ms() as f64 / 1e3,
             fk_options: FkOptions {
                 max_iterations: ESTIMATE_MAX_ITERATIONS,
                 tolerance_mm: ESTIMATE_TOLERANCE_MM,

@@ -144,6 +144,14 @@ pub struct SafetyConfig {
     pub serial_timeout_ms: u64,
 }
 
+impl SafetyConfig {
+    /// The command-gap limit, ms: half the armed serial timeout, so that a loop held up this
+    /// long still stops the run before the controllers stop on their own.
+    pub fn command_gap_ms(&self) -> u64 {
+        self.serial_timeout_ms / 2
+    }
+}
+
 /// `[plant]`: the identified actuator model of eq. 9 (constants of eq. 16 by default) and how
 /// the emulator integrates and disturbs it.
 ///

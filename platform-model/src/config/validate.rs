@@ -212,7 +212,7 @@ impl Config {
         // No single transaction may outlast the command-gap rule (half the serial timeout):
         // a loop inside it could not stop the run before the controllers stop on their own.
         let attempt_worst_ms = (u64::from(r) + 1) * t;
-        let gap_ms = self.safety.serial_timeout_ms / 2;
+        let gap_ms = self.safety.command_gap_ms();
         if attempt_worst_ms > gap_ms {
             return Err(ConfigError::invalid(
                 "link.timeout_ms",
