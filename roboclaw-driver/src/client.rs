@@ -56,6 +56,7 @@ pub(crate) use shared::{mismatch, Core, DRAIN_CHUNK};
 pub use shared::{
     serial_timeout_tenths, AsyncKind, Builder, ClientBuilder, DrainStats, Stats, SyncKind,
     DEFAULT_DRAIN_QUIET, DEFAULT_MAX_DRAIN, DEFAULT_RETRIES, DEFAULT_TIMEOUT, MAX_SERIAL_TIMEOUT,
+    SERIAL_TIMEOUT_UNIT_MS,
 };
 
 impl ClientBuilder {

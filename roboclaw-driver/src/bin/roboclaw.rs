@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
 use hil_cli::report::one_line;
-use roboclaw_driver::client::MAX_SERIAL_TIMEOUT;
+use roboclaw_driver::client::{MAX_SERIAL_TIMEOUT, SERIAL_TIMEOUT_UNIT_MS};
 use roboclaw_driver::{parse_baud, Client, ErrorKind, SerialTransport, Status};
 use serde_json::json;
 
@@ -19,8 +19,6 @@ const MAX_TIMEOUT_MS: u64 = 1_000;
 const MAX_RETRIES: u32 = 10;
 /// Serial timeout `duty` arms by default, ms: the control loop's own.
 const DEFAULT_SERIAL_TIMEOUT_MS: u64 = 300;
-/// Unit of the board's serial timeout, ms (cmd 14).
-const SERIAL_TIMEOUT_UNIT_MS: u64 = 100;
 
 #[derive(Debug, Parser)]
 #[command(

@@ -16,8 +16,8 @@ pub const DEFAULT_TIMEOUT: Duration = Duration::from_millis(20);
 pub const DEFAULT_RETRIES: u32 = 2;
 /// Longest serial watchdog command 14 can carry (255 x 100 ms).
 pub const MAX_SERIAL_TIMEOUT: Duration = Duration::from_millis(25_500);
-/// Unit of the serial watchdog value.
-const SERIAL_TIMEOUT_UNIT_MS: u128 = 100;
+/// Unit of the serial watchdog value (command 14), ms.
+pub const SERIAL_TIMEOUT_UNIT_MS: u64 = 100;
 /// Default quiet interval that ends a drain after a failed attempt.
 ///
 /// Why 2 ms: the bytes of a reply follow one another back to back, one byte time apart (87 µs
@@ -282,7 +282,8 @@ pub(crate) fn mismatch(address: u8, command: Command, reply: &'static str) -> Er
 
 /// Converts a watchdog duration to command 14's units of 100 ms (rounded to nearest).
 pub fn serial_timeout_tenths(timeout: Duration) -> Result<u8, CodecError> {
-    let tenths = (timeout.as_millis() + SERIAL_TIMEOUT_UNIT_MS / 2) / SERIAL_TIMEOUT_UNIT_MS;
+    let unit = u128::from(SERIAL_TIMEOUT_UNIT_MS);
+    let tenths = (timeout.as_millis() + unit / 2) / unit;
     u8::try_from(tenths).map_err(|_| CodecError::OutOfRange {
         field: "serial timeout (100 ms units)",
         value: i64::try_from(tenths).unwrap_or(i64::MAX),
