@@ -601,7 +601,6 @@ struct StallingSink {
     writes: u32,
     at: u32,
     stall: Duration,
-    bytes: Vec<u8>,
 }
 
 impl std::io::Write for StallingSink {
@@ -610,7 +609,6 @@ impl std::io::Write for StallingSink {
         if self.writes == self.at {
             self.clock.advance(self.stall);
         }
-        self.bytes.extend_from_slice(buf);
         Ok(buf.len())
     }
     fn flush(&mut self) -> std::io::Result<()> {
@@ -618,11 +616,36 @@ impl std::io::Write for StallingSink {
     }
 }
 
+/// A 10 mm `dz` step for `duration_s`, never interrupted, its telemetry written into `sink`
+/// (the rows are not read back).
+fn run_into_sink<W: std::io::Write>(
+    bus: &mut FakeBus,
+    config: &Config,
+    duration_s: f64,
+    sink: W,
+) -> Ran {
+    let mut clock = bus.clock.clone();
+    let mut telemetry = TelemetryWriter::new(sink).unwrap();
+    let traj = step_dz(config, 10.0);
+    let result = run(
+        config,
+        bus,
+        &mut clock,
+        &traj,
+        &options(config, duration_s),
+        &mut telemetry,
+        &AtomicBool::new(false),
+    );
+    Ran {
+        result,
+        rows: Vec::new(),
+    }
+}
+
 #[test]
 fn a_loop_held_up_past_the_command_gap_stops_even_when_its_time_ran_out_meanwhile() {
     let config = config();
     let mut bus = FakeBus::at_home(&config);
-    let mut clock = bus.clock.clone();
     // The csv layer hands the sink about 8 KB at a time: the second hand-over comes well
     // inside the 0.5 s run, and the 2 s it is held carries the loop past the run's end.
     let sink = StallingSink {
@@ -630,23 +653,8 @@ fn a_loop_held_up_past_the_command_gap_stops_even_when_its_time_ran_out_meanwhil
         writes: 0,
         at: 2,
         stall: Duration::from_secs(2),
-        bytes: Vec::new(),
     };
-    let mut telemetry = TelemetryWriter::new(sink).unwrap();
-    let traj = step_dz(&config, 10.0);
-    let result = run(
-        &config,
-        &mut bus,
-        &mut clock,
-        &traj,
-        &options(&config, 0.5),
-        &mut telemetry,
-        &AtomicBool::new(false),
-    );
-    let ran = Ran {
-        result,
-        rows: Vec::new(),
-    };
+    let ran = run_into_sink(&mut bus, &config, 0.5, sink);
     match stop_reason(&ran) {
         StopReason::CommandGap { gap_ms, .. } => assert!(*gap_ms >= 2000.0, "{gap_ms}"),
         other => panic!("expected a command-gap stop, got {other:?}"),
@@ -703,27 +711,12 @@ fn a_recorder_blocked_until_its_buffer_fills_stops_the_run_naming_it() {
     use platform_ctl::run::OffLoopWriter;
     let config = config();
     let mut bus = FakeBus::at_home(&config);
-    let mut clock = bus.clock.clone();
     let (release, gate) = std::sync::mpsc::channel();
     let sink = OffLoopWriter::spawn("telemetry stuck.csv", StuckSink(gate), 40_000)
         .unwrap()
         .with_flush_wait(Duration::from_millis(50));
-    let mut telemetry = TelemetryWriter::new(sink).unwrap();
-    let traj = step_dz(&config, 10.0);
-    let result = run(
-        &config,
-        &mut bus,
-        &mut clock,
-        &traj,
-        &options(&config, 2.0),
-        &mut telemetry,
-        &AtomicBool::new(false),
-    );
+    let ran = run_into_sink(&mut bus, &config, 2.0, sink);
     drop(release);
-    let ran = Ran {
-        result,
-        rows: Vec::new(),
-    };
     let reason = stop_reason(&ran);
     assert_eq!(reason.kind(), StopKind::Telemetry, "{reason}");
     assert!(

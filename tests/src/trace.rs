@@ -106,6 +106,16 @@ pub fn drives_motor(request: &Request) -> bool {
     }
 }
 
+/// Whether a duty 0 on both channels (cmd 34) came after every request that drove a motor:
+/// nothing drove one after the last stop.
+pub fn stopped_after_last_motion(sent: &[Sent]) -> bool {
+    let last_motion = sent.iter().rposition(|s| drives_motor(&s.request));
+    let last_stop = sent
+        .iter()
+        .rposition(|s| s.request == Request::DutyM1M2 { m1: 0, m2: 0 });
+    last_stop > last_motion
+}
+
 /// Write commands that set something up without moving a motor.
 fn is_configuration(command: Command) -> bool {
     use Command as C;

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::Signal;
 use roboclaw_driver::Request;
-use stewart_hil_tests::trace::{self, drives_motor};
+use stewart_hil_tests::trace;
 use stewart_hil_tests::{as_strs, Counters, EmulatorProcess, Finished, PlatformCtl, Rig};
 
 /// Longest a run may take to start moving the legs.
@@ -43,12 +43,8 @@ fn assert_left_at_duty_0(rig: &Rig, what: &str) {
             "{what}: the last duty to {address:#04X} is 0"
         );
     }
-    let last_motion = sent.iter().rposition(|s| drives_motor(&s.request));
-    let last_stop = sent
-        .iter()
-        .rposition(|s| s.request == Request::DutyM1M2 { m1: 0, m2: 0 });
     assert!(
-        last_stop > last_motion,
+        trace::stopped_after_last_motion(&sent),
         "{what}: nothing drove after the stop"
     );
 }
@@ -411,14 +407,8 @@ fn a_telemetry_pipe_whose_reader_pauses_holds_up_no_cycle_and_loses_no_row() {
             "{address:#04X}: {worst} µs between duty frames"
         );
     }
-    assert_never_driven_after_end(&sent);
-}
-
-/// The run ended with duty 0 on every channel it drove.
-fn assert_never_driven_after_end(sent: &[trace::Sent]) {
-    let last_motion = sent.iter().rposition(|s| drives_motor(&s.request));
-    let last_stop = sent
-        .iter()
-        .rposition(|s| s.request == Request::DutyM1M2 { m1: 0, m2: 0 });
-    assert!(last_stop > last_motion, "the run ended at duty 0");
+    assert!(
+        trace::stopped_after_last_motion(&sent),
+        "the run ended at duty 0"
+    );
 }

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use nix::sys::signal::Signal;
 use plant_emulator::Direction;
 use roboclaw_driver::{Client, ErrorKind, Request, SerialTransport, Status};
-use stewart_hil_tests::trace::{self, drives_motor, FAULT_NONE};
+use stewart_hil_tests::trace::{self, FAULT_NONE};
 use stewart_hil_tests::{as_strs, Counters, PlatformCtl, Rig};
 
 /// Longest a run may take to start moving the legs.
@@ -151,12 +151,8 @@ fn sigint_to_platform_ctl_writes_duty_0_to_every_channel_before_it_exits() {
             .expect("the stop was answered");
         assert_eq!(reply.fault.as_deref(), Some(FAULT_NONE));
     }
-    let last_motion = sent.iter().rposition(|s| drives_motor(&s.request));
-    let last_stop = sent
-        .iter()
-        .rposition(|s| s.request == Request::DutyM1M2 { m1: 0, m2: 0 });
     assert!(
-        last_stop > last_motion,
+        trace::stopped_after_last_motion(&sent),
         "nothing drove a motor after the stop"
     );
 }
