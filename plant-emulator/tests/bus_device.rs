@@ -3,7 +3,7 @@
 
 use std::io::Write;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use plant_emulator::{
     wire_time, Config, Direction, Emulator, EmulatorConfig, Fault, FaultConfig, Faults, LegId,
@@ -410,7 +410,10 @@ fn trace_lines_parse_and_mark_every_fault() {
 }
 
 #[test]
-fn plant_keeps_up_with_wall_time_at_1_khz_polling() {
+fn plant_is_brought_to_every_polled_time_without_accumulating_lag() {
+    // What 1 kHz polling needs of the emulator: each poll brings the plant to the polled time
+    // (to within one integration sub-step), so no lag builds up over a run. How fast it does
+    // so is a benchmark (`cargo bench -p plant-emulator --bench plant`), not a test.
     let mut emu = Emulator::new(&config(), Wiring::SharedBus, Faults::none()).expect("ok");
     let mut bytes = Vec::new();
     Request::DutyM1M2 {
@@ -419,23 +422,21 @@ fn plant_keeps_up_with_wall_time_at_1_khz_polling() {
     }
     .encode(0x80, &mut bytes);
     emu.feed(0, &bytes, Duration::ZERO).expect("fed");
-    let start = Instant::now();
-    let mut worst_lag = Duration::ZERO;
+    let substep = emu.devices().plant().substep();
+    // Poll times off the sub-step grid as well as on it.
     for poll in 1..=300u32 {
-        let due = Duration::from_millis(1) * poll;
-        while start.elapsed() < due {
-            std::thread::sleep(Duration::from_micros(200));
-        }
-        emu.advance_to(start.elapsed());
-        let wall = start.elapsed();
+        let due = Duration::from_micros(1000 * u64::from(poll) + u64::from(poll % 7) * 13);
+        emu.advance_to(due);
         let plant_t = emu.devices().plant().state_time();
-        worst_lag = worst_lag.max(wall.saturating_sub(plant_t));
+        assert!(
+            plant_t <= due,
+            "poll {poll}: state at {plant_t:?} is ahead of {due:?}"
+        );
+        assert!(
+            due - plant_t < substep,
+            "poll {poll}: state at {plant_t:?} lags {due:?} by a sub-step or more"
+        );
     }
-    println!("worst lag of the plant behind wall time over 300 polls: {worst_lag:?}");
-    assert!(
-        worst_lag < Duration::from_millis(5),
-        "plant lags wall time by {worst_lag:?}"
-    );
 }
 
 #[test]
