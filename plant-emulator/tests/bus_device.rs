@@ -145,6 +145,49 @@ fn speed_command_runs_the_velocity_loop_to_the_target() {
 }
 
 #[test]
+fn distance_moves_on_both_channels_travel_their_own_distances_at_their_accel() {
+    let both = |accel: Option<u32>| {
+        let (m1_speed, m1_distance, m2_speed, m2_distance) = (20_000, 5_000, -10_000, 3_000);
+        let buffer = roboclaw_driver::BufferMode::Immediate;
+        match accel {
+            None => Request::SpeedDistanceM1M2 {
+                m1_speed,
+                m1_distance,
+                m2_speed,
+                m2_distance,
+                buffer,
+            },
+            Some(accel) => Request::SpeedAccelDistanceM1M2 {
+                accel,
+                m1_speed,
+                m1_distance,
+                m2_speed,
+                m2_distance,
+                buffer,
+            },
+        }
+    };
+    let mut early = Vec::new();
+    for accel in [None, Some(10_000)] {
+        let (mut c, time) = client();
+        c.write(0x80, &both(accel)).expect("acked");
+        time.advance_to(Duration::from_millis(100));
+        early.push(c.read_encoders(0x80).expect("counts").0);
+        time.advance_to(Duration::from_secs(6));
+        c.transport_mut().sync();
+        let (m1, m2) = c.read_encoders(0x80).expect("counts");
+        assert!((5_000..7_000).contains(&m1), "{accel:?}: M1 travelled {m1}");
+        assert!(
+            (-4_500..=-3_000).contains(&m2),
+            "{accel:?}: M2 travelled {m2}"
+        );
+    }
+    // Cmd 43 starts at full speed; cmd 46 at 10,000 counts/s² covers at most 50 counts in 0.1 s.
+    assert!(early[1] <= 50, "cmd 46 in 0.1 s: {}", early[1]);
+    assert!(early[0] > 500, "cmd 43 in 0.1 s: {}", early[0]);
+}
+
+#[test]
 fn buffered_distance_move_ends_and_the_buffer_reads_idle() {
     let (mut c, time) = client();
     let r = Request::SpeedAccelDistanceM1 {

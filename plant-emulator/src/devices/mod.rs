@@ -5,36 +5,31 @@
 //! Serial timeout (cmd 14): when no valid command addressed to a controller arrives for the
 //! timeout, both of its motors stop (duty 0, moves dropped) at that instant, until a motion
 //! command (duty, speed or buffered move) resumes driving. As on the board, cmd 90 shows no bit
-//! for it: the manual's status table has none, and [`Status::E_STOP`] is the S3/S4/S5 input,
+//! for it: the manual's status table has none, and [`roboclaw_driver::Status::E_STOP`] is the S3/S4/S5 input,
 //! which nothing here drives. 0 disables the timeout, the power-up state.
 
 use std::time::Duration;
 
 use roboclaw_driver::{
-    BufferMode, Handler, LegacyStatus, Reply, Request, Response, Status, StatusWidth, VelocityPid,
-    MAX_DEADBAND, MAX_DUTY,
+    BufferMode, Handler, LegacyStatus, Reply, Request, Response, StatusWidth, VelocityPid,
+    MAX_DEADBAND,
 };
 
 use crate::config::ConfigError;
-use crate::controller::{Controller, Segment, CONTROL_TICK};
+use crate::controller::{BoardSettings, Controller, Segment, CONTROL_TICK};
 use crate::device_config::{EmulatorConfig, EmulatorSettings};
 use crate::plant::{LegId, Plant};
+
+mod readings;
+mod units;
+
+use units::{centred, seven_bit, tenths, unit_duty, SEVEN_BIT_MAX, SEVEN_BIT_STOP, TENTHS};
 
 /// Version text of cmd 21 at the default firmware (the LF and NUL are added by the reply
 /// encoder); `[emulator] firmware` or `--firmware` changes the version after the `v`.
 pub const VERSION: &str = "USB Roboclaw 2x15a v4.1.34";
 /// Cmd 21's text before the firmware version.
 const VERSION_PREFIX: &str = "USB Roboclaw 2x15a v";
-/// Full scale of the 7-bit compatibility commands 0-13.
-const SEVEN_BIT_MAX: f64 = 127.0;
-/// Stop value of the 7-bit drive commands 6, 7, 12 and 13.
-const SEVEN_BIT_STOP: f64 = 64.0;
-/// 0.1 V per unit of the battery readings and limits.
-const TENTHS: f64 = 10.0;
-/// Speed samples per second: the board counts encoder pulses over 1/300 s (cmds 18/19, 30/31, 79).
-const SPEED_SAMPLE_HZ: f64 = 300.0;
-/// 10 mA per unit of the current readings.
-const CENTIAMPS: f64 = 100.0;
 
 /// Which channel of a controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -280,59 +275,6 @@ impl Devices {
         channel.encoder_set(count);
     }
 
-    fn status(&self, i: usize) -> Status {
-        let c = &self.controllers[i];
-        let mut status = Status::empty();
-        let main = tenths(self.plant.config().actuator.supply_v);
-        if main > c.main_limits.1 {
-            status |= Status::MAIN_BATTERY_HIGH_WARNING;
-        }
-        if self.main_battery_low(i) {
-            // Manual, "90 - Read Status": Main Voltage Low Warning, 0x080000.
-            status |= Status::MAIN_BATTERY_LOW_WARNING;
-        }
-        let logic = tenths(self.settings.logic_battery_v);
-        if logic > c.logic_limits.1 {
-            status |= Status::LOGIC_BATTERY_HIGH_ERROR;
-        }
-        if logic < c.logic_limits.0 {
-            status |= Status::LOGIC_BATTERY_LOW_ERROR;
-        }
-        status
-    }
-
-    fn speed_reply(&self, i: usize, ch: Ch) -> Reply {
-        let speed = self.speed_counts(i, ch);
-        Reply::Speed {
-            speed,
-            backwards: speed < 0,
-        }
-    }
-
-    /// The speed cmds 18/19, 30/31 and 79 report, counts/s.
-    ///
-    /// RoboClaw user manual, "18 - Read Encoder Speed M1" to "19", "30 - Read Raw Speed M1" to
-    /// "31" and "79 - Read Raw Speeds": the speed is counted in pulses per second, measured over
-    /// 1/300 s, so it is a whole number of counts in that window times 300. The emulator takes
-    /// the plant's velocity and rounds it to the nearest multiple of [`SPEED_SAMPLE_HZ`] (the
-    /// count one window at that speed would hold); the speed loop still runs on the velocity
-    /// itself, so only what is reported is quantised. Cmd 108 ("108 - Read Motor Average
-    /// Speeds") is the count over the last second, a whole number of counts/s without that step.
-    fn speed_counts(&self, i: usize, ch: Ch) -> i32 {
-        let leg = self.controllers[i].channels[ch as usize].leg;
-        let counts_in_window = (self.plant.velocity_counts_s(leg) / SPEED_SAMPLE_HZ).round();
-        saturate_i32(counts_in_window * SPEED_SAMPLE_HZ)
-    }
-
-    fn current(&self, i: usize, ch: Ch) -> i16 {
-        let leg = self.controllers[i].channels[ch as usize].leg;
-        // RoboClaw user manual, "49 - Read Motor Currents": two 2-byte values in 10 mA units.
-        // The manual gives no sign, but Basicmicro's libraries sign-extend both values: the
-        // board reports the signed winding current, negative while driving in reverse.
-        let centiamps = (self.plant.current_a(leg) * CENTIAMPS).round();
-        centiamps.clamp(-f64::from(i16::MAX), f64::from(i16::MAX)) as i16
-    }
-
     fn answer(&mut self, i: usize, request: &Request) -> Option<Response> {
         use Ch::{M1, M2};
         use Request as R;
@@ -439,17 +381,6 @@ impl Devices {
                 distance,
                 buffer,
             } => return self.queue(i, &[(M2, distance_segment(0, speed, distance))], buffer),
-            R::SpeedDistanceM1M2 {
-                m1_speed,
-                m1_distance,
-                m2_speed,
-                m2_distance,
-                buffer,
-            } => {
-                let m1 = distance_segment(0, m1_speed, m1_distance);
-                let m2 = distance_segment(0, m2_speed, m2_distance);
-                return self.queue(i, &[(M1, m1), (M2, m2)], buffer);
-            }
             R::SpeedAccelDistanceM1 {
                 accel,
                 speed,
@@ -462,17 +393,28 @@ impl Devices {
                 distance,
                 buffer,
             } => return self.queue(i, &[(M2, distance_segment(accel, speed, distance))], buffer),
-            R::SpeedAccelDistanceM1M2 {
-                accel,
+            R::SpeedDistanceM1M2 {
                 m1_speed,
                 m1_distance,
                 m2_speed,
                 m2_distance,
                 buffer,
+            }
+            | R::SpeedAccelDistanceM1M2 {
+                m1_speed,
+                m1_distance,
+                m2_speed,
+                m2_distance,
+                buffer,
+                ..
             } => {
-                let m1 = distance_segment(accel, m1_speed, m1_distance);
-                let m2 = distance_segment(accel, m2_speed, m2_distance);
-                return self.queue(i, &[(M1, m1), (M2, m2)], buffer);
+                // Cmd 43 is cmd 46 at no acceleration limit.
+                let accel = match *request {
+                    R::SpeedAccelDistanceM1M2 { accel, .. } => accel,
+                    _ => 0,
+                };
+                let both = [(m1_speed, m1_distance), (m2_speed, m2_distance)];
+                return self.queue_distances(i, accel, both, buffer);
             }
             R::SpeedAccelDeccelPositionM1 {
                 accel,
@@ -556,27 +498,23 @@ impl Devices {
                 return data(Reply::LogicBatteryLimits { min, max });
             }
             R::SetDefaultDutyAccelM1(accel) => {
-                self.controllers[i].board.default_duty_accel[M1 as usize] = accel
+                self.board(i).default_duty_accel[M1 as usize] = accel
             }
             R::SetDefaultDutyAccelM2(accel) => {
-                self.controllers[i].board.default_duty_accel[M2 as usize] = accel
+                self.board(i).default_duty_accel[M2 as usize] = accel
             }
             R::ReadDefaultDutyAccels => {
                 // Manual, "81 - Read Default Duty Acceleration Settings": M1 then M2.
                 let [m1, m2] = self.controllers[i].board.default_duty_accel;
                 return data(Reply::DefaultDutyAccels { m1, m2 });
             }
-            R::SetDefaultSpeedM1(speed) => {
-                self.controllers[i].board.default_speed[M1 as usize] = speed
-            }
-            R::SetDefaultSpeedM2(speed) => {
-                self.controllers[i].board.default_speed[M2 as usize] = speed
-            }
+            R::SetDefaultSpeedM1(speed) => self.board(i).default_speed[M1 as usize] = speed,
+            R::SetDefaultSpeedM2(speed) => self.board(i).default_speed[M2 as usize] = speed,
             R::ReadDefaultSpeeds => {
                 let [m1, m2] = self.controllers[i].board.default_speed;
                 return data(Reply::DefaultSpeeds { m1, m2 });
             }
-            R::SetPinModes { s3, s4, s5 } => self.controllers[i].board.pin_modes = [s3, s4, s5],
+            R::SetPinModes { s3, s4, s5 } => self.board(i).pin_modes = [s3, s4, s5],
             R::ReadPinModes => {
                 let [s3, s4, s5] = self.controllers[i].board.pin_modes;
                 return data(Reply::PinModes { s3, s4, s5 });
@@ -588,7 +526,7 @@ impl Devices {
                 if reverse > MAX_DEADBAND || forward > MAX_DEADBAND {
                     return None;
                 }
-                self.controllers[i].board.deadband = (reverse, forward);
+                self.board(i).deadband = (reverse, forward);
             }
             R::ReadDeadband => {
                 let (reverse, forward) = self.controllers[i].board.deadband;
@@ -599,14 +537,10 @@ impl Devices {
                 let [m1, m2] = self.controllers[i].board.encoder_modes;
                 return data(Reply::EncoderModes { m1, m2 });
             }
-            R::SetEncoderModeM1(mode) => {
-                self.controllers[i].board.encoder_modes[M1 as usize] = mode
-            }
-            R::SetEncoderModeM2(mode) => {
-                self.controllers[i].board.encoder_modes[M2 as usize] = mode
-            }
+            R::SetEncoderModeM1(mode) => self.board(i).encoder_modes[M1 as usize] = mode,
+            R::SetEncoderModeM2(mode) => self.board(i).encoder_modes[M2 as usize] = mode,
             R::ReloadSettings => self.controllers[i].reload_nvm(),
-            R::SetConfig(config) => self.controllers[i].board.config = config,
+            R::SetConfig(config) => self.board(i).config = config,
             R::ReadConfig => return data(Reply::Config(self.controllers[i].board.config)),
             R::ReadEncoders => {
                 let [m1, m2] = &self.controllers[i].channels;
@@ -663,6 +597,11 @@ impl Devices {
         ack
     }
 
+    /// The settings of controller `i`, to change.
+    fn board(&mut self, i: usize) -> &mut BoardSettings {
+        &mut self.controllers[i].board
+    }
+
     /// The default duty acceleration of cmds 32-34 on one channel (cmds 68/69).
     fn default_duty_accel(&self, i: usize, ch: Ch) -> u32 {
         self.controllers[i].board.default_duty_accel[ch as usize]
@@ -670,6 +609,19 @@ impl Devices {
 
     fn pid(&self, i: usize, ch: Ch) -> VelocityPid {
         self.controllers[i].channels[ch as usize].pid
+    }
+
+    /// Queues one distance move on each channel (cmds 43 and 46): (speed, distance) of M1, M2.
+    fn queue_distances(
+        &mut self,
+        i: usize,
+        accel: u32,
+        [(m1_speed, m1_distance), (m2_speed, m2_distance)]: [(i32, u32); 2],
+        buffer: BufferMode,
+    ) -> Option<Response> {
+        let m1 = distance_segment(accel, m1_speed, m1_distance);
+        let m2 = distance_segment(accel, m2_speed, m2_distance);
+        self.queue(i, &[(Ch::M1, m1), (Ch::M2, m2)], buffer)
     }
 
     fn queue(&mut self, i: usize, moves: &[(Ch, Segment)], buffer: BufferMode) -> Option<Response> {
@@ -708,30 +660,4 @@ fn distance_segment(accel: u32, speed: i32, distance: u32) -> Segment {
         speed,
         distance,
     }
-}
-
-/// A 7-bit command value as a duty: (v − zero) / (127 − zero) of full scale.
-fn seven_bit(v: u8, zero: f64) -> i16 {
-    unit_duty((f64::from(v.min(127)) - zero) / (SEVEN_BIT_MAX - zero))
-}
-
-/// A 7-bit mixed-mode value centred on 64, as −1..1.
-fn centred(v: u8) -> f64 {
-    (f64::from(v.min(127)) - SEVEN_BIT_STOP) / (SEVEN_BIT_MAX - SEVEN_BIT_STOP)
-}
-
-/// A fraction of full scale (clamped to ±1) as a duty.
-fn unit_duty(fraction: f64) -> i16 {
-    (fraction.clamp(-1.0, 1.0) * f64::from(MAX_DUTY)).round() as i16
-}
-
-/// Volts as 0.1 V units, saturated to u16.
-fn tenths(volts: f64) -> u16 {
-    (volts * TENTHS).round().clamp(0.0, f64::from(u16::MAX)) as u16
-}
-
-fn saturate_i32(value: f64) -> i32 {
-    value
-        .round()
-        .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
 }
