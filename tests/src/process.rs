@@ -154,6 +154,20 @@ impl Finished {
     pub fn output(&self) -> String {
         format!("stdout:\n{}\nstderr:\n{}", self.stdout, self.stderr)
     }
+
+    /// Panics unless this is the refusal every bad input must give: exit 1, one
+    /// `platform-ctl: error:` line naming each of `what`, no panic and no completed run.
+    pub fn assert_refused(&self, what: &[&str]) {
+        let out = self.output();
+        assert_eq!(self.code(), Some(1), "{out}");
+        assert_eq!(self.stderr.lines().count(), 1, "{out}");
+        assert!(self.stderr.starts_with("platform-ctl: error: "), "{out}");
+        for w in what {
+            assert!(self.stderr.contains(w), "message names `{w}`: {out}");
+        }
+        assert!(!self.stderr.contains("panicked"), "{out}");
+        assert!(!self.stdout.contains("run completed"), "{out}");
+    }
 }
 
 /// A running `platform-ctl`, its outputs going to files in a scratch directory.

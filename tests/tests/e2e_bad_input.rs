@@ -7,8 +7,6 @@ use std::time::Duration;
 use stewart_hil_tests::trace::{self, drives_motor};
 use stewart_hil_tests::{as_strs, Finished, PlatformCtl, Rig};
 
-/// Exit status of an error before motion.
-const EXIT_ERROR: i32 = 1;
 /// Longest a refused run may take.
 const LIMIT: Duration = Duration::from_secs(20);
 
@@ -27,26 +25,6 @@ fn run_against_emulator(
     emulator.terminate().expect("emulator stops");
     let sent = trace::requests(&rig.trace().expect("trace")).expect("requests decode");
     (done, sent)
-}
-
-/// The refusal every bad input must give: exit 1, one `error:` line naming `what`, and
-/// nothing else on stderr.
-fn assert_refused(done: &Finished, what: &[&str]) {
-    assert_eq!(done.code(), Some(EXIT_ERROR), "{}", done.output());
-    assert_eq!(done.stderr.lines().count(), 1, "{}", done.output());
-    assert!(
-        done.stderr.starts_with("platform-ctl: error: "),
-        "{}",
-        done.output()
-    );
-    for w in what {
-        assert!(
-            done.stderr.contains(w),
-            "message names `{w}`: {}",
-            done.output()
-        );
-    }
-    assert!(!done.stdout.contains("run completed"), "{}", done.output());
 }
 
 #[test]
@@ -78,7 +56,7 @@ fn a_malformed_config_is_refused_naming_the_key_before_anything_is_sent() {
         let done = PlatformCtl::run(rig.scratch.dir(), &as_strs(&args), LIMIT).expect("run ends");
         emulator.terminate().expect("emulator stops");
         let sent = trace::requests(&rig.trace().expect("trace")).expect("requests decode");
-        assert_refused(&done, named);
+        done.assert_refused(named);
         // The TOML error names the file and the line, on that one line.
         assert!(done.stderr.contains("platform.toml"), "{}", done.output());
         if name != "cfg-range" {
@@ -92,7 +70,7 @@ fn a_malformed_config_is_refused_naming_the_key_before_anything_is_sent() {
 fn a_trajectory_leaving_the_workspace_is_refused_before_any_motion_naming_the_leg_and_limit() {
     let rig = Rig::new("unreachable", &[]).expect("rig");
     let (done, sent) = run_against_emulator(&rig, "dz=500", None, &[]);
-    assert_refused(&done, &["unreachable", "leg 1", "200.00 mm limit"]);
+    done.assert_refused(&["unreachable", "leg 1", "200.00 mm limit"]);
     assert!(
         sent.is_empty(),
         "refused before the port was touched: {sent:?}"
@@ -105,7 +83,7 @@ fn a_port_that_does_not_exist_is_refused_naming_it() {
     let missing = rig.scratch.path("no-such-tty");
     let missing = missing.display().to_string();
     let (done, sent) = run_against_emulator(&rig, "dz=50", Some(&missing), &[]);
-    assert_refused(&done, &[&format!("cannot open port {missing}")]);
+    done.assert_refused(&[&format!("cannot open port {missing}")]);
     assert!(sent.is_empty(), "nothing reached the emulator: {sent:?}");
 }
 
@@ -114,7 +92,7 @@ fn a_port_where_nothing_answers_fails_start_up_with_the_timeout_and_never_drives
     let rig = Rig::new("silent", &[]).expect("rig");
     // Every reply dropped: the controllers hear the host but it hears nothing back.
     let (done, sent) = run_against_emulator(&rig, "dz=50", None, &["--drop", "1"]);
-    assert_refused(&done, &["start-up", "timed out", "0x80"]);
+    done.assert_refused(&["start-up", "timed out", "0x80"]);
     assert!(!sent.is_empty(), "the host did try the port");
     let driven: Vec<_> = sent.iter().filter(|s| drives_motor(&s.request)).collect();
     assert!(driven.is_empty(), "only duty 0 may be sent: {driven:?}");

@@ -31,17 +31,14 @@ fn read_until_closed(stream: &mut TcpStream) -> (String, Duration) {
     let started = Instant::now();
     stream.set_read_timeout(Some(CLOSE_BOUND)).unwrap();
     let mut got = Vec::new();
-    let mut buf = [0; 4096];
-    loop {
-        match stream.read(&mut buf) {
-            Ok(0) => break,
-            Ok(n) => got.extend_from_slice(&buf[..n]),
-            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => break,
-            Err(e) => panic!(
-                "still open after {:.1} s: {e}",
-                started.elapsed().as_secs_f64()
-            ),
-        }
+    // A reset closes it as well as an end of file; a timeout means it was left open.
+    if let Err(e) = stream.read_to_end(&mut got) {
+        let waited = started.elapsed().as_secs_f64();
+        assert_eq!(
+            e.kind(),
+            std::io::ErrorKind::ConnectionReset,
+            "still open after {waited:.1} s: {e}"
+        );
     }
     (
         String::from_utf8_lossy(&got).into_owned(),

@@ -10,29 +10,12 @@ use platform_ctl::follow::{PrintedStream, Rejection};
 use platform_ctl::Config;
 use stewart_hil_tests::stream::listening_addr;
 use stewart_hil_tests::trace::{self, drives_motor};
-use stewart_hil_tests::{as_strs, Finished, PlatformCtl, Rig};
+use stewart_hil_tests::{as_strs, PlatformCtl, Rig};
 
-/// Exit status of an error before motion.
-const EXIT_ERROR: i32 = 1;
 /// Longest a refused command may take.
 const REFUSED_LIMIT: Duration = Duration::from_secs(20);
 /// Longest a short follow may take from start to exit.
 const RUN_LIMIT: Duration = Duration::from_secs(60);
-
-/// The refusal every bad input must give: exit 1 and one `error:` line naming each of `what`.
-fn assert_refused(done: &Finished, what: &[&str]) {
-    assert_eq!(done.code(), Some(EXIT_ERROR), "{}", done.output());
-    assert_eq!(done.stderr.lines().count(), 1, "{}", done.output());
-    assert!(
-        done.stderr.starts_with("platform-ctl: error: "),
-        "{}",
-        done.output()
-    );
-    for w in what {
-        assert!(done.stderr.contains(w), "names `{w}`: {}", done.output());
-    }
-    assert!(!done.stderr.contains("panicked"), "{}", done.output());
-}
 
 #[test]
 fn follow_refuses_every_motion_limit_the_legs_cannot_meet_before_opening_the_port() {
@@ -64,7 +47,7 @@ fn follow_refuses_every_motion_limit_the_legs_cannot_meet_before_opening_the_por
         args.extend(flags.iter().map(|f| (*f).to_owned()));
         let done =
             PlatformCtl::run(rig.scratch.dir(), &as_strs(&args), REFUSED_LIMIT).expect("ends");
-        assert_refused(&done, &[named, "is outside the 1 to ", "the legs can do"]);
+        done.assert_refused(&[named, "is outside the 1 to ", "the legs can do"]);
         assert!(!done.stdout.contains("listening"), "{}", done.output());
     }
     emulator.terminate().expect("emulator stops");
@@ -163,7 +146,7 @@ fn a_trajectory_below_the_base_is_refused_naming_the_line_before_any_motion() {
     args[step + 1] = csv.display().to_string();
     let done = PlatformCtl::run(rig.scratch.dir(), &as_strs(&args), REFUSED_LIMIT).expect("ends");
     emulator.terminate().expect("emulator stops");
-    assert_refused(&done, &["line 2", "z -350 mm", "below the base"]);
+    done.assert_refused(&["line 2", "z -350 mm", "below the base"]);
     let sent = trace::requests(&rig.trace().expect("trace")).expect("requests decode");
     assert!(
         sent.is_empty(),
@@ -182,7 +165,7 @@ fn fk_of_a_leg_1000_mm_long_is_refused_naming_the_leg_and_its_range() {
         REFUSED_LIMIT,
     )
     .expect("fk ends");
-    assert_refused(&done, &["leg 1 length 1000 mm", "range 300 to 500 mm"]);
+    done.assert_refused(&["leg 1 length 1000 mm", "range 300 to 500 mm"]);
     assert!(done.stdout.is_empty(), "no pose: {}", done.output());
 }
 
