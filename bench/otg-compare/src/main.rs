@@ -24,6 +24,19 @@ fn stats(name: &str, mut ns: Vec<f64>, allocs: u64) {
     let mean = ns.iter().sum::<f64>() / ns.len() as f64;
     println!("{name}: mean {:.2} us, p99 {:.2} us, max {:.2} us, allocations/update {:.2}", mean / 1e3, ns[ns.len() * 99 / 100] / 1e3, ns[ns.len() - 1] / 1e3, allocs as f64 / ns.len() as f64);
 }
+/// Times `update` (one follow cycle given the cycle's target) over `N` cycles, counting the
+/// heap allocations it makes, and prints the figures under `name`.
+fn measure(name: &str, mut update: impl FnMut(&[f64; 6])) {
+    let mut ns = Vec::with_capacity(N);
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for k in 0..N {
+        let t = target(k);
+        let s = Instant::now();
+        update(&t);
+        ns.push(s.elapsed().as_nanos() as f64);
+    }
+    stats(name, ns, ALLOCS.load(Ordering::Relaxed) - before);
+}
 fn main() {
     {
         use rsruckig::prelude::*;
@@ -31,18 +44,12 @@ fn main() {
         let mut input = InputParameter::<6>::new(None);
         let mut output = OutputParameter::<6>::new(None);
         for i in 0..6 { input.current_position[i] = 100.0; input.max_velocity[i] = 90.0; input.max_acceleration[i] = 1100.0; input.max_jerk[i] = 20000.0; }
-        let mut ns = Vec::with_capacity(N);
-        let before = ALLOCS.load(Ordering::Relaxed);
-        for k in 0..N {
-            let t = target(k);
-            let s = Instant::now();
-            input.target_position.copy_from_slice(&t);
+        measure("rsruckig 3.0.1 (stack, 6 DOF)", |t| {
+            input.target_position.copy_from_slice(t);
             let r = otg.update(&input, &mut output);
             output.pass_to_input(&mut input);
-            ns.push(s.elapsed().as_nanos() as f64);
             assert!(r.is_ok());
-        }
-        stats("rsruckig 3.0.1 (stack, 6 DOF)", ns, ALLOCS.load(Ordering::Relaxed) - before);
+        });
     }
     {
         use ruckig::*;
@@ -50,29 +57,17 @@ fn main() {
         let mut input = InputParameter::new(6);
         let mut output = OutputParameter::new_direct(6);
         input.current_position = vec![100.0; 6]; input.max_velocity = vec![90.0; 6]; input.max_acceleration = vec![1100.0; 6]; input.max_jerk = vec![20000.0; 6];
-        let mut ns = Vec::with_capacity(N);
-        let before = ALLOCS.load(Ordering::Relaxed);
-        for k in 0..N {
-            let t = target(k);
-            let s = Instant::now();
-            input.target_position.copy_from_slice(&t);
+        measure("ruckig 0.19.4 cxx, pass_to_input", |t| {
+            input.target_position.copy_from_slice(t);
             let _ = otg.update(&mut input, &mut output);
             output.pass_to_input(&mut input);
-            ns.push(s.elapsed().as_nanos() as f64);
-        }
-        stats("ruckig 0.19.4 cxx, pass_to_input", ns, ALLOCS.load(Ordering::Relaxed) - before);
-        let mut ns = Vec::with_capacity(N);
-        let before = ALLOCS.load(Ordering::Relaxed);
-        for k in 0..N {
-            let t = target(k);
-            let s = Instant::now();
-            input.target_position.copy_from_slice(&t);
+        });
+        measure("ruckig 0.19.4 cxx, state copied by hand", |t| {
+            input.target_position.copy_from_slice(t);
             let _ = otg.update(&mut input, &mut output);
             input.current_position.copy_from_slice(&output.new_position);
             input.current_velocity.copy_from_slice(&output.new_velocity);
             input.current_acceleration.copy_from_slice(&output.new_acceleration);
-            ns.push(s.elapsed().as_nanos() as f64);
-        }
-        stats("ruckig 0.19.4 cxx, state copied by hand", ns, ALLOCS.load(Ordering::Relaxed) - before);
+        });
     }
 }
