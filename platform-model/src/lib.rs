@@ -4,9 +4,10 @@
 //! - [`config`]: the schema of `config/platform.toml`, validated once, errors naming the key.
 //! - [`geometry`] (eqs. 1-4), [`pose`], [`kinematics`] (IK eqs. 5-7, FK, Jacobian).
 //! - [`calibration`] (eq. 8), [`actuator`] (eqs. 9, 15, 16), [`deadzone`] (eq. 14),
-//!   [`duty`] (duty ↔ volts), [`channel`] (M1/M2 of a controller).
+//!   [`duty`] (duty ↔ volts), [`channel`] (M1/M2 of a controller), [`bisect`] (the root finder).
 
 pub mod actuator;
+pub mod bisect;
 pub mod calibration;
 pub mod channel;
 pub mod config;
@@ -17,6 +18,7 @@ pub mod kinematics;
 pub mod pose;
 
 pub use actuator::{ActuatorModel, StrokeTransferFunction};
+pub use bisect::{bisect, try_bisect, Bracket};
 pub use calibration::{
     Calibration, CalibrationError, CalibrationErrorKind, CalibrationFit, EQ8_MM_PER_COUNT,
     EQ8_OFFSET_MM,
