@@ -16,8 +16,6 @@
 //! its reply deadlines and drain intervals in it and asks each read for exactly what is left:
 //! the bus waits exactly that, and a run is the same, to the nanosecond, for a given seed.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 
 use roboclaw_driver::{Transport, TransportError};
@@ -25,35 +23,10 @@ use roboclaw_driver::{Transport, TransportError};
 use crate::emulator::Emulator;
 use crate::line::{ReplyLine, UartLine};
 
+/// The bus's time: the driver's shared virtual [`roboclaw_driver::Clock`].
+pub use roboclaw_driver::VirtualTime;
 /// 8N1 framing and its wire time, as the driver states them for the ports it opens.
 pub use roboclaw_driver::{wire_time, BITS_PER_BYTE};
-
-/// A shared virtual clock, in nanoseconds since the start of the run; clones share the time.
-#[derive(Debug, Clone, Default)]
-pub struct VirtualTime(Arc<AtomicU64>);
-
-impl VirtualTime {
-    /// A clock at time zero.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// The current virtual time.
-    pub fn now(&self) -> Duration {
-        Duration::from_nanos(self.0.load(Ordering::SeqCst))
-    }
-
-    /// Moves the time forward to `t`; a `t` in the past leaves it unchanged.
-    pub fn advance_to(&self, t: Duration) {
-        let nanos = u64::try_from(t.as_nanos()).unwrap_or(u64::MAX);
-        self.0.fetch_max(nanos, Ordering::SeqCst);
-    }
-
-    /// Moves the time forward by `dt`.
-    pub fn advance(&self, dt: Duration) {
-        self.advance_to(self.now().saturating_add(dt));
-    }
-}
 
 /// The emulator behind the driver's [`Transport`], on link 0, in virtual time.
 #[derive(Debug)]

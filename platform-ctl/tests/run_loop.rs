@@ -1,7 +1,6 @@
 //! The control loop against a fake six-leg bus on virtual time: safety stops, start-up,
 //! telemetry, and a closed-loop step.
 
-use std::cell::Cell;
 use std::io::Cursor;
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -11,9 +10,11 @@ use platform_ctl::motion::Step;
 use platform_ctl::run::bus::{BoardSetup, BusOp, SampledCounts};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    run, BusError, Clock, Config, Outcome, Pose, RunError, RunOptions, StopKind, StopReason,
+    run, BusError, Config, Outcome, Pose, RunError, RunOptions, StopKind, StopReason,
     TelemetryWriter, LEGS,
 };
+
+use roboclaw_driver::VirtualTime;
 
 const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
 
@@ -21,39 +22,11 @@ fn config() -> Config {
     Config::load(SHIPPED).expect("shipped config loads")
 }
 
-/// Virtual time: `sleep_until` jumps, and every bus transaction costs `per_read`. Clones
-/// share one time, so the loop and the bus it drives see the same clock.
-#[derive(Clone)]
-struct VirtualClock {
-    now: Rc<Cell<Duration>>,
-}
-
-impl VirtualClock {
-    fn new() -> Self {
-        Self {
-            now: Rc::new(Cell::new(Duration::ZERO)),
-        }
-    }
-    fn advance(&self, d: Duration) {
-        self.now.set(self.now.get() + d);
-    }
-}
-
-impl Clock for VirtualClock {
-    fn now(&self) -> Duration {
-        self.now.get()
-    }
-    fn sleep_until(&mut self, deadline: Duration) {
-        if deadline > self.now.get() {
-            self.now.set(deadline);
-        }
-    }
-}
-
 /// A six-leg bus with a simple plant: each leg's speed follows eq. 9's first-order part
 /// (a = 12.79, k2 = 74.75) driven by the applied voltage less the eq. 14 dead zone.
 struct FakeBus {
-    clock: VirtualClock,
+    /// The loop's and the bus's one time; every transaction costs `read_cost`.
+    clock: VirtualTime,
     stroke_mm: [f64; LEGS],
     speed: [f64; LEGS],
     duty: [i16; LEGS],
@@ -80,7 +53,7 @@ struct FakeBus {
 impl FakeBus {
     fn new(config: &Config, stroke_mm: f64) -> Self {
         Self {
-            clock: VirtualClock::new(),
+            clock: VirtualTime::new(),
             stroke_mm: [stroke_mm; LEGS],
             speed: [0.0; LEGS],
             duty: [0; LEGS],
@@ -561,7 +534,7 @@ fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
     let err = home(
         &config,
         &mut bus,
-        &mut VirtualClock::new(),
+        &mut VirtualTime::new(),
         &options,
         &mut telemetry,
         &AtomicBool::new(false),
@@ -597,7 +570,8 @@ fn one_slow_cycle_costs_one_missed_deadline_not_a_stop() {
 /// A telemetry sink whose `n`th write holds the loop for `stall` of virtual time, as a pipe
 /// whose reader pauses does.
 struct StallingSink {
-    clock: VirtualClock,
+    /// The loop's and the bus's one time; every transaction costs `read_cost`.
+    clock: VirtualTime,
     writes: u32,
     at: u32,
     stall: Duration,

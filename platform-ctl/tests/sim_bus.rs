@@ -7,33 +7,18 @@ use std::time::Duration;
 use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    plan, run, ClientBus, Clock, Config, ControllerChoice, LegBus, Motion, RunRequest,
-    TelemetryWriter,
+    plan, run, ClientBus, Config, ControllerChoice, LegBus, Motion, RunRequest, TelemetryWriter,
 };
 use roboclaw_driver::Client;
 
 const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
-
-/// The emulator's virtual time as the loop's clock: sleeping advances it.
-struct Virtual(VirtualTime);
-
-impl Clock for Virtual {
-    fn now(&self) -> Duration {
-        self.0.now()
-    }
-    fn sleep_until(&mut self, deadline: Duration) {
-        if deadline > self.0.now() {
-            self.0.advance_to(deadline);
-        }
-    }
-}
 
 /// One virtual-time run of a 50 mm heave step; returns the telemetry bytes and the report.
 fn heave_run() -> (Vec<u8>, platform_ctl::RunReport) {
     let config = Config::load(SHIPPED).unwrap();
     let emulator_config = EmulatorConfig::load(SHIPPED).unwrap();
     let emulator = Emulator::new(&emulator_config, Wiring::SharedBus, Faults::none()).unwrap();
-    let time = VirtualTime::new();
+    let mut time = VirtualTime::new();
     let timeout = Duration::from_millis(config.link.timeout_ms);
     let sim = SimBus::new(emulator, time.clone(), config.link.baud);
     let client = Client::builder()
@@ -58,7 +43,7 @@ fn heave_run() -> (Vec<u8>, platform_ctl::RunReport) {
     let report = run(
         &config,
         &mut bus,
-        &mut Virtual(time),
+        &mut time,
         trajectory.as_ref(),
         &options,
         &mut telemetry,

@@ -6,7 +6,7 @@
 //! `mock` (a scripted [`Transport`] for tests). Without default features the crate pulls in
 //! only the protocol's own dependencies and `serialport`.
 //!
-//! Map: [`command`] (the command table), [`request`] / [`reply`] (typed frames, their layout
+//! Map: [`clock`] (the one clock every layer reads), [`command`] (the command table), [`request`] / [`reply`] (typed frames, their layout
 //! tables written with `layout`'s macro), [`crc`],
 //! [`status`] (cmd 90 flags), [`frame`] (host reply reading), [`device`] (device side),
 //! [`transport`] / [`serial`] / [`client`] (sync host), `async_client`, [`error`].
@@ -14,6 +14,7 @@
 #[cfg(feature = "async")]
 pub mod async_client;
 pub mod client;
+pub mod clock;
 pub mod command;
 pub mod crc;
 pub mod device;
@@ -32,6 +33,7 @@ mod wire;
 #[cfg(feature = "async")]
 pub use async_client::{AsyncClient, AsyncClientBuilder};
 pub use client::{BurstError, Client, ClientBuilder, DrainStats, Stats};
+pub use clock::{Clock, VirtualTime, WallClock};
 pub use command::{Access, Command, CommandSpec, ReplyLen, ACK, NVM_KEY};
 pub use device::{encode_response, DeviceSide, Frame, FrameDecoder, Handler};
 pub use error::{CodecError, Error, ErrorKind};

@@ -2,7 +2,7 @@
 //! reply, which may be lost, corrupted, preceded by garbage, arrive too late, or arrive in
 //! pieces at given virtual times (a reply that stalls mid-way).
 //!
-//! Time is virtual: the mock keeps its own clock, which a read advances by the time it waits
+//! Time is virtual: the mock keeps its own [`VirtualTime`], which a read advances by the time it waits
 //! (to the next byte's arrival, or by its whole timeout when nothing arrives). No read blocks
 //! on the wall clock, so tests stay fast and repeatable; the mock's [`Transport::now`] is that
 //! clock, so a client over it measures its deadlines in the same time.
@@ -10,6 +10,7 @@
 use core::time::Duration;
 use std::collections::VecDeque;
 
+use crate::clock::VirtualTime;
 use crate::transport::{Transport, TransportError};
 
 /// Virtual time between two bytes of a babbling line (one byte time at 115200 baud).
@@ -37,7 +38,7 @@ pub struct MockTransport {
     /// Bytes arrived or on their way, each with its arrival time, in arrival order.
     incoming: VecDeque<(Duration, u8)>,
     late: Vec<u8>,
-    now: Duration,
+    time: VirtualTime,
     babble: Option<u8>,
     writes: Vec<Vec<u8>>,
     discards: usize,
@@ -83,14 +84,14 @@ impl MockTransport {
 
     /// Bytes already waiting in the receive buffer (line noise, a stale reply).
     pub fn inject_input(&mut self, bytes: &[u8]) -> &mut Self {
-        let now = self.now;
+        let now = self.time.now();
         self.schedule(now, bytes);
         self
     }
 
     /// Bytes arriving `delay` from now, whatever is written meanwhile.
     pub fn inject_after(&mut self, delay: Duration, bytes: &[u8]) -> &mut Self {
-        let at = self.now + delay;
+        let at = self.time.now() + delay;
         self.schedule(at, bytes);
         self
     }
@@ -123,7 +124,7 @@ impl MockTransport {
 
     /// The mock's virtual time since it was made.
     pub fn now(&self) -> Duration {
-        self.now
+        self.time.now()
     }
 
     /// Bytes scheduled to arrive and not yet read or discarded.
@@ -152,7 +153,7 @@ impl Transport for MockTransport {
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
         self.check()?;
         self.writes.push(bytes.to_vec());
-        let now = self.now;
+        let now = self.time.now();
         match self.script.pop_front().unwrap_or(MockReply::Silence) {
             MockReply::Bytes(b) => self.schedule(now, &b),
             MockReply::Silence => {}
@@ -172,17 +173,18 @@ impl Transport for MockTransport {
             return Ok(0);
         }
         if let Some(byte) = self.babble {
-            self.now += BABBLE_BYTE_TIME;
+            self.time.advance(BABBLE_BYTE_TIME);
             buf[0] = byte;
             return Ok(1);
         }
         match self.incoming.front() {
-            Some(&(first, _)) if first <= self.now + timeout => {
-                self.now = self.now.max(first);
+            Some(&(first, _)) if first <= self.time.now() + timeout => {
+                self.time.advance_to(first);
+                let now = self.time.now();
                 let mut n = 0;
                 while n < buf.len() {
                     match self.incoming.front() {
-                        Some(&(t, byte)) if t <= self.now => {
+                        Some(&(t, byte)) if t <= now => {
                             buf[n] = byte;
                             n += 1;
                             self.incoming.pop_front();
@@ -194,9 +196,9 @@ impl Transport for MockTransport {
             }
             _ => {
                 // The read times out; a late reply lands right after it.
-                self.now += timeout;
+                self.time.advance(timeout);
                 let late = std::mem::take(&mut self.late);
-                let now = self.now;
+                let now = self.time.now();
                 self.schedule(now, &late);
                 Ok(0)
             }
@@ -205,7 +207,7 @@ impl Transport for MockTransport {
 
     fn discard_input(&mut self) -> Result<(), TransportError> {
         self.check()?;
-        let now = self.now;
+        let now = self.time.now();
         while matches!(self.incoming.front(), Some(&(t, _)) if t <= now) {
             self.incoming.pop_front();
         }
@@ -214,7 +216,7 @@ impl Transport for MockTransport {
     }
 
     fn now(&self) -> Duration {
-        self.now
+        self.time.now()
     }
 }
 

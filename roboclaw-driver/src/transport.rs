@@ -1,10 +1,10 @@
 //! The byte transport under the host client: write, read with a deadline, discard input, and
-//! the clock its reads wait on.
+//! the time its reads wait on (a [`crate::clock::Clock`]'s).
 
 use core::time::Duration;
 use std::io;
-use std::sync::OnceLock;
-use std::time::Instant;
+
+use crate::clock::wall_clock_now;
 
 /// What a transport failure was; callers branch on this.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,13 +72,6 @@ pub trait Transport {
     fn now(&self) -> Duration {
         wall_clock_now()
     }
-}
-
-/// Monotonic wall-clock time since a process-wide epoch (the first call): the default
-/// [`Transport::now`].
-pub fn wall_clock_now() -> Duration {
-    static EPOCH: OnceLock<Instant> = OnceLock::new();
-    EPOCH.get_or_init(Instant::now).elapsed()
 }
 
 /// A borrowed or boxed transport is the transport inside, clock included.
