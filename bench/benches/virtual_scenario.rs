@@ -6,8 +6,8 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
 
-use bench::scenario::{run_virtual, Scenario, Setup, DURATION_S};
 use criterion::{criterion_group, criterion_main, Criterion};
+use sim_rig::{Rig, Scenario, Setup, DURATION_S};
 
 const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
 
@@ -20,7 +20,8 @@ fn paper_dz_scenario(c: &mut Criterion) {
     for (name, controller) in [("paper-fit", setup.paper_fit()), ("designed", designed)] {
         group.bench_function(name, |b| {
             b.iter(|| {
-                let run = run_virtual(&setup, Scenario::Dz, &controller, DURATION_S)
+                let run = Rig::new(&setup)
+                    .run_scenario(Scenario::Dz, &controller, DURATION_S)
                     .expect("scenario runs");
                 black_box(run.report.end.counters.cycles)
             })

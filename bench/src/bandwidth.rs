@@ -2,7 +2,7 @@
 //! virtual time.
 //!
 //! Each point is one run of the real stack (the platform-ctl runner over the driver's client
-//! on plant-emulator's in-memory bus, [`run_in_virtual_time`]) following a [`Sine`] of one pose
+//! on plant-emulator's in-memory bus, [`Rig::run`]) following a [`Sine`] of one pose
 //! axis about the home pose, planned as `platform-ctl run --trajectory` plans a file
 //! ([`Setup::plan_trajectory`]) for each of [`Setup::tracking_controllers`]. After the
 //! settling periods, a sine, a cosine and an offset at the known frequency are fitted by least
@@ -25,7 +25,7 @@ use thiserror::Error;
 use crate::record::DEFAULT_CONFIG;
 use crate::report::html::{self, Figure, HtmlTable};
 use crate::report::plots::{render_log_x, Chart, PlotError, Series};
-use crate::scenario::{run_in_virtual_time, ScenarioError, Setup, TrackingController};
+use sim_rig::{Rig, ScenarioError, Setup, TrackingController};
 
 /// Lowest frequency of the default sweep, Hz.
 pub const MIN_HZ: f64 = 0.1;
@@ -459,7 +459,9 @@ pub fn measure_point(
     let (trajectory, options) = setup
         .plan_trajectory(Box::new(sine), controller.choice, spec.run_s())
         .map_err(run_err)?;
-    let run = run_in_virtual_time(setup, trajectory.as_ref(), &options).map_err(run_err)?;
+    let run = Rig::new(setup)
+        .run(trajectory.as_ref(), &options)
+        .map_err(run_err)?;
     if let platform_ctl::Outcome::Stopped(reason) = &run.report.end.outcome {
         return Err(BandwidthError::Stopped {
             axis,

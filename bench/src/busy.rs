@@ -21,8 +21,8 @@ use platform_ctl::StepMetrics;
 
 use crate::hil::{locate_binaries, run_one_with, HilError, HilExtra};
 use crate::record::DEFAULT_CONFIG;
-use crate::scenario::{Scenario, Setup};
 use crate::tty_workers::RaisedTtyWorkers;
+use sim_rig::{Scenario, Setup};
 
 /// Missed deadlines a designed run may have on a busy host.
 pub const MAX_MISSED_DEADLINES: u64 = 3;

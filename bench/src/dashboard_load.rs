@@ -21,8 +21,8 @@ use platform_ctl::run::PrintedCounters;
 use crate::hil::{locate_binaries, run_one_with, HilExtra};
 use crate::record::DEFAULT_CONFIG;
 use crate::robustness::percentile;
-use crate::scenario::{Scenario, Setup, DURATION_S};
 use crate::tty_workers::RaisedTtyWorkers;
+use sim_rig::{Scenario, Setup, DURATION_S};
 
 /// How often each client asks for the state, as the page does.
 pub const POLL_HZ: f64 = 20.0;

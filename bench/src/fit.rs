@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use platform_ctl::control::Gains;
 
-use crate::scenario::{run_virtual, Controller, Scenario, ScenarioError, Setup, DURATION_S};
+use sim_rig::{Controller, Rig, Scenario, ScenarioError, Setup, DURATION_S};
 
 /// Settling time (2 %) of the paper's simulated dz response, s (Fig. 7).
 pub const PAPER_SIM_SETTLING_S: f64 = 6.0;
@@ -75,12 +75,8 @@ impl Candidate {
 }
 
 fn evaluate(setup: &Setup, gains: Gains) -> Result<Candidate, ScenarioError> {
-    let run = run_virtual(
-        setup,
-        Scenario::Dz,
-        &Controller::PaperFit { gains },
-        DURATION_S,
-    )?;
+    let run =
+        Rig::new(setup).run_scenario(Scenario::Dz, &Controller::PaperFit { gains }, DURATION_S)?;
     let (settling_s, overshoot_mm) = match run.report.summary.pose.as_ref().map(|p| &p.metrics) {
         Some(Ok(m)) => (m.settling_time, m.overshoot),
         // No pose figures: as bad as a response can be.
@@ -168,7 +164,7 @@ fn search<E>(
     })
 }
 
-/// Runs the search and prints the gains to paste into [`crate::scenario::PAPER_FIT_GAINS`].
+/// Runs the search and prints the gains to paste into [`sim_rig::PAPER_FIT_GAINS`].
 pub fn run_fit_paper(args: &FitPaperArgs) -> anyhow::Result<()> {
     let setup = Setup::load(&args.config)?;
     let bar = indicatif::ProgressBar::new_spinner();
@@ -191,7 +187,7 @@ pub fn run_fit_paper(args: &FitPaperArgs) -> anyhow::Result<()> {
         ),
     }
     println!(
-        "bench/src/scenario.rs: PAPER_FIT_GAINS = Gains {{ kp: {:.6}, ki: {:.6}, kd: {:.6} }}",
+        "sim-rig/src/scenario.rs: PAPER_FIT_GAINS = Gains {{ kp: {:.6}, ki: {:.6}, kd: {:.6} }}",
         g.kp, g.ki, g.kd
     );
     Ok(())

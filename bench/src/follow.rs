@@ -10,10 +10,8 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
 
 use anyhow::{bail, Context as _};
-use plant_emulator::{Emulator, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::control::designed::DesignedController;
 use platform_ctl::follow::{
     self, fit_lag, two_sine_heave, FollowLimits, FollowReport, Follower, Ingest, InputKind, LagFit,
@@ -21,11 +19,10 @@ use platform_ctl::follow::{
     DEFAULT_STREAM_TIMEOUT_MS,
 };
 use platform_ctl::run::telemetry::read_all;
-use platform_ctl::{ClientBus, RunOptions, TelemetryWriter};
-use roboclaw_driver::ClientBuilder;
+use platform_ctl::{RunOptions, TelemetryWriter};
 
 use crate::record::DEFAULT_CONFIG;
-use crate::scenario::{Setup, VirtualClock};
+use sim_rig::{Rig, Setup};
 
 /// Heave amplitude of the stream, mm.
 pub const AMPLITUDE_MM: f64 = 15.0;
@@ -212,15 +209,7 @@ pub fn follow_stream(
         options.feed_forward = Some(designed.feed_forward()?);
     }
 
-    let emulator = Emulator::new(&setup.emulator, Wiring::SharedBus, Faults::none())?;
-    let time = VirtualTime::new();
-    let link = &config.link;
-    let client = ClientBuilder::new()
-        .timeout(Duration::from_millis(link.timeout_ms))
-        .retries(link.retries)
-        .build(SimBus::new(emulator, time.clone(), link.baud));
-    let mut bus = ClientBus::new(client, config)?;
-    let mut clock = VirtualClock::new(time);
+    let (mut bus, mut clock) = Rig::new(setup).connect()?;
     let mut telemetry = TelemetryWriter::new(Vec::new())?;
     let never = AtomicBool::new(false);
     let mut targets_csv = Vec::new();

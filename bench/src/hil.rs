@@ -26,8 +26,8 @@ use thiserror::Error;
 
 use crate::report::table::Source;
 use crate::report::RunRecord;
-use crate::scenario::{Controller, Scenario, ScenarioError, Setup, DURATION_S};
 use platform_ctl::Config;
+use sim_rig::{Controller, Scenario, ScenarioError, Setup, DURATION_S};
 
 /// Name of the emulator binary.
 pub const EMULATOR_BIN: &str = "plant-emulator";

@@ -2,7 +2,6 @@
 //! binaries, identification of the actuator model from step records, reports.
 
 pub mod bandwidth;
-pub mod bound;
 pub mod busy;
 pub mod dashboard_load;
 pub mod fit;
@@ -15,8 +14,6 @@ pub mod paper;
 pub mod record;
 pub mod report;
 pub mod robustness;
-pub mod scenario;
 pub mod soak;
 pub mod tty_workers;
-pub mod virtual_clock;
 pub mod virtual_speed;

@@ -8,12 +8,10 @@ use std::path::Path;
 use platform_ctl::run::metrics::MetricsError;
 use platform_ctl::{StepMetrics, TelemetryRow};
 
-use crate::bound::{limit_ratio, physical_bound, Bound, BoundError};
 use crate::hil::{run_one_with, HilBinaries, HilError, HilExtra, RT_PRIORITY};
-use crate::scenario::{
-    run_virtual, Controller, ControllerKind, PlantMismatch, Scenario, ScenarioError, Setup,
-};
-use crate::virtual_clock::due_and_started;
+use sim_rig::bound::{limit_ratio, physical_bound, Bound, BoundError};
+use sim_rig::host::due_and_started;
+use sim_rig::{Controller, ControllerKind, PlantMismatch, Rig, Scenario, ScenarioError, Setup};
 
 /// Run length of each mismatch run, s: every model-based controller settles well within it.
 pub const MISMATCH_RUN_S: f64 = 4.0;
@@ -50,7 +48,7 @@ pub struct HostTiming {
     /// The most any cycle started later than a period after the one before it, ms.
     pub late_ms: f64,
     /// The share of its cycles that started later than a wake-up's jitter
-    /// ([`crate::virtual_clock::ON_TIME`]) after they were due, 0-1.
+    /// ([`sim_rig::host::ON_TIME`]) after they were due, 0-1.
     pub late_share: f64,
 }
 
@@ -117,12 +115,12 @@ pub fn mismatch_rows(
         for scenario in Scenario::ALL {
             let bound = case_bound(&plant, scenario, mismatch)?;
             for controller in controllers {
-                let run = run_virtual(&plant, scenario, controller, MISMATCH_RUN_S).map_err(
-                    |source| MismatchError::Run {
+                let run = Rig::new(&plant)
+                    .run_scenario(scenario, controller, MISMATCH_RUN_S)
+                    .map_err(|source| MismatchError::Run {
                         case: mismatch.name,
                         source,
-                    },
-                )?;
+                    })?;
                 rows.push(row_of(
                     mismatch,
                     scenario,
@@ -187,7 +185,7 @@ pub fn host_timing(rows: &[TelemetryRow], period_s: f64, window_s: f64) -> HostT
         .take_while(|&(_, started)| started <= window_s)
         .map(|(due, started)| started - due)
         .collect();
-    let jitter = crate::virtual_clock::ON_TIME.as_secs_f64();
+    let jitter = sim_rig::host::ON_TIME.as_secs_f64();
     HostTiming {
         late_ms: late.iter().copied().fold(0.0, f64::max) * 1e3,
         late_share: if late.is_empty() {

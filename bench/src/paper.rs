@@ -8,16 +8,14 @@ use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressStyle};
 use platform_ctl::control::designed::DESIGNED_PEAK_SHARE;
 
-use crate::bound::physical_bound;
 use crate::hil::{locate_binaries, run_hil};
 use crate::mismatch::{
     mismatch_rows, JUDGED_SHARE, LIMIT_RATIO_TARGET, MISMATCH_RUN_S, NEAR_LIMIT_OVERSHOOT_MM,
 };
 use crate::report::table::{bound_line, paper_lines, summary_lines, Line, Signal, Source};
 use crate::report::{write_report, PaperReport, RunRecord, INDEX_HTML};
-use crate::scenario::{
-    run_virtual, Controller, ControllerKind, PlantMismatch, Scenario, Setup, DURATION_S,
-};
+use sim_rig::bound::physical_bound;
+use sim_rig::{Controller, ControllerKind, PlantMismatch, Rig, Scenario, Setup, DURATION_S};
 
 /// The designed controller's 2 % settling target, s.
 pub const TARGET_SETTLING_S: f64 = 1.0;
@@ -110,7 +108,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     for scenario in Scenario::ALL {
         for controller in &controllers {
             bar.set_message(format!("{scenario} {} (virtual time)", controller.kind()));
-            let run = run_virtual(&setup, scenario, controller, DURATION_S)?;
+            let run = Rig::new(&setup).run_scenario(scenario, controller, DURATION_S)?;
             virtual_wall += run.wall;
             runs.push(RunRecord {
                 scenario,
@@ -157,7 +155,7 @@ pub fn run_paper(args: &PaperArgs) -> anyhow::Result<()> {
     let mut intro = vec![
         format!(
             "The paper's two experiments on the emulated platform: a {} mm step in z and in y from the home pose at rest, {DURATION_S} s each, in deterministic virtual time (in process: plant-emulator's in-memory bus under the driver, the platform-ctl runner, a clock on the bus's virtual time){}.",
-            crate::scenario::STEP_MM,
+            sim_rig::STEP_MM,
             if args.hil { ", and again through the real binaries over a pty in real time (HIL)" } else { "" }
         ),
         speed_line.clone(),

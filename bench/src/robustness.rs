@@ -19,14 +19,14 @@ use rand::{RngExt as _, SeedableRng as _};
 use rand_xorshift::XorShiftRng;
 use thiserror::Error;
 
-use crate::bound::{limit_ratio, physical_bound, Bound, BoundError};
 use crate::record::DEFAULT_CONFIG;
 use crate::report::html::{escape, Figure};
 use crate::report::plots::{self, Chart, PlotError, Series};
 use crate::report::INDEX_HTML;
-use crate::scenario::{
-    run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch,
-    Scenario, ScenarioError, ScenarioErrorKind, Setup, DURATION_S,
+use sim_rig::bound::{limit_ratio, physical_bound, Bound, BoundError};
+use sim_rig::{
+    Controller, ControllerKind, LateWakeups, LinkOptions, PlantMismatch, Rig, Scenario,
+    ScenarioError, ScenarioErrorKind, Setup, DURATION_S,
 };
 
 /// Default number of sampled plants.
@@ -644,7 +644,10 @@ fn run_sample(
                 pose_overshoot_mm: None,
                 note: String::new(),
             };
-            match run_virtual_on_link(&setup, scenario, kind, trajectory.as_ref(), &options, &link)
+            match Rig::new(&setup)
+                .link(link.clone())
+                .run(trajectory.as_ref(), &options)
+                .and_then(|run| run.completed(scenario, kind))
             {
                 Ok(run) => {
                     let summary = &run.report.summary;

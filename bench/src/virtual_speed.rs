@@ -1,7 +1,7 @@
 //! `bench virtual-speed`: how long the paper's 10 s scenario takes in process, in virtual
 //! time, and so how many times faster than real time the bench runs.
 //!
-//! The scenario is the bench's own ([`crate::scenario::run_virtual`]): the platform-ctl
+//! The scenario is the bench's own ([`sim_rig::Rig::run_scenario`]): the platform-ctl
 //! runner at the config's loop rate, six legs over the emulator's in-memory bus, the plant
 //! integrated in its fixed sub-steps, for each controller. The wall time covers the whole run
 //! (planning, every cycle, the telemetry written and read back); the fastest of a few repeats
@@ -13,7 +13,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use crate::record::DEFAULT_CONFIG;
-use crate::scenario::{run_virtual, Controller, ControllerKind, Scenario, Setup, DURATION_S};
+use sim_rig::{Controller, ControllerKind, Rig, Scenario, Setup, DURATION_S};
 
 /// Default number of runs of each scenario; the fastest is reported.
 pub const DEFAULT_REPEATS: u32 = 3;
@@ -86,7 +86,8 @@ pub fn measure(
             let mut cycles = 0;
             let mut virtual_s = 0.0;
             for _ in 0..repeats {
-                let run = run_virtual(setup, scenario, controller, duration_s)
+                let run = Rig::new(setup)
+                    .run_scenario(scenario, controller, duration_s)
                     .with_context(|| format!("{scenario}/{}", controller.kind()))?;
                 cycles = run.report.end.counters.cycles;
                 virtual_s = run.report.end.counters.elapsed_s;

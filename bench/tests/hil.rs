@@ -19,13 +19,10 @@ use std::path::{Path, PathBuf};
 use bench::hil::{locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY};
 use bench::identify::{ActuatorModel, DeadZone, ModelFile};
 use bench::mismatch::{mismatch_hil_rows, HostTiming, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
-use bench::scenario::{
-    run_virtual_linked, Controller, LinkOptions, PlantMismatch, Scenario, Setup, WakeReplay,
-    DURATION_S,
-};
 use plant_emulator::process::{newer_source, EmulatorProcess, StderrTo};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{Config, Summary};
+use sim_rig::{Controller, PlantMismatch, Rig, Scenario, Setup, WakeReplay, DURATION_S};
 
 /// The config, the binaries (target/debug or `BENCH_BIN_DIR`) and the setup.
 fn rig() -> (PathBuf, HilBinaries, Setup) {
@@ -93,11 +90,9 @@ fn hil_matches_virtual(controller: Controller, settling_s: f64, overshoot_mm: f6
                 .collect::<Vec<_>>(),
             last.retries
         );
-        let link = LinkOptions {
-            replay: Some(replay),
-            ..LinkOptions::default()
-        };
-        let virt = run_virtual_linked(&setup, record.scenario, &controller, DURATION_S, &link)
+        let virt = Rig::new(&setup)
+            .replay(replay)
+            .run_scenario(record.scenario, &controller, DURATION_S)
             .expect("run");
         let virt = virt
             .report

@@ -8,7 +8,6 @@ use errors::assert_error;
 use std::time::Duration;
 
 use bench::loop_rate::{measure, transaction_bytes, LoopRateError, LoopRateErrorKind, WireLimit};
-use bench::scenario::VirtualClock;
 use plant_emulator::{Emulator, EmulatorConfig, FaultConfig, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::{ClientBus, Config};
 use roboclaw_driver::{ClientBuilder, Command};
@@ -19,7 +18,7 @@ const REPLY_TIMEOUT: Duration = Duration::from_millis(20);
 /// Consecutive failed cycles that end a measurement (the shipped `[safety]` value).
 const MAX_FAILED: u32 = 3;
 
-fn bus(latency: Duration, faults: Faults) -> (ClientBus<SimBus>, VirtualClock) {
+fn bus(latency: Duration, faults: Faults) -> (ClientBus<SimBus>, VirtualTime) {
     bus_writing(latency, faults, true)
 }
 
@@ -28,7 +27,7 @@ fn bus_writing(
     latency: Duration,
     faults: Faults,
     pipelined: bool,
-) -> (ClientBus<SimBus>, VirtualClock) {
+) -> (ClientBus<SimBus>, VirtualTime) {
     let emulator_config = EmulatorConfig::load(SHIPPED).expect("shipped config");
     let emulator = Emulator::new(&emulator_config, Wiring::SharedBus, faults).expect("emulator");
     let time = VirtualTime::new();
@@ -40,7 +39,7 @@ fn bus_writing(
     let mut config = Config::load(SHIPPED).expect("shipped config");
     config.link.pipelined_writes = pipelined;
     let bus = ClientBus::new(client, &config).expect("bus");
-    (bus, VirtualClock::new(time))
+    (bus, time)
 }
 
 #[test]

@@ -5,9 +5,8 @@
 use bench::mismatch::{mismatch_rows, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
 use std::time::Duration;
 
-use bench::scenario::{
-    run_virtual, run_virtual_on_link, Controller, ControllerKind, LateWakeups, LinkOptions,
-    PlantMismatch, Scenario, ScenarioRun, Setup,
+use sim_rig::{
+    Controller, ControllerKind, LateWakeups, PlantMismatch, Rig, Scenario, ScenarioRun, Setup,
 };
 
 fn setup() -> Setup {
@@ -89,7 +88,6 @@ fn late_cycles_on_a_busy_host_do_not_carry_a_leg_past_its_target() {
     let nominal = setup();
     let controller = nominal.near_limit().expect("near-limit");
     for case in PlantMismatch::CASES {
-        let plant = nominal.with_mismatch(&case);
         for scenario in Scenario::ALL {
             for seed in 0..SEEDS {
                 let late = LateWakeups {
@@ -97,7 +95,12 @@ fn late_cycles_on_a_busy_host_do_not_carry_a_leg_past_its_target() {
                     max: Duration::from_millis(15),
                     seed,
                 };
-                let run = run_late(&plant, scenario, &controller, late);
+                let run = run_late(
+                    Rig::new(&nominal).mismatch(&case),
+                    scenario,
+                    &controller,
+                    late,
+                );
                 for (leg, metrics) in run.report.summary.legs.iter().enumerate() {
                     let m = metrics.as_ref().expect("every leg moves");
                     assert!(
@@ -116,26 +119,16 @@ fn late_cycles_on_a_busy_host_do_not_carry_a_leg_past_its_target() {
 /// Seeds of the late wake-ups per plant and experiment.
 const SEEDS: u64 = 50;
 
+/// A 2 s run of `controller` on `scenario` on `rig` with its wake-ups late as `late` says.
 fn run_late(
-    plant: &Setup,
+    rig: Rig<'_>,
     scenario: Scenario,
     controller: &Controller,
     late: LateWakeups,
 ) -> ScenarioRun {
-    let (trajectory, options) = plant.plan(scenario, controller, 2.0).expect("plan");
-    let link = LinkOptions {
-        late_wakeups: Some(late),
-        ..LinkOptions::default()
-    };
-    run_virtual_on_link(
-        plant,
-        scenario,
-        controller.kind(),
-        trajectory.as_ref(),
-        &options,
-        &link,
-    )
-    .expect("run")
+    rig.late_wakeups(late)
+        .run_scenario(scenario, controller, 2.0)
+        .expect("run")
 }
 
 #[test]
@@ -148,7 +141,9 @@ fn a_held_leg_does_not_pump_the_undamped_mode_of_eq_9() {
     for case in PlantMismatch::CASES {
         let plant = nominal.with_mismatch(&case);
         for scenario in Scenario::ALL {
-            let run = run_virtual(&plant, scenario, &controller, 10.0).expect("run");
+            let run = Rig::new(&plant)
+                .run_scenario(scenario, &controller, 10.0)
+                .expect("run");
             let target = run.rows.last().expect("rows").setpoint_mm;
             let worst = run
                 .rows

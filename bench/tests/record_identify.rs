@@ -19,7 +19,6 @@ use bench::record::{
     Phase, RecordError, RecordErrorKind, Recorder, Recording, StepPlan, DEFAULT_MAX_WAIT_S,
     DEFAULT_REST_S, REST_DRIFT_WARN_MM, REST_STILL_MM, REST_STILL_S,
 };
-use bench::scenario::VirtualClock;
 use plant_emulator::controller::Drive;
 use plant_emulator::{
     Emulator, EmulatorConfig, FaultConfig, Faults, LegId, NoiseConfig, RippleConfig, SimBus,
@@ -85,12 +84,12 @@ fn bus(config: &EmulatorConfig, faults: Faults) -> SimBus {
     SimBus::new(emulator, VirtualTime::new(), BAUD)
 }
 
-fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, VirtualClock> {
+fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, VirtualTime> {
     let builder = ClientBuilder::new()
         .timeout(REPLY_TIMEOUT)
         .retries(RETRIES)
         .drain_quiet(DRAIN_QUIET);
-    Recorder::new(builder, transport, VirtualClock::new(time))
+    Recorder::new(builder, transport, time)
 }
 
 /// Records one step of leg 1 on a fresh emulator; returns the recording and the bus after it.

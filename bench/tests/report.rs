@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use bench::hil::{config_with_gains, locate_binaries, HilErrorKind};
 use bench::paper::{run_paper, PaperArgs};
 use bench::report::plots::{render, Chart, Series};
-use bench::scenario::{ControllerKind, Scenario, Setup};
+use sim_rig::{ControllerKind, Scenario, Setup};
 
 fn config_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/platform.toml")

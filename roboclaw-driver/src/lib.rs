@@ -6,9 +6,9 @@
 //! `mock` (a scripted [`Transport`] for tests). Without default features the crate pulls in
 //! only the protocol's own dependencies and `serialport`.
 //!
-//! Map: [`clock`] (the one clock every layer reads), [`command`] (the command table), [`request`] / [`reply`] (typed frames, their layout
-//! tables written with `layout`'s macro), [`crc`],
-//! [`status`] (cmd 90 flags), [`frame`] (host reply reading), [`device`] (device side),
+//! Map: [`clock`] (the one clock every layer reads), [`command`] (the command table),
+//! [`request`] / [`reply`] (typed frames, their layout tables written with `layout`'s macro),
+//! [`crc`], [`status`] (cmd 90 flags), [`frame`] (host reply reading), [`device`] (device side),
 //! [`transport`] / [`serial`] / [`client`] (sync host), `async_client`, [`error`].
 
 #[cfg(feature = "async")]

@@ -62,43 +62,25 @@ impl Rig {
 
     /// `platform-ctl run` arguments: `--step <step> --duration <duration_s>` on `port`.
     pub fn run_args(&self, port: &str, step: &str, duration_s: &str) -> Vec<String> {
-        [
-            "run",
-            "--config",
-            &self.config.display().to_string(),
-            "--port",
-            port,
-            "--step",
-            step,
-            "--duration",
-            duration_s,
-            "--telemetry",
-            &self.telemetry.display().to_string(),
-        ]
-        .map(str::to_owned)
-        .to_vec()
+        self.ctl_args("run", port, &["--step", step], duration_s)
     }
 
     /// `platform-ctl follow` arguments on `port`, taking datagrams on a free loopback port,
     /// dropping targets out of the workspace, for `duration_s`.
     pub fn follow_args(&self, port: &str, duration_s: &str) -> Vec<String> {
-        [
-            "follow",
-            "--config",
-            &self.config.display().to_string(),
-            "--port",
-            port,
-            "--listen",
-            "127.0.0.1:0",
-            "--out-of-workspace",
-            "drop",
-            "--duration",
-            duration_s,
-            "--telemetry",
-            &self.telemetry.display().to_string(),
-        ]
-        .map(str::to_owned)
-        .to_vec()
+        let extra = ["--listen", "127.0.0.1:0", "--out-of-workspace", "drop"];
+        self.ctl_args("follow", port, &extra, duration_s)
+    }
+
+    /// `platform-ctl <command>` on `port` with the rig's config and telemetry, `extra`
+    /// arguments before `--duration <duration_s>`.
+    fn ctl_args(&self, command: &str, port: &str, extra: &[&str], duration_s: &str) -> Vec<String> {
+        let config = self.config.display().to_string();
+        let telemetry = self.telemetry.display().to_string();
+        let mut args = vec![command, "--config", &config, "--port", port];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--duration", duration_s, "--telemetry", &telemetry]);
+        args.into_iter().map(str::to_owned).collect()
     }
 
     /// The telemetry rows written.

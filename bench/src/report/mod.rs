@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use platform_ctl::{Summary, TelemetryRow, LEGS};
 use thiserror::Error;
 
-use crate::scenario::{ControllerKind, Scenario};
 use html::Figure;
 use plots::{Chart, PlotError, Series};
+use sim_rig::{ControllerKind, Scenario};
 use table::{Line, Source};
 
 /// Sub-folder of the telemetry CSVs.
@@ -199,11 +199,8 @@ fn pose_chart(scenario: Scenario, runs: &[&RunRecord]) -> Chart {
         series.insert(
             0,
             Series {
-                name: format!("target {:+} mm", crate::scenario::STEP_MM),
-                points: vec![
-                    (0.0, crate::scenario::STEP_MM),
-                    (end, crate::scenario::STEP_MM),
-                ],
+                name: format!("target {:+} mm", sim_rig::STEP_MM),
+                points: vec![(0.0, sim_rig::STEP_MM), (end, sim_rig::STEP_MM)],
                 dashed: true,
             },
         );

@@ -4,8 +4,8 @@
 use platform_ctl::run::summary::AXIS_NAMES;
 use platform_ctl::{StepMetrics, Summary};
 
-use crate::bound::Bound;
-use crate::scenario::{ControllerKind, Scenario};
+use sim_rig::bound::Bound;
+use sim_rig::{ControllerKind, Scenario};
 
 /// Where a row's figures come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

@@ -1,12 +1,12 @@
-//! The runner's clock in virtual time, and the host timing it can be given: late wake-ups
-//! drawn at random, or the wake-ups of a real-time run replayed.
+//! The host a simulated loop runs on: how the link and the host differ from ideal ones, and
+//! [`HostClock`], which wakes a loop on any [`Clock`] as such a host would (late at random, or
+//! where a real-time run woke).
 
 use std::time::Duration;
 
-use plant_emulator::VirtualTime;
-use platform_ctl::Clock;
 use rand::{RngExt as _, SeedableRng as _};
 use rand_xorshift::XorShiftRng;
+use roboclaw_driver::Clock;
 
 /// How the in-memory link and the host differ from ideal ones, beyond the config's `[link]`.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -77,10 +77,12 @@ impl WakeReplay {
     }
 }
 
-/// The runner's clock in virtual time: reads the bus's [`VirtualTime`], and sleeping moves it.
+/// A clock whose wake-ups come as a host's do: over `C` (in simulation the bus's
+/// [`roboclaw_driver::VirtualTime`]), each sleep ending on time, late at random, or where a
+/// replayed run's did.
 #[derive(Debug, Clone)]
-pub struct VirtualClock {
-    time: VirtualTime,
+pub struct HostClock<C> {
+    inner: C,
     late: Option<(LateWakeups, XorShiftRng)>,
     replay: Option<Replaying>,
 }
@@ -94,14 +96,26 @@ struct Replaying {
     next: usize,
 }
 
-impl VirtualClock {
-    /// A clock reading (and advancing) `time`, waking on time.
-    pub fn new(time: VirtualTime) -> Self {
+impl<C: Clock> HostClock<C> {
+    /// A clock reading (and sleeping on) `inner`, waking on time.
+    pub fn new(inner: C) -> Self {
         Self {
-            time,
+            inner,
             late: None,
             replay: None,
         }
+    }
+
+    /// A clock over `inner` waking as `link`'s host does (its late wake-ups and replay).
+    pub fn for_link(inner: C, link: &LinkOptions) -> Self {
+        let mut clock = Self::new(inner);
+        if let Some(late) = link.late_wakeups {
+            clock = clock.with_late_wakeups(late);
+        }
+        if let Some(replay) = &link.replay {
+            clock = clock.with_replay(replay.clone());
+        }
+        clock
     }
 
     /// The same clock, waking late as `late` says.
@@ -134,9 +148,9 @@ impl VirtualClock {
     }
 }
 
-impl Clock for VirtualClock {
+impl<C: Clock> Clock for HostClock<C> {
     fn now(&self) -> Duration {
-        self.time.now()
+        self.inner.now()
     }
 
     fn sleep_until(&mut self, deadline: Duration) {
@@ -153,13 +167,14 @@ impl Clock for VirtualClock {
             None => Duration::ZERO,
         };
         let wake = (deadline + overrun).max(self.replayed_wake(deadline).unwrap_or_default());
-        self.time.advance_to(wake);
+        self.inner.sleep_until(wake);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use roboclaw_driver::VirtualTime;
 
     fn ms(v: u64) -> Duration {
         Duration::from_millis(v)
@@ -188,7 +203,7 @@ mod tests {
         let time = VirtualTime::new();
         // The loop starts 7 ms into virtual time (start-up traffic before it).
         time.advance_to(ms(7));
-        let mut clock = VirtualClock::new(time.clone()).with_replay(replay);
+        let mut clock = HostClock::new(time.clone()).with_replay(replay);
         let mut wakes = Vec::new();
         // The twin's runner asks for the same deadlines: each boundary, and at once after the
         // overrun.

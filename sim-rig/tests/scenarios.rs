@@ -6,12 +6,9 @@
 
 use std::path::PathBuf;
 
-use bench::bound::physical_bound;
-use bench::scenario::{
-    run_virtual, run_virtual_linked, LateWakeups, LinkOptions, Scenario, ScenarioRun, Setup,
-    WakeReplay, DURATION_S, STEP_MM,
-};
 use platform_ctl::StepMetrics;
+use sim_rig::bound::physical_bound;
+use sim_rig::{LateWakeups, Rig, Scenario, ScenarioRun, Setup, WakeReplay, DURATION_S, STEP_MM};
 use std::time::Duration;
 
 fn setup() -> Setup {
@@ -27,7 +24,11 @@ fn designed_runs(runs: usize) -> Vec<(Scenario, Vec<ScenarioRun>)> {
         .into_iter()
         .map(|scenario| {
             let runs = (0..runs)
-                .map(|_| run_virtual(&setup, scenario, &controller, DURATION_S).expect("run"))
+                .map(|_| {
+                    Rig::new(&setup)
+                        .run_scenario(scenario, &controller, DURATION_S)
+                        .expect("run")
+                })
                 .collect();
             (scenario, runs)
         })
@@ -62,18 +63,15 @@ fn a_run_replaying_another_runs_late_cycles_lives_them_again_cycle_for_cycle() {
     // cycle start times, wakes where it woke, so a stall mid-move shows in both.
     let setup = setup();
     let controller = setup.designed().expect("design");
-    let late = LinkOptions {
-        late_wakeups: Some(LateWakeups {
-            share: 0.05,
-            max: Duration::from_millis(30),
-            seed: 7,
-        }),
-        ..LinkOptions::default()
+    let run = |rig: Rig<'_>| {
+        rig.run_scenario(Scenario::Dz, &controller, DURATION_S)
+            .expect("run")
     };
-    let run = |link: &LinkOptions| {
-        run_virtual_linked(&setup, Scenario::Dz, &controller, DURATION_S, link).expect("run")
-    };
-    let original = run(&late);
+    let original = run(Rig::new(&setup).late_wakeups(LateWakeups {
+        share: 0.05,
+        max: Duration::from_millis(30),
+        seed: 7,
+    }));
     let times: Vec<f64> = original.rows.iter().map(|r| r.time_s).collect();
     let replay = WakeReplay::from_cycle_times(&times, 1.0 / setup.config.control.rate_hz);
     assert!(
@@ -81,11 +79,8 @@ fn a_run_replaying_another_runs_late_cycles_lives_them_again_cycle_for_cycle() {
         "{:?}",
         replay.late_cycles()
     );
-    let again = run(&LinkOptions {
-        replay: Some(replay),
-        ..LinkOptions::default()
-    });
-    let on_time = run(&LinkOptions::default());
+    let again = run(Rig::new(&setup).replay(replay));
+    let on_time = run(Rig::new(&setup));
     let starts = |r: &ScenarioRun| r.rows.iter().map(|r| r.time_s).collect::<Vec<_>>();
     assert_eq!(starts(&again), times);
     assert_ne!(starts(&on_time), times);
@@ -114,7 +109,9 @@ fn designed_controller_settles_within_a_second_with_under_half_a_millimetre_over
 #[test]
 fn paper_fit_controller_lands_in_the_papers_simulated_range_on_dz() {
     let setup = setup();
-    let run = run_virtual(&setup, Scenario::Dz, &setup.paper_fit(), DURATION_S).expect("run");
+    let run = Rig::new(&setup)
+        .run_scenario(Scenario::Dz, &setup.paper_fit(), DURATION_S)
+        .expect("run");
     let m = pose_metrics(&run);
     let ts = m.settling_time.expect("settles");
     assert!((5.0..=7.0).contains(&ts), "settling {ts:.3} s");
@@ -143,8 +140,9 @@ fn physical_bound_is_faster_than_both_controllers_and_uses_the_farthest_leg() {
             "{scenario}: bound {:.3} s against a floor of {floor:.3} s",
             leg.time_s
         );
-        let designed =
-            run_virtual(&setup, scenario, &setup.designed().expect("design"), 3.0).expect("run");
+        let designed = Rig::new(&setup)
+            .run_scenario(scenario, &setup.designed().expect("design"), 3.0)
+            .expect("run");
         let ts = pose_metrics(&designed).settling_time.expect("settles");
         assert!(leg.time_s < ts, "{scenario}: bound {:.3} s", leg.time_s);
     }

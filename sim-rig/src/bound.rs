@@ -8,7 +8,8 @@ use platform_ctl::run::metrics::DEFAULT_BAND_FRACTION;
 use platform_ctl::LEGS;
 use thiserror::Error;
 
-use crate::scenario::{Scenario, ScenarioError, Setup};
+use crate::scenario::Scenario;
+use crate::setup::{ScenarioError, Setup};
 
 /// Longest the plant is run looking for the limit, s: far beyond any stroke.
 pub const BOUND_HORIZON_S: f64 = 30.0;
