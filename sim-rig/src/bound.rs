@@ -198,13 +198,7 @@ pub fn limit_ratio(settling_s: Option<f64>, bound: &LegBound) -> Option<f64> {
 mod tests {
     use super::*;
 
-    fn setup() -> Setup {
-        Setup::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../config/platform.toml"
-        )))
-        .unwrap()
-    }
+    use crate::setup::tests::shipped as setup;
 
     #[test]
     fn the_limit_comes_to_rest_at_the_change_and_beats_running_through_it_at_full_speed() {

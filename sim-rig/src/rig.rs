@@ -193,13 +193,7 @@ pub struct ScenarioRun {
 mod tests {
     use super::*;
 
-    fn setup() -> Setup {
-        Setup::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../config/platform.toml"
-        )))
-        .unwrap()
-    }
+    use crate::setup::tests::shipped as setup;
 
     #[test]
     fn the_builder_steps_compose_into_one_link_and_a_mismatch_changes_only_the_plant() {

@@ -220,3 +220,17 @@ impl Setup {
         Ok((plan.trajectory, plan.options))
     }
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// The repository's config, as the crate's tests run it.
+    pub(crate) fn shipped() -> Setup {
+        Setup::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/platform.toml"
+        )))
+        .unwrap()
+    }
+}
