@@ -8,7 +8,8 @@ use platform_ctl::run::metrics::DEFAULT_BAND_FRACTION;
 use platform_ctl::LEGS;
 use thiserror::Error;
 
-use crate::scenario::{Scenario, ScenarioError, Setup};
+use crate::scenario::Scenario;
+use crate::setup::{ScenarioError, Setup};
 
 /// Longest the plant is run looking for the limit, s: far beyond any stroke.
 pub const BOUND_HORIZON_S: f64 = 30.0;
@@ -197,13 +198,7 @@ pub fn limit_ratio(settling_s: Option<f64>, bound: &LegBound) -> Option<f64> {
 mod tests {
     use super::*;
 
-    fn setup() -> Setup {
-        Setup::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../config/platform.toml"
-        )))
-        .unwrap()
-    }
+    use crate::setup::tests::shipped as setup;
 
     #[test]
     fn the_limit_comes_to_rest_at_the_change_and_beats_running_through_it_at_full_speed() {
