@@ -3,20 +3,18 @@
 
 pub mod bandwidth;
 pub mod bound;
-pub mod busy;
-pub mod dashboard_load;
 pub mod fit;
 pub mod follow;
-pub mod hil;
+pub mod host;
 pub mod identify;
-pub mod loop_rate;
 pub mod mismatch;
 pub mod paper;
 pub mod record;
 pub mod report;
 pub mod robustness;
 pub mod scenario;
-pub mod soak;
-pub mod tty_workers;
+pub mod stats;
+pub mod study;
 pub mod virtual_clock;
-pub mod virtual_speed;
+// `crate::hil` is where the plant-mismatch study finds the HIL runner.
+pub(crate) use host::hil;

@@ -29,17 +29,17 @@ enum Command {
     /// CSVs for identify.
     RecordSteps(bench::record::campaign::RecordStepsArgs),
     /// Achieved control-cycle rate and jitter on a link, beside its wire-time limit.
-    LoopRate(bench::loop_rate::LoopRateArgs),
+    LoopRate(bench::host::loop_rate::LoopRateArgs),
     /// Driver transactions against the in-memory bus with seeded faults: every one a correct
     /// value or a typed error, none silently wrong.
-    Soak(bench::soak::SoakArgs),
+    Soak(bench::host::soak::SoakArgs),
     /// Time the 10 s paper scenario in virtual time: how many times faster than real time.
-    VirtualSpeed(bench::virtual_speed::VirtualSpeedArgs),
+    VirtualSpeed(bench::host::virtual_speed::VirtualSpeedArgs),
     /// The designed dz step through the real binaries, calm and with CPU hogs on every core.
-    BusyHost(bench::busy::BusyHostArgs),
+    BusyHost(bench::host::busy::BusyHostArgs),
     /// The designed run through the binaries alternately without and with `--dashboard` and
     /// clients polling it: the cycle-time p99 of each run, paired by round.
-    DashboardLoad(bench::dashboard_load::DashboardLoadArgs),
+    DashboardLoad(bench::host::dashboard_load::DashboardLoadArgs),
     /// Tracking error and lag of `platform-ctl follow` on 30, 60 and 100 Hz and jittery
     /// streams of a two-sine heave (virtual time).
     Follow(bench::follow::FollowArgs),
@@ -73,11 +73,13 @@ fn dispatch(command: Command) -> Result<()> {
         Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
         Command::RecordStep(args) => bench::record::run_record_step(&args).map(drop),
         Command::RecordSteps(args) => bench::record::campaign::run_record_steps(&args).map(drop),
-        Command::LoopRate(args) => bench::loop_rate::run_loop_rate(&args).map(drop),
-        Command::Soak(args) => bench::soak::run_soak(&args).map(drop),
-        Command::VirtualSpeed(args) => bench::virtual_speed::run_virtual_speed(&args).map(drop),
-        Command::BusyHost(args) => bench::busy::run_busy_host(&args).map(drop),
-        Command::DashboardLoad(args) => bench::dashboard_load::run_dashboard_load(&args),
+        Command::LoopRate(args) => bench::host::loop_rate::run_loop_rate(&args).map(drop),
+        Command::Soak(args) => bench::host::soak::run_soak(&args).map(drop),
+        Command::VirtualSpeed(args) => {
+            bench::host::virtual_speed::run_virtual_speed(&args).map(drop)
+        }
+        Command::BusyHost(args) => bench::host::busy::run_busy_host(&args).map(drop),
+        Command::DashboardLoad(args) => bench::host::dashboard_load::run_dashboard_load(&args),
         Command::Follow(args) => bench::follow::run_follow(&args).map(drop),
         Command::Bandwidth(args) => Ok(bench::bandwidth::run_bandwidth(&args).map(drop)?),
         Command::Robustness(args) => Ok(bench::robustness::run_robustness(&args).map(drop)?),

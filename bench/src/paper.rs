@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use platform_ctl::control::designed::DESIGNED_PEAK_SHARE;
 
 use crate::bound::physical_bound;
-use crate::hil::{locate_binaries, run_hil};
+use crate::host::hil::{locate_binaries, run_hil};
 use crate::mismatch::{
     mismatch_rows, JUDGED_SHARE, LIMIT_RATIO_TARGET, MISMATCH_RUN_S, NEAR_LIMIT_OVERSHOOT_MM,
 };

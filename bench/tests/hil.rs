@@ -16,7 +16,9 @@
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
-use bench::hil::{locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY};
+use bench::host::hil::{
+    locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY,
+};
 use bench::identify::{ActuatorModel, DeadZone, ModelFile};
 use bench::mismatch::{mismatch_hil_rows, HostTiming, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
 use bench::scenario::{

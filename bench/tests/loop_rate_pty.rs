@@ -10,7 +10,7 @@ mod common;
 use std::path::PathBuf;
 use std::process::Command;
 
-use bench::loop_rate::{run_loop_rate, LoopRateArgs};
+use bench::host::loop_rate::{run_loop_rate, LoopRateArgs};
 
 use common::{scratch, start_emulator, SHIPPED};
 
@@ -19,13 +19,6 @@ const VENDOR_SCRIPT: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../tests/vendor/basicmicro_loop_rate.py"
 );
-
-fn python_has_basicmicro() -> bool {
-    Command::new("python3")
-        .args(["-c", "import basicmicro, serial"])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
 
 #[test]
 fn a_second_against_the_emulator_counts_cycles_and_gives_ordered_finite_figures() {
@@ -80,12 +73,7 @@ fn the_cli_refuses_a_port_list_that_does_not_match_the_controllers() {
 
 #[test]
 fn beside_the_vendor_library_both_run_the_cycle_and_neither_beats_the_wire() {
-    if !python_has_basicmicro() {
-        assert!(
-            !hil_cli::ci::in_ci(),
-            "CI must install tests/vendor/requirements.txt (python3 -m pip install -r ...)"
-        );
-        eprintln!("skipped: python3 with basicmicro is not installed (see tests/vendor)");
+    if !hil_cli::ci::vendor_python_or_skip() {
         return;
     }
     let dir = scratch("loop-rate-vendor");

@@ -7,7 +7,9 @@ mod errors;
 use errors::assert_error;
 use std::time::Duration;
 
-use bench::loop_rate::{measure, transaction_bytes, LoopRateError, LoopRateErrorKind, WireLimit};
+use bench::host::loop_rate::{
+    measure, transaction_bytes, LoopRateError, LoopRateErrorKind, WireLimit,
+};
 use bench::scenario::VirtualClock;
 use plant_emulator::{Emulator, EmulatorConfig, FaultConfig, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::{ClientBus, Config};

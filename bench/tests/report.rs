@@ -4,7 +4,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use bench::hil::{config_with_gains, locate_binaries, HilErrorKind};
+use bench::host::hil::{config_with_gains, locate_binaries, HilErrorKind};
 use bench::paper::{run_paper, PaperArgs};
 use bench::report::plots::{render, Chart, Series};
 use bench::scenario::{ControllerKind, Scenario, Setup};

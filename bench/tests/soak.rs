@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use bench::soak::{soak, Outcome, SoakError, SoakReport};
+use bench::host::soak::{soak, Outcome, SoakError, SoakReport};
 use plant_emulator::{EmulatorConfig, FaultConfig};
 use roboclaw_driver::ErrorKind;
 

@@ -13,6 +13,27 @@ pub fn is_ci_value(value: Option<&str>) -> bool {
     }
 }
 
+/// Whether `python3` with the vendor's Basicmicro library (tests/vendor) is there for a test
+/// that drives it; `false`, with a message, when it is missing outside CI (the test skips).
+///
+/// # Panics
+///
+/// Under CI when it is missing: CI installs it from tests/vendor/requirements.txt.
+pub fn vendor_python_or_skip() -> bool {
+    let present = std::process::Command::new("python3")
+        .args(["-c", "import basicmicro, serial"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !present {
+        assert!(
+            !in_ci(),
+            "CI must install tests/vendor/requirements.txt (python3 -m pip install -r ...)"
+        );
+        eprintln!("skipped: python3 with basicmicro is not installed (see tests/vendor)");
+    }
+    present
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,21 +9,9 @@ use std::process::Command;
 
 use stewart_hil_tests::Rig;
 
-fn python_has_basicmicro() -> bool {
-    Command::new("python3")
-        .args(["-c", "import basicmicro, serial"])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
 #[test]
 fn the_vendors_python_library_reads_and_drives_the_emulated_controllers() {
-    if !python_has_basicmicro() {
-        assert!(
-            !hil_cli::ci::in_ci(),
-            "CI must install tests/vendor/requirements.txt (python3 -m pip install -r ...)"
-        );
-        eprintln!("skipped: python3 with basicmicro is not installed (see tests/vendor)");
+    if !hil_cli::ci::vendor_python_or_skip() {
         return;
     }
     let rig = Rig::new("vendor-library", &[]).expect("rig");

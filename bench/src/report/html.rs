@@ -104,22 +104,35 @@ pub fn render_tables(
 ) -> String {
     let mut h = open_page(title, intro);
     for t in tables {
-        h.push_str(&format!("<h2>{}</h2>\n<table>\n<tr>", escape(&t.caption)));
-        for c in &t.header {
-            h.push_str(&format!("<th>{}</th>", escape(c)));
-        }
-        h.push_str("</tr>\n");
-        for row in &t.rows {
-            h.push_str("<tr>");
-            for c in row {
-                h.push_str(&format!("<td class=\"n\">{}</td>", escape(c)));
-            }
-            h.push_str("</tr>\n");
-        }
-        h.push_str("</table>\n");
+        h.push_str(&format!("<h2>{}</h2>\n", escape(&t.caption)));
+        push_table(&mut h, &t.header, &t.rows, 0);
     }
     close_page(&mut h, files, figures);
     h
+}
+
+/// Appends a table of `headings` over `rows` (plain text) to `h`; the cells after the first
+/// `text_columns` of each row are numbers, aligned right.
+pub fn push_table<H: AsRef<str>>(
+    h: &mut String,
+    headings: &[H],
+    rows: &[Vec<String>],
+    text_columns: usize,
+) {
+    h.push_str("<table>\n<tr>");
+    for c in headings {
+        h.push_str(&format!("<th>{}</th>", escape(c.as_ref())));
+    }
+    h.push_str("</tr>\n");
+    for r in rows {
+        h.push_str("<tr>");
+        for (i, c) in r.iter().enumerate() {
+            let class = if i < text_columns { "" } else { " class=\"n\"" };
+            h.push_str(&format!("<td{class}>{}</td>", escape(c)));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n");
 }
 
 /// The page's head, styles, title and intro paragraphs.

@@ -4,6 +4,7 @@
 pub mod html;
 pub mod plots;
 pub mod table;
+pub mod text;
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -91,6 +92,24 @@ pub struct PaperReport {
     pub runs: Vec<RunRecord>,
     /// Further tables below the step figures: a heading and preformatted text each.
     pub sections: Vec<(String, String)>,
+}
+
+/// Draws `chart` with its x axis scaled as `scale` into `plots_dir` (the report's
+/// [`PLOTS_DIR`]) as `stem.png` and `stem.svg`: the figure as the page shows it and the two
+/// files written.
+pub fn plot_figure(
+    chart: &Chart,
+    plots_dir: &Path,
+    stem: &str,
+    scale: plots::XScale,
+) -> Result<(Figure, [PathBuf; 2]), PlotError> {
+    let files = plots::render_scaled(chart, &plots_dir.join(stem), scale)?;
+    let figure = Figure {
+        caption: chart.title.clone(),
+        png: format!("{PLOTS_DIR}/{stem}.png"),
+        svg: format!("{PLOTS_DIR}/{stem}.svg"),
+    };
+    Ok((figure, files))
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
@@ -258,14 +277,9 @@ pub fn write_report(dir: &Path, report: &PaperReport) -> Result<Vec<PathBuf>, Re
 
     let mut figures = Vec::new();
     let mut plot = |chart: &Chart, stem: String| -> Result<(), ReportError> {
-        let [png, svg] = plots::render(chart, &plots_dir.join(&stem))?;
-        figures.push(Figure {
-            caption: chart.title.clone(),
-            png: format!("{PLOTS_DIR}/{stem}.png"),
-            svg: format!("{PLOTS_DIR}/{stem}.svg"),
-        });
-        written.push(png);
-        written.push(svg);
+        let (figure, files) = plot_figure(chart, &plots_dir, &stem, plots::XScale::Linear)?;
+        figures.push(figure);
+        written.extend(files);
         Ok(())
     };
     for scenario in Scenario::ALL {

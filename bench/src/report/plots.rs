@@ -87,7 +87,7 @@ fn register_embedded_font() -> Result<(), PlotError> {
 
 /// How the x axis is scaled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum XScale {
+pub enum XScale {
     /// Evenly spaced values.
     Linear,
     /// Evenly spaced decades (frequency plots); points at x <= 0 are skipped.
@@ -184,13 +184,9 @@ pub fn render(chart: &Chart, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
     render_scaled(chart, stem, XScale::Linear)
 }
 
-/// Draws `chart` with a logarithmic x axis (Bode plots) to `<stem>.png` and `<stem>.svg`;
-/// returns both paths.
-pub fn render_log_x(chart: &Chart, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
-    render_scaled(chart, stem, XScale::Log)
-}
-
-fn render_scaled(chart: &Chart, stem: &Path, scale: XScale) -> Result<[PathBuf; 2], PlotError> {
+/// Draws `chart` with its x axis scaled as `scale` to `<stem>.png` and `<stem>.svg`; returns
+/// both paths.
+pub fn render_scaled(chart: &Chart, stem: &Path, scale: XScale) -> Result<[PathBuf; 2], PlotError> {
     register_embedded_font()?;
     let r = ranges(chart, scale).ok_or_else(|| PlotError::Empty(chart.title.clone()))?;
     let png = stem.with_extension("png");

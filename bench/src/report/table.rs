@@ -4,6 +4,7 @@
 use platform_ctl::run::summary::AXIS_NAMES;
 use platform_ctl::{StepMetrics, Summary};
 
+use super::text::{self, Align};
 use crate::bound::Bound;
 use crate::scenario::{ControllerKind, Scenario};
 
@@ -239,55 +240,34 @@ pub fn render_text(lines: &[Line]) -> String {
         "peak (V)",
         "note",
     ];
-    let rows: Vec<[String; 9]> = lines
-        .iter()
-        .map(|l| {
-            [
-                l.scenario.name().to_owned(),
-                l.controller.clone(),
-                l.source.name().to_owned(),
-                l.signal.label(),
-                cell(l.settling_s, 3),
-                cell(l.overshoot_mm, 3),
-                cell(l.steady_state_error_mm, 4),
-                cell(l.peak_v, 2),
-                l.note.clone(),
-            ]
-        })
-        .collect();
-    let mut widths = header.map(str::len);
-    for r in &rows {
-        for (w, c) in widths.iter_mut().zip(r) {
-            *w = (*w).max(c.chars().count());
+    let mut rows: Vec<Vec<String>> = Vec::with_capacity(lines.len());
+    let mut previous: Option<Scenario> = None;
+    for l in lines {
+        // A blank line between scenarios.
+        if previous.is_some_and(|p| p != l.scenario) {
+            rows.push(vec![String::new(); header.len()]);
         }
+        previous = Some(l.scenario);
+        rows.push(vec![
+            l.scenario.name().to_owned(),
+            l.controller.clone(),
+            l.source.name().to_owned(),
+            l.signal.label(),
+            cell(l.settling_s, 3),
+            cell(l.overshoot_mm, 3),
+            cell(l.steady_state_error_mm, 4),
+            cell(l.peak_v, 2),
+            l.note.clone(),
+        ]);
     }
-    let mut out = String::new();
-    let mut push = |cells: &[String]| {
-        let mut line = String::new();
-        for (i, (c, w)) in cells.iter().zip(widths).enumerate() {
-            // Text columns left-aligned, numbers right-aligned; the note is last and unpadded.
-            if i == cells.len() - 1 {
-                line.push_str(c);
-            } else if (4..8).contains(&i) {
-                line.push_str(&format!("{c:>w$}  "));
-            } else {
-                line.push_str(&format!("{c:<w$}  "));
-            }
+    // Text columns left-aligned, numbers right-aligned.
+    text::render(&header, &rows, |i| {
+        if (4..8).contains(&i) {
+            Align::Right
+        } else {
+            Align::Left
         }
-        out.push_str(line.trim_end());
-        out.push('\n');
-    };
-    push(&header.map(str::to_owned));
-    let mut previous: Option<(Scenario, String, Source)> = None;
-    for (line, r) in lines.iter().zip(&rows) {
-        let key = (line.scenario, line.controller.clone(), line.source);
-        if previous.as_ref().is_some_and(|p| p.0 != key.0) {
-            push(&std::array::from_fn::<String, 9, _>(|_| String::new()));
-        }
-        previous = Some(key);
-        push(r);
-    }
-    out
+    })
 }
 
 /// The lines as CSV with the [`COLUMNS`] header (empty fields where a figure is missing).

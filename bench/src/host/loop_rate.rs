@@ -21,6 +21,7 @@ use roboclaw_driver::{Client, SerialTransport};
 use thiserror::Error;
 
 use crate::record::DEFAULT_CONFIG;
+use crate::stats::{percentile, Rank};
 
 /// Cycle counts, rate and cycle-time spread of a measurement.
 #[derive(Debug, Clone, PartialEq)]
@@ -193,21 +194,15 @@ where
 impl LoopRate {
     /// The rate and spread of cycles that took `times` in all over `elapsed_s`.
     pub fn from_times(
-        mut times: Vec<Duration>,
+        times: Vec<Duration>,
         failed_cycles: u64,
         elapsed_s: f64,
         last_failure: Option<String>,
     ) -> Self {
-        times.sort_unstable();
-        let rank = |q: f64| {
-            // Nearest rank: the smallest time at or above a share q of the cycles.
-            if times.is_empty() {
-                return 0.0;
-            }
-            let i = ((q * times.len() as f64).ceil() as usize).clamp(1, times.len()) - 1;
-            times[i].as_secs_f64()
-        };
-        let cycles = times.len() as u64;
+        let mut secs: Vec<f64> = times.iter().map(Duration::as_secs_f64).collect();
+        secs.sort_by(f64::total_cmp);
+        let rank = |p: f64| percentile(&secs, p, Rank::Nearest).unwrap_or(0.0);
+        let cycles = secs.len() as u64;
         LoopRate {
             cycles,
             failed_cycles,
@@ -218,9 +213,9 @@ impl LoopRate {
                 0.0
             },
             min_s: rank(0.0),
-            median_s: rank(0.5),
-            p99_s: rank(0.99),
-            max_s: rank(1.0),
+            median_s: rank(50.0),
+            p99_s: rank(99.0),
+            max_s: rank(100.0),
             last_failure,
         }
     }

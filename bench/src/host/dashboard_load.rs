@@ -18,11 +18,11 @@ use hil_cli::realtime::DEFAULT_PRIORITY;
 
 use platform_ctl::run::PrintedCounters;
 
-use crate::hil::{locate_binaries, run_one_with, HilExtra};
+use crate::host::hil::{locate_binaries, scratch_folder, HilExtra, HilRig};
+use crate::host::tty_workers::RaisedTtyWorkers;
 use crate::record::DEFAULT_CONFIG;
-use crate::robustness::percentile;
 use crate::scenario::{Scenario, Setup, DURATION_S};
-use crate::tty_workers::RaisedTtyWorkers;
+use crate::stats::{median, percentile, Rank};
 
 /// How often each client asks for the state, as the page does.
 pub const POLL_HZ: f64 = 20.0;
@@ -200,19 +200,14 @@ fn free_port() -> anyhow::Result<SocketAddr> {
     l.local_addr().context("reading the free port")
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    percentile(&v, 50.0).unwrap_or(f64::NAN)
-}
-
 /// Runs the rounds and prints each run's p99 and missed deadlines, the medians and the median
 /// paired difference.
 pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     let setup = Setup::load(&args.config)?;
     let bins = locate_binaries(args.bin_dir.as_deref())?;
     let designed = setup.designed()?;
-    let work = std::env::temp_dir().join(format!("bench-dashboard-{}", std::process::id()));
-    std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let work = scratch_folder("dashboard")?;
+    let rig = HilRig::new(&setup, &args.config, &bins, &work);
     let workers = RaisedTtyWorkers::raise_unless_zero(args.tty_workers_priority)
         .context("raising the kernel's tty workers")?;
     let load = if args.flood { Load::Flood } else { Load::Page };
@@ -243,15 +238,7 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
             } else {
                 None
             };
-            let result = run_one_with(
-                &setup,
-                &args.config,
-                Scenario::Dz,
-                &designed,
-                &bins,
-                &work,
-                &extra,
-            );
+            let result = rig.run(Scenario::Dz, &designed, &extra);
             let reads = clients.map(Clients::finish);
             let (_, stdout) = result?;
             let p99 = printed_p99_ms(&stdout).context("platform-ctl printed no cycle-time p99")?;
@@ -273,7 +260,8 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
     drop(workers);
     std::fs::remove_dir_all(&work).with_context(|| format!("removing {}", work.display()))?;
     diffs.sort_by(f64::total_cmp);
-    let [p10, p50, p90] = [10.0, 50.0, 90.0].map(|p| percentile(&diffs, p).unwrap_or(f64::NAN));
+    let [p10, p50, p90] =
+        [10.0, 50.0, 90.0].map(|p| percentile(&diffs, p, Rank::Interpolated).unwrap_or(f64::NAN));
     println!(
         "cycle-time p99, median of {} runs: without {:.3} ms, with {:.3} ms; median paired difference (with - without) {:+.3} ms (p10 {:+.3}, p90 {:+.3})",
         args.rounds,
@@ -321,12 +309,5 @@ mod tests {
         // No length: not a response this client can read.
         assert!(read_response(&mut reader).is_err());
         server.join().unwrap();
-    }
-
-    #[test]
-    fn the_median_of_even_and_odd_counts() {
-        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert!(median(Vec::new()).is_nan());
     }
 }

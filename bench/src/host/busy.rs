@@ -3,7 +3,7 @@
 //! loop keeps its deadlines and its settling time when the host is busy.
 //!
 //! The kernel workers that hand serial bytes to the reader are raised below the loop for both
-//! runs ([`crate::tty_workers`]) unless `--tty-workers-priority 0`.
+//! runs ([`crate::host::tty_workers`]) unless `--tty-workers-priority 0`.
 //!
 //! A hog is a thread of this process that spins at normal priority until the run ends: with
 //! as many hogs as cores, every time-shared thread (the build, a browser) competes with them,
@@ -19,10 +19,11 @@ use hil_cli::realtime::DEFAULT_PRIORITY;
 use platform_ctl::run::PrintedCounters;
 use platform_ctl::StepMetrics;
 
-use crate::hil::{locate_binaries, run_one_with, HilError, HilExtra};
+use crate::host::hil::{locate_binaries, scratch_folder, HilError, HilExtra, HilRig};
+use crate::host::tty_workers::RaisedTtyWorkers;
 use crate::record::DEFAULT_CONFIG;
 use crate::scenario::{Scenario, Setup};
-use crate::tty_workers::RaisedTtyWorkers;
+use crate::stats::middle;
 
 /// Missed deadlines a designed run may have on a busy host.
 pub const MAX_MISSED_DEADLINES: u64 = 3;
@@ -142,23 +143,15 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
             .emulator
             .extend(["--spin-us".to_owned(), args.emulator_spin_us.to_string()]);
     }
-    let work = std::env::temp_dir().join(format!("bench-busy-{}", std::process::id()));
-    std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let work = scratch_folder("busy")?;
+    let rig = HilRig::new(&setup, &args.config, &bins, &work);
     let workers = RaisedTtyWorkers::raise_unless_zero(args.tty_workers_priority)
         .context("raising the kernel's tty workers")?;
     let mut runs = Vec::new();
     let rounds = args.rounds.max(1);
     for hogs in std::iter::repeat_n([0, args.hogs], rounds).flatten() {
         let load = Hogs::start(hogs);
-        let result = run_one_with(
-            &setup,
-            &args.config,
-            Scenario::Dz,
-            &designed,
-            &bins,
-            &work,
-            &extra,
-        );
+        let result = rig.run(Scenario::Dz, &designed, &extra);
         drop(load);
         let outcome = match result {
             Ok((record, stdout)) => Ok(Completed {
@@ -250,7 +243,7 @@ impl Verdict {
         };
         let mut loaded: Vec<&BusyRun> = runs.iter().skip(1).step_by(2).collect();
         loaded.sort_by_key(|r| r.missed().unwrap_or(u64::MAX));
-        let median = loaded.get(loaded.len() / 2).context("no loaded run")?;
+        let median = middle(&loaded).context("no loaded run")?;
         Ok(Self {
             met: meets(median) && loaded.iter().all(|r| r.settling().is_some()),
             meeting: loaded.iter().filter(|r| meets(r)).count(),

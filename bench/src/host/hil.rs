@@ -301,8 +301,45 @@ impl HilExtra {
     }
 }
 
-/// One scenario × controller through the binaries with `extra` arguments (`work` is a
-/// scratch folder): the run's record and what `platform-ctl` printed on stdout (its summary).
+/// What every run through the real binaries shares: the setup and its config file, the
+/// binaries and a scratch folder.
+#[derive(Debug, Clone, Copy)]
+pub struct HilRig<'a> {
+    /// The config's setup.
+    pub setup: &'a Setup,
+    /// The config file both binaries read.
+    pub config_path: &'a Path,
+    /// The binaries.
+    pub bins: &'a HilBinaries,
+    /// Scratch folder of the links and telemetry.
+    pub work: &'a Path,
+}
+
+impl<'a> HilRig<'a> {
+    /// The rig of `setup` read from `config_path`, `bins` and the scratch folder `work`.
+    pub fn new(
+        setup: &'a Setup,
+        config_path: &'a Path,
+        bins: &'a HilBinaries,
+        work: &'a Path,
+    ) -> Self {
+        Self {
+            setup,
+            config_path,
+            bins,
+            work,
+        }
+    }
+}
+
+/// A scratch folder of this process for the runs of `name`, created.
+pub fn scratch_folder(name: &str) -> Result<PathBuf, HilError> {
+    let work = std::env::temp_dir().join(format!("bench-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&work).map_err(io(format!("creating {}", work.display())))?;
+    Ok(work)
+}
+
+/// [`HilRig::run`] on a rig given part by part (the plant-mismatch study's call).
 pub fn run_one_with(
     setup: &Setup,
     config_path: &Path,
@@ -312,84 +349,104 @@ pub fn run_one_with(
     work: &Path,
     extra: &HilExtra,
 ) -> Result<(RunRecord, String), HilError> {
-    let name = format!("{scenario}_{}", controller.kind());
-    let link = Link::new(
-        work,
-        extra.port_per_controller,
-        setup.config.controllers.len(),
-    );
-    let telemetry = work.join(format!("{name}.csv"));
-    let (trajectory, _) = setup.plan(scenario, controller, DURATION_S)?;
-    let (config, gains) = match controller {
-        Controller::PaperFit { .. } => {
-            let copy = work.join(format!("{name}.toml"));
-            std::fs::write(&copy, config_with_gains(&setup.config, controller)?)
-                .map_err(io(format!("writing {}", copy.display())))?;
-            (copy, "config")
+    HilRig::new(setup, config_path, bins, work).run(scenario, controller, extra)
+}
+
+impl HilRig<'_> {
+    /// One scenario × controller through the binaries with `extra` arguments: the run's
+    /// record and what `platform-ctl` printed on stdout (its summary).
+    pub fn run(
+        &self,
+        scenario: Scenario,
+        controller: &Controller,
+        extra: &HilExtra,
+    ) -> Result<(RunRecord, String), HilError> {
+        let HilRig {
+            setup,
+            config_path,
+            bins,
+            work,
+        } = *self;
+        let name = format!("{scenario}_{}", controller.kind());
+        let link = Link::new(
+            work,
+            extra.port_per_controller,
+            setup.config.controllers.len(),
+        );
+        let telemetry = work.join(format!("{name}.csv"));
+        let (trajectory, _) = setup.plan(scenario, controller, DURATION_S)?;
+        let (config, gains) = match controller {
+            Controller::PaperFit { .. } => {
+                let copy = work.join(format!("{name}.toml"));
+                std::fs::write(&copy, config_with_gains(&setup.config, controller)?)
+                    .map_err(io(format!("writing {}", copy.display())))?;
+                (copy, "config")
+            }
+            Controller::Designed(_) => (config_path.to_path_buf(), "designed"),
+            Controller::NearLimit(_) => (config_path.to_path_buf(), "near-limit"),
+        };
+        let mut cmd = Command::new(&bins.controller);
+        cmd.arg("run")
+            .arg("--config")
+            .arg(&config)
+            .arg("--port")
+            .arg(link.arg())
+            .arg("--duration")
+            .arg(DURATION_S.to_string())
+            .arg("--telemetry")
+            .arg(&telemetry)
+            .arg("--step")
+            .arg(scenario.step_arg())
+            .arg("--gains")
+            .arg(gains)
+            .args(&extra.controller);
+        let emulator_config = extra.emulator_config.as_deref().unwrap_or(&config);
+        let emulator = start_emulator(bins, emulator_config, &link, &extra.emulator)?;
+        let mut child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(io(format!("spawning {}", bins.controller.display())))?;
+        // Drained while it runs: a full pipe would block its output, and so its control loop.
+        let stderr_reader = drain(child.stderr.take(), "stderr")?;
+        let stdout_reader = drain(child.stdout.take(), "stdout")?;
+        let limit = Duration::from_secs_f64(DURATION_S) + RUN_GRACE;
+        let Some(status) =
+            wait_or_kill(&mut child, limit).map_err(io("waiting for platform-ctl"))?
+        else {
+            return Err(HilError::Timeout(name));
+        };
+        if let Err(e) = emulator.kill() {
+            eprintln!("bench: could not stop plant-emulator: {e}");
         }
-        Controller::Designed(_) => (config_path.to_path_buf(), "designed"),
-        Controller::NearLimit(_) => (config_path.to_path_buf(), "near-limit"),
-    };
-    let mut cmd = Command::new(&bins.controller);
-    cmd.arg("run")
-        .arg("--config")
-        .arg(&config)
-        .arg("--port")
-        .arg(link.arg())
-        .arg("--duration")
-        .arg(DURATION_S.to_string())
-        .arg("--telemetry")
-        .arg(&telemetry)
-        .arg("--step")
-        .arg(scenario.step_arg())
-        .arg("--gains")
-        .arg(gains)
-        .args(&extra.controller);
-    let emulator_config = extra.emulator_config.as_deref().unwrap_or(&config);
-    let emulator = start_emulator(bins, emulator_config, &link, &extra.emulator)?;
-    let mut child = cmd
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(io(format!("spawning {}", bins.controller.display())))?;
-    // Drained while it runs: a full pipe would block its output, and so its control loop.
-    let stderr_reader = drain(child.stderr.take(), "stderr")?;
-    let stdout_reader = drain(child.stdout.take(), "stdout")?;
-    let limit = Duration::from_secs_f64(DURATION_S) + RUN_GRACE;
-    let Some(status) = wait_or_kill(&mut child, limit).map_err(io("waiting for platform-ctl"))?
-    else {
-        return Err(HilError::Timeout(name));
-    };
-    if let Err(e) = emulator.kill() {
-        eprintln!("bench: could not stop plant-emulator: {e}");
+        let stderr = stderr_reader.finish()?;
+        let stdout = stdout_reader.finish()?;
+        if !status.success() {
+            return Err(HilError::RunFailed {
+                run: name,
+                status: status.to_string(),
+                stderr: stderr.trim().to_owned(),
+            });
+        }
+        let bytes =
+            std::fs::read(&telemetry).map_err(io(format!("reading {}", telemetry.display())))?;
+        let rows = read_all(bytes.as_slice()).map_err(|source| HilError::Telemetry {
+            run: name.clone(),
+            source,
+        })?;
+        let geometry = setup.config.geometry().map_err(ScenarioError::from)?;
+        let summary = Summary::compute(&rows, trajectory.as_ref(), &geometry, DURATION_S);
+        let record = RunRecord {
+            scenario,
+            controller: controller.kind(),
+            source: Source::Hil,
+            telemetry_csv: bytes,
+            rows,
+            summary,
+        };
+        Ok((record, stdout))
     }
-    let stderr = stderr_reader.finish()?;
-    let stdout = stdout_reader.finish()?;
-    if !status.success() {
-        return Err(HilError::RunFailed {
-            run: name,
-            status: status.to_string(),
-            stderr: stderr.trim().to_owned(),
-        });
-    }
-    let bytes =
-        std::fs::read(&telemetry).map_err(io(format!("reading {}", telemetry.display())))?;
-    let rows = read_all(bytes.as_slice()).map_err(|source| HilError::Telemetry {
-        run: name.clone(),
-        source,
-    })?;
-    let geometry = setup.config.geometry().map_err(ScenarioError::from)?;
-    let summary = Summary::compute(&rows, trajectory.as_ref(), &geometry, DURATION_S);
-    let record = RunRecord {
-        scenario,
-        controller: controller.kind(),
-        source: Source::Hil,
-        telemetry_csv: bytes,
-        rows,
-        summary,
-    };
-    Ok((record, stdout))
 }
 
 /// Runs every scenario with every controller through the binaries, one fresh emulator each;
@@ -406,6 +463,7 @@ pub fn run_hil(
     let call = CALLS.fetch_add(1, Ordering::Relaxed);
     let work = std::env::temp_dir().join(format!("bench-hil-{}-{call}", std::process::id()));
     std::fs::create_dir_all(&work).map_err(io(format!("creating {}", work.display())))?;
+    let rig = HilRig::new(setup, config_path, bins, &work);
     let mut records = Vec::new();
     let mut result = Ok(());
     'outer: for scenario in Scenario::ALL {
@@ -413,15 +471,7 @@ pub fn run_hil(
             // Both binaries real-time where the host allows it, so the paper's HIL runs keep
             // their deadlines on a busy host.
             let extra = HilExtra::realtime(RT_PRIORITY);
-            match run_one_with(
-                setup,
-                config_path,
-                scenario,
-                controller,
-                bins,
-                &work,
-                &extra,
-            ) {
+            match rig.run(scenario, controller, &extra) {
                 Ok((r, _)) => records.push(r),
                 Err(e) => {
                     result = Err(e);
