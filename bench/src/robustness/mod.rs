@@ -196,12 +196,13 @@ impl RunOutcome {
     /// The outcome of a run that did not complete because of `error` (the run's own failure);
     /// `None` for an error of the config or plan.
     fn failed(error: &ScenarioError) -> Option<Self> {
+        if error.kind() != ScenarioErrorKind::Run {
+            return None;
+        }
         let kind = match error {
             ScenarioError::Emulator(_) => "emulator",
-            ScenarioError::Run(_) => "run",
             ScenarioError::Telemetry(_) => "telemetry",
-            _ if error.kind() == ScenarioErrorKind::Run => "run",
-            _ => return None,
+            _ => "run",
         };
         Some(Self::Failed {
             kind,
