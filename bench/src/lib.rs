@@ -2,18 +2,16 @@
 //! binaries, identification of the actuator model from step records, reports.
 
 pub mod bandwidth;
-pub mod busy;
-pub mod dashboard_load;
 pub mod fit;
 pub mod follow;
-pub mod hil;
+pub mod host;
 pub mod identify;
-pub mod loop_rate;
 pub mod mismatch;
 pub mod paper;
 pub mod record;
 pub mod report;
 pub mod robustness;
-pub mod soak;
-pub mod tty_workers;
-pub mod virtual_speed;
+pub mod stats;
+pub mod study;
+// `crate::hil` is where the plant-mismatch study finds the HIL runner.
+pub(crate) use host::hil;
