@@ -9,7 +9,7 @@ use tokio::time::Instant;
 use tokio_serial::{ClearBuffer, SerialPort, SerialPortBuilderExt, SerialStream};
 
 use crate::client::{
-    mismatch, typed_commands, AsyncKind, Builder, Core, DrainStats, Stats, DRAIN_CHUNK,
+    mismatch, status_word, typed_commands, AsyncKind, Builder, Core, DrainStats, Stats, DRAIN_CHUNK,
 };
 use crate::command::Command;
 use crate::error::Error;
@@ -197,18 +197,10 @@ impl AsyncClient {
         address: u8,
         width: StatusWidth,
     ) -> Result<StatusWord, Error> {
-        let request = Request::ReadStatus;
         let response = self
-            .transact_sized(address, &request, Some(width.data_len()))
+            .transact_sized(address, &Request::ReadStatus, Some(width.data_len()))
             .await?;
-        match (width, response) {
-            (StatusWidth::Bits16, Response::Data(Reply::LegacyStatus(s))) => {
-                Ok(StatusWord::Bits16(s))
-            }
-            (StatusWidth::Bits32, Response::Data(Reply::Status(s))) => Ok(StatusWord::Bits32(s)),
-            (_, Response::Data(reply)) => Err(mismatch(address, request.command(), reply.name())),
-            (_, Response::Ack) => Err(mismatch(address, request.command(), "Ack")),
-        }
+        status_word(address, width, response)
     }
 
     async fn read_as<R>(

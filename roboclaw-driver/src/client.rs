@@ -52,7 +52,7 @@ use crate::status::{StatusWidth, StatusWord};
 use crate::transport::Transport;
 
 pub(crate) use commands::typed_commands;
-pub(crate) use shared::{mismatch, Core, DRAIN_CHUNK};
+pub(crate) use shared::{mismatch, status_word, Core, DRAIN_CHUNK};
 pub use shared::{
     serial_timeout_tenths, AsyncKind, Builder, ClientBuilder, DrainStats, Stats, SyncKind,
     DEFAULT_DRAIN_QUIET, DEFAULT_MAX_DRAIN, DEFAULT_RETRIES, DEFAULT_TIMEOUT, MAX_SERIAL_TIMEOUT,
@@ -414,16 +414,9 @@ impl<T: Transport> Client<T> {
         address: u8,
         width: StatusWidth,
     ) -> Result<StatusWord, Error> {
-        let request = Request::ReadStatus;
-        let response = self.transact_sized(address, &request, Some(width.data_len()), 0)?;
-        match (width, response) {
-            (StatusWidth::Bits16, Response::Data(Reply::LegacyStatus(s))) => {
-                Ok(StatusWord::Bits16(s))
-            }
-            (StatusWidth::Bits32, Response::Data(Reply::Status(s))) => Ok(StatusWord::Bits32(s)),
-            (_, Response::Data(reply)) => Err(mismatch(address, request.command(), reply.name())),
-            (_, Response::Ack) => Err(mismatch(address, request.command(), "Ack")),
-        }
+        let response =
+            self.transact_sized(address, &Request::ReadStatus, Some(width.data_len()), 0)?;
+        status_word(address, width, response)
     }
 
     fn read_as<R>(

@@ -7,8 +7,9 @@ use core::time::Duration;
 
 use crate::command::Command;
 use crate::error::{CodecError, Error};
-use crate::reply::Response;
+use crate::reply::{Reply, Response};
 use crate::request::{Request, MAX_REQUEST_LEN};
+use crate::status::{StatusWidth, StatusWord};
 
 /// Default time allowed for a whole reply (a pty or USB answers well inside it).
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_millis(20);
@@ -277,6 +278,21 @@ pub(crate) fn mismatch(address: u8, command: Command, reply: &'static str) -> Er
         address,
         command,
         source: CodecError::Mismatch { command, reply },
+    }
+}
+
+/// Cmd 90's reply read at `width` as the status word, or the mismatch it is.
+pub(crate) fn status_word(
+    address: u8,
+    width: StatusWidth,
+    response: Response,
+) -> Result<StatusWord, Error> {
+    let command = Command::ReadStatus;
+    match (width, response) {
+        (StatusWidth::Bits16, Response::Data(Reply::LegacyStatus(s))) => Ok(StatusWord::Bits16(s)),
+        (StatusWidth::Bits32, Response::Data(Reply::Status(s))) => Ok(StatusWord::Bits32(s)),
+        (_, Response::Data(reply)) => Err(mismatch(address, command, reply.name())),
+        (_, Response::Ack) => Err(mismatch(address, command, "Ack")),
     }
 }
 
