@@ -38,8 +38,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context as _;
-use encoder_io::Channel;
 use platform_ctl::{Clock, Config, WallClock};
+use platform_model::channel::Channel;
 use roboclaw_driver::{Client, Motor, SerialTransport};
 use roboclaw_driver::{ClientBuilder, Stats, Transport, TransportError, MAX_DUTY};
 use thiserror::Error;

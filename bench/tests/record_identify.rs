@@ -120,8 +120,8 @@ fn leg_1_commanded_v(bus: &SimBus) -> f64 {
         .controller(at.address)
         .expect("leg 1's controller");
     let channel = &controller.channels[match at.channel {
-        encoder_io::Channel::M1 => 0,
-        encoder_io::Channel::M2 => 1,
+        platform_model::channel::Channel::M1 => 0,
+        platform_model::channel::Channel::M2 => 1,
     }];
     assert_eq!(channel.leg, LegId::new(1).expect("leg 1"));
     match channel.drive {

@@ -1,7 +1,7 @@
 //! The shared-client bus against the driver's scripted transport: leg mapping, which
 //! controller failed, and the bytes of a cycle.
 
-use platform_ctl::{BusErrorKind, ClientBus, Config, LegBus, LEGS};
+use platform_ctl::{BusErrorKind, ClientBus, Config, CyclicBus, HardwareLifecycle, LEGS};
 use roboclaw_driver::mock::MockTransport;
 use roboclaw_driver::{encode_response, Client, Command, Reply, Response, ACK};
 

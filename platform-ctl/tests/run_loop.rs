@@ -10,6 +10,7 @@ use std::time::Duration;
 use platform_ctl::motion::Step;
 use platform_ctl::run::bus::{BoardSetup, BusOp, SampledCounts};
 use platform_ctl::run::telemetry::read_all;
+use platform_ctl::run::NoObserver;
 use platform_ctl::{
     run, BusError, Clock, Config, Outcome, Pose, RunError, RunOptions, StopKind, StopReason,
     TelemetryWriter, LEGS,
@@ -143,7 +144,7 @@ fn link_error(address: u8, op: BusOp) -> BusError {
     }
 }
 
-impl platform_ctl::LegBus for FakeBus {
+impl platform_ctl::CyclicBus for FakeBus {
     fn read_counts_sampled(
         &mut self,
         now: &dyn Fn() -> Duration,
@@ -183,8 +184,14 @@ impl platform_ctl::LegBus for FakeBus {
         self.writes.push(*duties);
         Ok(())
     }
+    fn retries(&self) -> u64 {
+        0
+    }
+}
+
+impl platform_ctl::HardwareLifecycle for FakeBus {
     fn stop_all(&mut self) -> Result<(), BusError> {
-        self.write_duties(&[0; LEGS])
+        platform_ctl::CyclicBus::write_duties(self, &[0; LEGS])
     }
     fn set_counts(&mut self, counts: &[i32; LEGS]) -> Result<(), BusError> {
         self.count_offset = std::array::from_fn(|i| i64::from(counts[i]) - self.true_count(i));
@@ -203,9 +210,6 @@ impl platform_ctl::LegBus for FakeBus {
             (duty_accel, duty_accel),
             duty_accel,
         )])
-    }
-    fn retries(&self) -> u64 {
-        0
     }
 }
 
@@ -518,20 +522,21 @@ fn a_gap_between_commands_past_half_the_serial_timeout_stops_the_run() {
 
 #[test]
 fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
-    use platform_ctl::run::homing::{home, HomingOptions};
+    use platform_ctl::run::homing::{home_observed, HomingOptions};
     let config = config();
     // Legs somewhere mid-stroke; the counters read 0 there.
     let mut bus = FakeBus::new(&config, 40.0);
     let mut clock = bus.clock.clone();
     let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
     let options = HomingOptions::for_config(&config);
-    let report = home(
+    let report = home_observed(
         &config,
         &mut bus,
         &mut clock,
         &options,
         &mut telemetry,
         &AtomicBool::new(false),
+        &mut NoObserver,
     )
     .expect("homing succeeds");
     assert!(bus
@@ -552,19 +557,20 @@ fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
 
 #[test]
 fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
-    use platform_ctl::run::homing::{home, HomingErrorKind, HomingOptions};
+    use platform_ctl::run::homing::{home_observed, HomingErrorKind, HomingOptions};
     let config = config();
     let mut bus = FakeBus::new(&config, 40.0);
     let mut options = HomingOptions::for_config(&config);
     options.seek_v = -1.0;
     let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
-    let err = home(
+    let err = home_observed(
         &config,
         &mut bus,
         &mut VirtualClock::new(),
         &options,
         &mut telemetry,
         &AtomicBool::new(false),
+        &mut NoObserver,
     )
     .unwrap_err();
     assert_eq!(err.kind(), HomingErrorKind::Invalid);
@@ -664,20 +670,21 @@ fn a_loop_held_up_past_the_command_gap_stops_even_when_its_time_ran_out_meanwhil
 
 #[test]
 fn homing_interrupted_after_the_legs_moved_says_so_and_leaves_duty_0() {
-    use platform_ctl::run::homing::{home, HomingError, HomingErrorKind, HomingOptions};
+    use platform_ctl::run::homing::{home_observed, HomingError, HomingErrorKind, HomingOptions};
     let config = config();
     let stop = Rc::new(AtomicBool::new(false));
     let mut bus = FakeBus::new(&config, 40.0);
     bus.interrupt_at = Some((10, Rc::clone(&stop)));
     let mut clock = bus.clock.clone();
     let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
-    let err = home(
+    let err = home_observed(
         &config,
         &mut bus,
         &mut clock,
         &HomingOptions::for_config(&config),
         &mut telemetry,
         &stop,
+        &mut NoObserver,
     )
     .unwrap_err();
     assert!(err.after_motion(), "{err:?}");

@@ -7,7 +7,7 @@ use std::time::Duration;
 use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    plan, run, ClientBus, Clock, Config, ControllerChoice, LegBus, Motion, RunRequest,
+    plan, run, ClientBus, Clock, Config, ControllerChoice, CyclicBus, Motion, RunRequest,
     TelemetryWriter,
 };
 use roboclaw_driver::Client;

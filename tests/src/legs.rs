@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use encoder_io::Calibration;
 use platform_ctl::Config;
+use platform_model::calibration::Calibration;
 
 use crate::error::Error;
 

@@ -11,9 +11,9 @@ use crate::config::Config;
 use crate::kinematics::FkError;
 use crate::motion::{LegLimits, PlannedMove, TrajectoryError};
 use crate::pose::{Pose, LEGS};
-use crate::run::bus::{BoardSetup, BusError, LegBus};
+use crate::run::bus::{count_delta, BoardSetup, BusError, CyclicBus, LegBus};
 use crate::run::clock::Clock;
-use crate::run::observer::{CycleObserver, NoObserver};
+use crate::run::observer::CycleObserver;
 use crate::run::telemetry::TelemetryWriter;
 use crate::run::{run_observed, PlatformModel, RunError, RunOptions, RunReport};
 use platform_model::volts_to_duty;
@@ -152,32 +152,8 @@ pub struct HomingReport {
     pub move_home: RunReport,
 }
 
-/// Seeks the retracted end stops, sets the encoders, then runs a planned move to home.
-pub fn home<B, C, W>(
-    config: &Config,
-    bus: &mut B,
-    clock: &mut C,
-    options: &HomingOptions,
-    telemetry: &mut TelemetryWriter<W>,
-    stop: &AtomicBool,
-) -> Result<HomingReport, HomingError>
-where
-    B: LegBus + ?Sized,
-    C: Clock + ?Sized,
-    W: io::Write,
-{
-    home_observed(
-        config,
-        bus,
-        clock,
-        options,
-        telemetry,
-        stop,
-        &mut NoObserver,
-    )
-}
-
-/// [`home`], handing each cycle of the move home to `observer` (the seek is not shown).
+/// Seeks the retracted end stops, sets the encoders, then runs a planned move to home,
+/// handing each cycle of that move to `observer` (the seek is not shown).
 pub fn home_observed<B, C, W>(
     config: &Config,
     bus: &mut B,
@@ -298,7 +274,7 @@ fn seek<B, C>(
     stop: &AtomicBool,
 ) -> Result<u64, HomingError>
 where
-    B: LegBus + ?Sized,
+    B: CyclicBus + ?Sized,
     C: Clock + ?Sized,
 {
     let seek_duty = volts_to_duty(options.seek_v, config.actuator.supply_v);
@@ -327,7 +303,7 @@ where
         let cycle = bus.read_counts().and_then(|counts| {
             if let Some(prev) = previous {
                 for i in 0..LEGS {
-                    let moved = encoder_io::delta(prev[i], counts[i]).abs();
+                    let moved = count_delta(prev[i], counts[i]).abs();
                     still[i] = if moved <= options.stall_counts {
                         still[i] + 1
                     } else {

@@ -15,7 +15,10 @@ pub mod safety;
 pub mod summary;
 pub mod telemetry;
 
-pub use bus::{BoardSetup, BusError, BusErrorKind, ClientBus, LegBus, PortsBus, SampledCounts};
+pub use bus::{
+    BoardSetup, BusError, BusErrorKind, ClientBus, CyclicBus, HardwareLifecycle, LegBus, PortsBus,
+    SampledCounts,
+};
 pub use clock::{Clock, WallClock};
 pub use observer::{CycleObserver, NoObserver};
 pub use options::{RunError, RunErrorKind, RunOptions};

@@ -23,7 +23,7 @@ use crate::geometry::Geometry;
 use crate::kinematics::FkOptions;
 use crate::motion::Trajectory;
 use crate::pose::{PerLeg, Pose, LEGS};
-use crate::run::bus::{BoardSetup, BusError, LegBus};
+use crate::run::bus::{BoardSetup, BusError, CyclicBus, HardwareLifecycle, LegBus};
 use crate::run::clock::Clock;
 use crate::run::observer::{CycleObserver, NoObserver};
 use crate::run::options::{RunError, RunOptions};
@@ -45,7 +45,7 @@ pub struct PlatformModel {
     /// Joint positions and stroke.
     pub geometry: Geometry,
     /// Eq. 8.
-    pub calibration: encoder_io::Calibration,
+    pub calibration: platform_model::calibration::Calibration,
     /// Control period, s.
     pub period_s: f64,
 }
@@ -383,7 +383,7 @@ where
 
 /// Reads what the boards are and sets the duty acceleration the loop relies on, arms the
 /// serial timeout, and (unless homed) sets the encoders to the home pose's counts.
-fn start_up<B: LegBus + ?Sized>(
+fn start_up<B: HardwareLifecycle + ?Sized>(
     config: &Config,
     bus: &mut B,
     options: &RunOptions,
@@ -452,7 +452,7 @@ impl<'a> Cycle<'a> {
         observer: &mut dyn CycleObserver,
     ) -> Outcome
     where
-        B: LegBus + ?Sized,
+        B: CyclicBus + ?Sized,
         C: Clock + ?Sized,
         W: io::Write,
     {
@@ -627,7 +627,7 @@ impl<'a> Cycle<'a> {
     }
 
     /// Writes the row and keeps it for the summary; a write failure becomes a stop reason.
-    fn log<B: LegBus + ?Sized, W: io::Write>(
+    fn log<B: CyclicBus + ?Sized, W: io::Write>(
         &mut self,
         telemetry: &mut TelemetryWriter<W>,
         row: &mut TelemetryRow,
