@@ -10,7 +10,7 @@ use roboclaw_driver::{Client, Request, Transport};
 use crate::config::Config;
 use crate::pose::LEGS;
 use crate::run::bus::port::Port;
-use crate::run::bus::slot::{slots_from_config, ControllerSlot, ReadWire};
+use crate::run::bus::slot::{read_window, slots_from_config, ControllerSlot};
 use crate::run::bus::{BoardSetup, BusError, BusOp, CyclicBus, HardwareLifecycle, SampledCounts};
 
 /// Every controller behind one sync [`Client`], polled in turn.
@@ -41,7 +41,7 @@ impl<T: Transport> ClientBus<T> {
                 client,
                 slots,
                 duty_accel: config.control.duty_accel,
-                read_wire: ReadWire::at(config.link.baud),
+                read_wire: read_window(config.link.baud),
             },
             pipelined: config.link.pipelined_writes,
         })

@@ -25,6 +25,7 @@ mod ports_bus;
 mod slot;
 
 pub use client_bus::ClientBus;
+pub use encoder_io::{count_delta, SampledCounts};
 pub use error::{BusError, BusErrorKind, BusOp};
 pub use ports_bus::{PortsBus, MAX_PORTS};
 pub use slot::{slots_from_config, ControllerSlot};
@@ -119,27 +120,6 @@ impl<B: CyclicBus + ?Sized> CyclicBus for &mut B {
     }
 }
 
-/// Every leg's encoder count, and when its board took it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct SampledCounts {
-    /// Encoder counts, leg 1 first.
-    pub counts: [i32; LEGS],
-    /// When each leg's count was taken, on the runner's clock: the middle of the span in
-    /// which its board can have taken it.
-    pub at: [Duration; LEGS],
-    /// That span's width: a transaction held up on the link, on the way out or back, leaves
-    /// the instant uncertain by half of it.
-    pub spread: [Duration; LEGS],
-}
-
-/// Counts moved from `prev` to `now`, taking the shorter way round the wrap of the boards'
-/// `i32` counters.
-///
-/// Correct as long as the counter moved less than 2³¹ counts between the two readings.
-pub fn count_delta(prev: i32, now: i32) -> i64 {
-    i64::from(now.wrapping_sub(prev))
-}
-
 /// What start-up found on one controller, and what it set.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BoardSetup {
@@ -191,37 +171,6 @@ impl std::fmt::Display for BoardSetup {
             )
         } else {
             write!(f, "; duty accel {} as found", self.duty_accel)
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn delta_of_plain_moves_is_the_difference() {
-        assert_eq!(count_delta(100, 350), 250);
-        assert_eq!(count_delta(350, 100), -250);
-        assert_eq!(count_delta(-5, 5), 10);
-    }
-
-    #[test]
-    fn delta_across_the_positive_wrap_is_small_and_positive() {
-        assert_eq!(count_delta(i32::MAX - 2, i32::MIN + 3), 6);
-    }
-
-    #[test]
-    fn delta_across_the_negative_wrap_is_small_and_negative() {
-        assert_eq!(count_delta(i32::MIN + 1, i32::MAX - 1), -3);
-    }
-
-    proptest::proptest! {
-        #[test]
-        fn delta_undoes_a_wrapping_move(start: i32, step in -(1i64 << 31) + 1..(1i64 << 31)) {
-            let moved = i32::try_from(step).unwrap();
-            let now = start.wrapping_add(moved);
-            proptest::prop_assert_eq!(count_delta(start, now), step);
         }
     }
 }

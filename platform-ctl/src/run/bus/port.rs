@@ -10,8 +10,9 @@ use std::time::Duration;
 use roboclaw_driver::{AsyncClient, Client, Error, Request, Transport};
 
 use crate::pose::LEGS;
-use crate::run::bus::slot::{ControllerSlot, ReadWire};
+use crate::run::bus::slot::ControllerSlot;
 use crate::run::bus::{BoardSetup, BusError, BusOp, SampledCounts, SET_UP_TIMEOUT};
+use encoder_io::SampleWindow;
 
 /// The driver's transactions the bus's operations are made of, as either client has them.
 ///
@@ -100,12 +101,12 @@ pub(super) struct Port<C> {
     pub(super) duty_accel: u32,
     /// Wire times of one cmd 78 transaction: a board takes its counts between its request
     /// landing and its reply starting.
-    pub(super) read_wire: ReadWire,
+    pub(super) read_wire: SampleWindow,
 }
 
 impl<C: PortClient> Port<C> {
     /// This port's legs' counts (the other legs' left at 0), each controller's stamped from
-    /// `now` read around its transaction ([`ReadWire::taken`]).
+    /// `now` read around its transaction ([`SampleWindow::taken`]).
     pub(super) async fn read(
         &mut self,
         now: &dyn Fn() -> Duration,

@@ -9,7 +9,7 @@ use roboclaw_driver::AsyncClient;
 use crate::config::Config;
 use crate::pose::LEGS;
 use crate::run::bus::port::Port;
-use crate::run::bus::slot::{slots_from_config, ControllerSlot, ReadWire};
+use crate::run::bus::slot::{read_window, slots_from_config, ControllerSlot};
 use crate::run::bus::{BoardSetup, BusError, BusOp, CyclicBus, HardwareLifecycle, SampledCounts};
 
 /// Most ports a [`PortsBus`] polls: six legs on two-channel controllers need three.
@@ -58,7 +58,7 @@ impl PortsBus {
                 client,
                 slots,
                 duty_accel: config.control.duty_accel,
-                read_wire: ReadWire::at(config.link.baud),
+                read_wire: read_window(config.link.baud),
             });
         }
         Ok(Self { runtime, ports })

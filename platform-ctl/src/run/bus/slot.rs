@@ -3,6 +3,7 @@
 
 use std::time::Duration;
 
+use encoder_io::SampleWindow;
 use roboclaw_driver::Request;
 
 use crate::config::{Config, ControllerConfig};
@@ -11,37 +12,12 @@ use crate::run::bus::{BusError, BusOp};
 use crate::run::link;
 
 /// The wire times of one cmd 78 transaction at a link's baud.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) struct ReadWire {
-    request: Duration,
-    reply: Duration,
-}
-
-impl ReadWire {
-    pub(super) fn at(baud: u32) -> Self {
-        let (request, reply) = link::transaction_s(link::READ_COMMAND, baud);
-        Self {
-            request: Duration::from_secs_f64(request),
-            reply: Duration::from_secs_f64(reply),
-        }
-    }
-
-    /// When a board took the counts of a transaction sent at `sent` whose reply ended at
-    /// `end`, and the width of the span it can have taken them in: after its request landed
-    /// and before its reply began, or the whole transaction on a link faster than its baud
-    /// (a pseudo-terminal).
-    pub(super) fn taken(&self, sent: Duration, end: Duration) -> (Duration, Duration) {
-        let took = end.saturating_sub(sent);
-        // The wire times are rounded to whole nanoseconds: a transaction that took them
-        // exactly must not read as one faster than its baud.
-        let (lo, hi) = if took + Duration::from_micros(1) >= self.request + self.reply {
-            let lo = sent + self.request;
-            (lo, end.saturating_sub(self.reply).max(lo))
-        } else {
-            (sent, end.max(sent))
-        };
-        (lo + (hi - lo) / 2, hi - lo)
-    }
+pub(super) fn read_window(baud: u32) -> SampleWindow {
+    let (request, reply) = link::transaction_s(link::READ_COMMAND, baud);
+    SampleWindow::new(
+        Duration::from_secs_f64(request),
+        Duration::from_secs_f64(reply),
+    )
 }
 
 /// One controller as the bus sees it: its address and the leg indices (0-based) of M1 and M2.
@@ -150,25 +126,13 @@ pub fn slots_from_config(config: &Config) -> Result<Vec<ControllerSlot>, BusErro
 mod tests {
     use super::*;
 
-    fn us(v: u64) -> Duration {
-        Duration::from_micros(v)
-    }
-
     #[test]
-    fn a_read_is_stamped_in_the_middle_of_the_span_its_board_can_have_taken_it_in() {
-        // At 115200 baud cmd 78 is 2 bytes out (173.6 µs) and 10 back (868.1 µs).
-        let wire = ReadWire::at(115_200);
-        let sent = us(10_000);
-        // On time: the board took the counts as the request landed.
-        let (at, spread) = wire.taken(sent, sent + us(1_042));
-        assert!(spread < us(2), "{spread:?}");
-        assert!(at.abs_diff(sent + us(174)) < us(2), "{at:?}");
-        // Held 3 ms on the way out or back: either end of those 3 ms.
-        let (at, spread) = wire.taken(sent, sent + us(4_042));
-        assert!(spread.abs_diff(us(3_000)) < us(2), "{spread:?}");
-        assert!(at.abs_diff(sent + us(1_674)) < us(2), "{at:?}");
-        // Faster than the baud (a pseudo-terminal): anywhere in the transaction.
-        let (at, spread) = wire.taken(sent, sent + us(150));
-        assert_eq!((at, spread), (sent + us(75), us(150)));
+    fn an_on_time_read_at_115200_baud_is_stamped_as_its_2_byte_request_lands() {
+        // Cmd 78 is 2 bytes out (173.6 µs at 10 bits a byte) and 10 back (868.1 µs).
+        let sent = Duration::from_millis(10);
+        let (at, spread) = read_window(115_200).taken(sent, sent + Duration::from_micros(1_042));
+        assert!(spread < Duration::from_micros(2), "{spread:?}");
+        let expected = sent + Duration::from_micros(174);
+        assert!(at.abs_diff(expected) < Duration::from_micros(2), "{at:?}");
     }
 }
