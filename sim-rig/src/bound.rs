@@ -14,7 +14,7 @@ use crate::setup::{ScenarioError, Setup};
 /// Longest the plant is run looking for the limit, s: far beyond any stroke.
 pub const BOUND_HORIZON_S: f64 = 30.0;
 /// Bisection steps on the switch time: 2⁻⁴⁰ of the horizon, far below a sub-step.
-const SWITCH_ITERATIONS: usize = 40;
+const SWITCH_ITERATIONS: u32 = 40;
 
 /// The fastest one leg can make its change.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -141,15 +141,10 @@ pub fn leg_limit(
     if far.abs() < change_mm.abs() {
         return Err(unreached);
     }
-    let (mut lo, mut hi) = (0.0, BOUND_HORIZON_S);
-    for _ in 0..SWITCH_ITERATIONS {
-        let mid = 0.5 * (lo + hi);
-        if run(mid)?.0.abs() < change_mm.abs() {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
+    let switch = platform_model::try_bisect(0.0, BOUND_HORIZON_S, SWITCH_ITERATIONS, |s| {
+        Ok::<_, BoundError>(run(s)?.0.abs() < change_mm.abs())
+    })?;
+    let hi = switch.hi;
     let (_, path) = run(hi)?;
     let edge = change_mm.abs() * (1.0 - DEFAULT_BAND_FRACTION);
     let entered = path
