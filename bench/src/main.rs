@@ -27,7 +27,7 @@ enum Command {
     RecordStep(bench::record::RecordStepArgs),
     /// Record a leg's identification campaign (steps at ±12, ±6, ±3 V from mid-stroke) as
     /// CSVs for identify.
-    RecordSteps(bench::record::campaign::RecordStepsArgs),
+    RecordSteps(bench::record::RecordStepsArgs),
     /// Achieved control-cycle rate and jitter on a link, beside its wire-time limit.
     LoopRate(bench::loop_rate::LoopRateArgs),
     /// Driver transactions against the in-memory bus with seeded faults: every one a correct
@@ -72,7 +72,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Identify(args) => bench::identify::run_identify(&args),
         Command::FitPaper(args) => bench::fit::run_fit_paper(&args),
         Command::RecordStep(args) => bench::record::run_record_step(&args).map(drop),
-        Command::RecordSteps(args) => bench::record::campaign::run_record_steps(&args).map(drop),
+        Command::RecordSteps(args) => bench::record::run_record_steps(&args).map(drop),
         Command::LoopRate(args) => bench::loop_rate::run_loop_rate(&args).map(drop),
         Command::Soak(args) => bench::soak::run_soak(&args).map(drop),
         Command::VirtualSpeed(args) => bench::virtual_speed::run_virtual_speed(&args).map(drop),

@@ -17,12 +17,12 @@ use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
 use bench::hil::{locate_binaries, run_hil, HilBinaries, HIL_BAUD, READY_TIMEOUT, RT_PRIORITY};
-use bench::identify::{ActuatorModel, DeadZone, ModelFile};
 use bench::mismatch::{mismatch_hil_rows, HostTiming, LIMIT_RATIO_TARGET, NEAR_LIMIT_OVERSHOOT_MM};
 use bench::scenario::{
     run_virtual_linked, Controller, LinkOptions, PlantMismatch, Scenario, Setup, WakeReplay,
     DURATION_S,
 };
+use identify::{ActuatorModel, DeadZone, ModelFile};
 use plant_emulator::process::{newer_source, EmulatorProcess, StderrTo};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{Config, Summary};

@@ -10,7 +10,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use bench::identify::StepRecord;
+use identify::StepRecord;
 
 use common::{scratch, start_emulator, SHIPPED};
 

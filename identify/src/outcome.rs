@@ -1,20 +1,15 @@
-//! `bench identify F.csv...`: both methods on a set of step records, a report, a model TOML.
+//! Both methods on a set of step records: what each gave, the report, the model TOML.
 
-use std::path::PathBuf;
-
-use anyhow::Context as _;
-
-use super::dataset::{Calibration, StepRecord};
-use super::error::IdentifyError;
-use super::identified::{Identified, IdentifyOptions, Method};
-use super::least_squares::identify_least_squares_with;
-use platform_model::DeadZone;
-
-use super::model::ModelFile;
-use super::paper::identify_paper_with;
+use crate::dataset::StepRecord;
+use crate::error::IdentifyError;
+use crate::identified::{Identified, IdentifyOptions, Method};
+use crate::least_squares::identify_least_squares_with;
+use crate::model::ModelFile;
+use crate::paper::identify_paper_with;
 
 /// Which identified model goes into the model file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum ModelChoice {
     /// Of the methods that succeeded, the one whose model reproduces the records best (the
     /// lowest speed RMS, the figure both methods' models are compared on).
@@ -80,134 +75,6 @@ impl Outcome {
                 (Err(e), Err(_)) => Err(e),
             },
         }
-    }
-}
-
-/// Arguments of `bench identify`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct IdentifyArgs {
-    /// Step-response records, CSV with header `t_s,voltage_v,count` (and optionally
-    /// `speed_t_s,speed_counts_s`), one step from rest each.
-    #[arg(required = true)]
-    pub records: Vec<PathBuf>,
-    /// Platform config whose `[actuator]` mm_per_count and offset_mm give eq. 8's calibration
-    /// (default: eq. 8 as published).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Write the identified model (`[plant]` and `[actuator]` dead zone) to this TOML file.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Which method's model the TOML holds.
-    #[arg(long, value_enum, default_value_t = ModelChoice::Best)]
-    pub model: ModelChoice,
-    /// Time after each step from which the response counts as steady, s.
-    #[arg(long, default_value_t = IdentifyOptions::default().settle_s)]
-    pub settle_s: f64,
-    /// Half-span of the central difference giving speed from stroke, s (at least one sample).
-    #[arg(long, default_value_t = IdentifyOptions::default().speed_half_span_s)]
-    pub speed_half_span_s: f64,
-    /// How long before its request the controller counts pulses for a speed reading, s: 0
-    /// for the speed at the request (the emulator's), 0.003333 for a board counting over
-    /// 1/300 s (RoboClaw user manual, "30 - Read Raw Speed M1").
-    #[arg(long, default_value_t = IdentifyOptions::default().speed_window_s)]
-    pub speed_window_s: f64,
-    /// Known low dead-zone edge, V (with --dead-zone-high-v: edges are then not fitted).
-    #[arg(long, requires = "dead_zone_high_v", allow_hyphen_values = true)]
-    pub dead_zone_low_v: Option<f64>,
-    /// Known high dead-zone edge, V (with --dead-zone-low-v).
-    #[arg(long, requires = "dead_zone_low_v", allow_hyphen_values = true)]
-    pub dead_zone_high_v: Option<f64>,
-}
-
-/// Reads the records, identifies with both methods, prints the report, writes the model of
-/// the chosen method; fails only when that method has no model.
-pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
-    let (calibration, stroke_mm) = match &args.config {
-        Some(path) => {
-            let config = platform_model::Config::load(path)?;
-            (config.calibration(), config.actuator.stroke_mm)
-        }
-        None => (Calibration::EQ8, IdentifyOptions::default().stroke_mm),
-    };
-    let dead_zone = match (args.dead_zone_low_v, args.dead_zone_high_v) {
-        (Some(low_v), Some(high_v)) => Some(DeadZone { low_v, high_v }),
-        (None, None) => None,
-        _ => anyhow::bail!("give both dead-zone edges or neither"),
-    };
-    let options = IdentifyOptions {
-        calibration,
-        settle_s: args.settle_s,
-        speed_half_span_s: args.speed_half_span_s,
-        speed_window_s: args.speed_window_s,
-        dead_zone,
-        stroke_mm,
-        ..IdentifyOptions::default()
-    };
-    let progress = Progress::new();
-    let mut records = Vec::with_capacity(args.records.len());
-    for (i, path) in args.records.iter().enumerate() {
-        progress.say(format!(
-            "reading record {}/{}: {}",
-            i + 1,
-            args.records.len(),
-            path.display()
-        ));
-        let record = StepRecord::from_csv_path(path)?;
-        record.check_physical(&options.calibration, options.stroke_mm)?;
-        records.push(record);
-    }
-    let outcome = Outcome::identify_with_progress(&records, &options, &mut |method| {
-        progress.say(format!("{method} on {} records", records.len()));
-    });
-    progress.done();
-    print!("{}", report(&outcome));
-
-    let chosen = match outcome.chosen(args.model) {
-        Ok(chosen) => chosen,
-        Err(e) => {
-            let which = match args.model {
-                ModelChoice::Best => "no method",
-                ModelChoice::Paper => "the paper method",
-                ModelChoice::LeastSquares => "the least-squares fit",
-            };
-            anyhow::bail!("{which} gave a model: {e}");
-        }
-    };
-    if let Some(out) = &args.out {
-        let text = model_toml(chosen, records.len())?;
-        std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
-        println!("model ({}) written to {}", chosen.method, out.display());
-    }
-    Ok(())
-}
-
-/// What `bench identify` is doing, on a spinner while stderr is a terminal (nothing
-/// otherwise).
-struct Progress(indicatif::ProgressBar);
-
-impl Progress {
-    fn new() -> Self {
-        let bar = indicatif::ProgressBar::new_spinner();
-        if let Ok(style) = indicatif::ProgressStyle::with_template("{spinner} {msg} {elapsed}") {
-            bar.set_style(style);
-        }
-        bar.enable_steady_tick(std::time::Duration::from_millis(100));
-        Progress(bar)
-    }
-
-    fn say(&self, message: String) {
-        self.0.set_message(message);
-    }
-
-    fn done(&self) {
-        self.0.finish_and_clear();
-    }
-}
-
-impl Drop for Progress {
-    /// Clears the spinner on an early return too, so an error line stands alone.
-    fn drop(&mut self) {
-        self.0.finish_and_clear();
     }
 }
 

@@ -1,7 +1,7 @@
 //! The step-record CSV format: what is accepted, errors that name the offending line, and records
 //! no leg can have made, refused naming the row.
 
-use bench::identify::{
+use identify::{
     identify_paper, Calibration, DutyRamp, ErrorKind, IdentifyError, Sample, SpeedReading,
     StepRecord,
 };

@@ -8,24 +8,23 @@ mod errors;
 use errors::assert_error;
 use std::time::Duration;
 
-use bench::identify::{
-    identify_least_squares_with, identify_paper_with, report, ActuatorModel, Calibration, DeadZone,
-    Identified, IdentifyOptions, Method, Outcome, StepRecord,
-};
-use bench::record::campaign::{
+use identify::record::campaign::{
     CampaignPlan, DEFAULT_MARGIN_MM, DEFAULT_STEP_S, DEFAULT_VOLTAGES, MOVE_TOLERANCE_MM,
 };
-use bench::record::{
+use identify::record::{
     Phase, RecordError, RecordErrorKind, Recorder, Recording, StepPlan, DEFAULT_MAX_WAIT_S,
     DEFAULT_REST_S, REST_DRIFT_WARN_MM, REST_STILL_MM, REST_STILL_S,
 };
-use bench::scenario::VirtualClock;
+use identify::{
+    identify_least_squares_with, identify_paper_with, report, ActuatorModel, Calibration, DeadZone,
+    Identified, IdentifyOptions, Method, Outcome, StepRecord,
+};
 use plant_emulator::controller::Drive;
 use plant_emulator::{
     Emulator, EmulatorConfig, FaultConfig, Faults, LegId, NoiseConfig, RippleConfig, SimBus,
     VirtualTime, Wiring,
 };
-use platform_ctl::Config;
+use platform_ctl::{Clock, Config};
 use roboclaw_driver::client::DEFAULT_DRAIN_QUIET;
 use roboclaw_driver::{ClientBuilder, Command, Transport, TransportError};
 
@@ -85,12 +84,26 @@ fn bus(config: &EmulatorConfig, faults: Faults) -> SimBus {
     SimBus::new(emulator, VirtualTime::new(), BAUD)
 }
 
-fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, VirtualClock> {
+/// The recorder's clock on the bus's virtual time: its stamps read it, and sleeping moves it.
+#[derive(Debug, Clone)]
+struct BusClock(VirtualTime);
+
+impl Clock for BusClock {
+    fn now(&self) -> Duration {
+        self.0.now()
+    }
+
+    fn sleep_until(&mut self, deadline: Duration) {
+        self.0.advance_to(deadline);
+    }
+}
+
+fn recorder<T: Transport>(transport: T, time: VirtualTime) -> Recorder<T, BusClock> {
     let builder = ClientBuilder::new()
         .timeout(REPLY_TIMEOUT)
         .retries(RETRIES)
         .drain_quiet(DRAIN_QUIET);
-    Recorder::new(builder, transport, VirtualClock::new(time))
+    Recorder::new(builder, transport, BusClock(time))
 }
 
 /// Records one step of leg 1 on a fresh emulator; returns the recording and the bus after it.

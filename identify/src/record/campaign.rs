@@ -1,4 +1,4 @@
-//! `bench record-steps`: a whole identification campaign on one leg with one command.
+//! A whole identification campaign on one leg with one command (`bench record-steps`).
 //!
 //! For each voltage (by default ±12, ±6 and ±3 V: three moving steps on each side of the dead
 //! zone, so each edge's line of eq. 14 rests on three points) the leg is driven back to
@@ -11,15 +11,13 @@
 //! `platform-ctl run` assumes without homing) unless `--start-stroke-mm` says otherwise.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-use anyhow::Context as _;
-use platform_ctl::{Clock, Config, WallClock};
-use roboclaw_driver::{ClientBuilder, SerialTransport, Transport, MAX_DUTY};
+use platform_ctl::Clock;
+use roboclaw_driver::{Transport, MAX_DUTY};
 
+use super::error::invalid;
 use super::{
-    summary, warn_if_moving, Phase, RecordError, Recorder, Recording, StepPlan,
-    DEFAULT_MAX_TRAVEL_MM, DEFAULT_MAX_WAIT_S, DEFAULT_REST_S,
+    Phase, RecordError, Recorder, Recording, StepPlan, DEFAULT_MAX_TRAVEL_MM, DEFAULT_MAX_WAIT_S,
 };
 
 /// The campaign's default step voltages, V.
@@ -82,13 +80,6 @@ impl CampaignPlan {
 
     /// Checks the plan; the error names the first bad value.
     pub fn validate(&self) -> Result<(), RecordError> {
-        let invalid = |name: &'static str, value: f64, requirement: &'static str| {
-            Err(RecordError::InvalidPlan {
-                name,
-                value,
-                requirement,
-            })
-        };
         if !(self.stroke_mm.is_finite() && self.stroke_mm > 0.0) {
             return invalid("stroke_mm", self.stroke_mm, "> 0");
         }
@@ -276,119 +267,4 @@ fn duty_for(voltage_v: f64, supply_v: f64) -> i16 {
 /// The CSV file a campaign step is written to, in `dir`.
 pub fn record_path(dir: &Path, plan: &StepPlan) -> PathBuf {
     dir.join(format!("leg{}_{:+.1}V.csv", plan.leg, plan.voltage_v))
-}
-
-/// Arguments of `bench record-steps`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct RecordStepsArgs {
-    /// Serial port of the leg's controller (hardware, or a `plant-emulator` pty).
-    #[arg(long)]
-    pub port: String,
-    /// Leg to step, 1-6 (the config maps it to a controller and channel).
-    #[arg(long)]
-    pub leg: usize,
-    /// Folder to write the records to (created; one `leg<N>_<V>V.csv` per step).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Platform config (TOML).
-    #[arg(long, default_value = super::DEFAULT_CONFIG)]
-    pub config: PathBuf,
-    /// Step voltages, V, comma-separated (within ± the supply).
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true,
-          default_values_t = DEFAULT_VOLTAGES)]
-    pub voltages: Vec<f64>,
-    /// Length of each step, s.
-    #[arg(long, default_value_t = DEFAULT_STEP_S)]
-    pub duration: f64,
-    /// Rest at 0 V recorded before each step, s (after the leg came to rest).
-    #[arg(long, default_value_t = DEFAULT_REST_S)]
-    pub rest_s: f64,
-    /// Longest wait for the leg to come to rest before each step, s.
-    #[arg(long, default_value_t = DEFAULT_MAX_WAIT_S)]
-    pub max_wait_s: f64,
-    /// Stroke the leg stands at now, mm (default: the home pose's, where it powers up).
-    #[arg(long)]
-    pub start_stroke_mm: Option<f64>,
-    /// Distance kept from both ends of the stroke, mm.
-    #[arg(long, default_value_t = DEFAULT_MARGIN_MM)]
-    pub margin_mm: f64,
-}
-
-/// Records the campaign from the port and writes one CSV per step; gives their paths.
-pub fn run_record_steps(args: &RecordStepsArgs) -> anyhow::Result<Vec<PathBuf>> {
-    let config =
-        Config::load(&args.config).with_context(|| format!("loading {}", args.config.display()))?;
-    let first = *args
-        .voltages
-        .first()
-        .context("record-steps: --voltages is empty")?;
-    let mut step = StepPlan::from_config(&config, args.leg, first, args.rest_s, args.duration)?;
-    step.max_wait_s = args.max_wait_s;
-    let start_stroke_mm = match args.start_stroke_mm {
-        Some(mm) => mm,
-        None => config.home_stroke_mm()?,
-    };
-    let campaign = CampaignPlan {
-        step,
-        voltages: args.voltages.clone(),
-        start_stroke_mm,
-        stroke_mm: config.actuator.stroke_mm,
-        margin_mm: args.margin_mm,
-    };
-    campaign.validate()?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let transport = SerialTransport::open(&args.port, config.link.baud)
-        .with_context(|| format!("cannot open port {}", args.port))?;
-    let builder = ClientBuilder::new()
-        .timeout(Duration::from_millis(config.link.timeout_ms))
-        .retries(config.link.retries);
-    let mut recorder = Recorder::new(builder, transport, WallClock::new());
-    println!("{}", recorder.set_up_duty_accel(&campaign.step)?);
-    let mut written = Vec::new();
-    let mut write_error = None;
-    let steps = recorder.record_campaign(&campaign, &mut |done| {
-        let path = record_path(&args.out, &done.plan);
-        println!(
-            "moved to {:.2} mm in {:.2} s; {}",
-            done.start_mm,
-            done.move_s,
-            summary(&done.recording, &done.plan).trim_end()
-        );
-        warn_if_moving(&done.recording, &done.plan);
-        let result = std::fs::File::create(&path)
-            .with_context(|| format!("creating {}", path.display()))
-            .and_then(|file| {
-                done.recording
-                    .record
-                    .write_csv(std::io::BufWriter::new(file))
-                    .with_context(|| format!("writing {}", path.display()))
-            });
-        match result {
-            Ok(()) => {
-                println!("  written to {}", path.display());
-                written.push(path);
-            }
-            Err(e) => {
-                write_error.get_or_insert(e);
-            }
-        }
-    })?;
-    if let Some(e) = write_error {
-        return Err(e);
-    }
-    let took: f64 = steps
-        .iter()
-        .map(|s| {
-            s.move_s
-                + s.recording.waited_s
-                + s.recording.record.samples.last().map_or(0.0, |l| l.t_s)
-        })
-        .sum();
-    println!(
-        "{} steps recorded in about {took:.1} s; identify them with: bench identify {}/*.csv",
-        steps.len(),
-        args.out.display()
-    );
-    Ok(written)
 }

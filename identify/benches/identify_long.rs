@@ -5,10 +5,10 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use bench::identify::{
+use criterion::{criterion_group, criterion_main, Criterion};
+use identify::{
     ActuatorModel, Calibration, DeadZone, IdentifyOptions, Outcome, Sample, StepRecord,
 };
-use criterion::{criterion_group, criterion_main, Criterion};
 use plant_emulator::faults::Rng;
 
 /// Rows of each record.

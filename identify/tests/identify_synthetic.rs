@@ -4,13 +4,13 @@
 
 mod errors;
 
-use bench::identify::{
+use errors::assert_error;
+use identify::{
     identify_least_squares, identify_least_squares_with, identify_paper, identify_paper_with,
     model_toml, report, run_identify, ActuatorModel, Calibration, Confidence, DeadZone, DutyRamp,
-    ErrorKind, Identified, IdentifyArgs, IdentifyError, IdentifyOptions, Interval, ModelChoice,
+    ErrorKind, Identified, IdentifyError, IdentifyJob, IdentifyOptions, Interval, ModelChoice,
     Outcome, Sample, Side, StepRecord,
 };
-use errors::assert_error;
 use plant_emulator::faults::Rng;
 
 /// Gaussian measurement noise on the encoder count before rounding, counts (1 count = 0.813 µm).
@@ -415,7 +415,7 @@ fn run_identify_reads_csv_files_and_writes_the_model_file() {
         paths.push(path);
     }
     let out = dir.join("model.toml");
-    let args = IdentifyArgs {
+    let job = IdentifyJob {
         records: paths,
         config: Some(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml").into()),
         out: Some(out.clone()),
@@ -426,9 +426,9 @@ fn run_identify_reads_csv_files_and_writes_the_model_file() {
         dead_zone_low_v: None,
         dead_zone_high_v: None,
     };
-    run_identify(&args).expect("run_identify");
+    run_identify(&job, &mut ()).expect("run_identify");
     let text = std::fs::read_to_string(&out).expect("model file");
-    let model: bench::identify::ModelFile = toml::from_str(&text).expect("model TOML");
+    let model: identify::ModelFile = toml::from_str(&text).expect("model TOML");
     std::fs::remove_dir_all(&dir).expect("clean temp dir");
     assert_within("a", model.plant.a, ActuatorModel::paper().a, 0.03);
     assert!((model.dead_zone().high_v - DeadZone::PAPER.high_v).abs() <= 0.05);

@@ -337,7 +337,7 @@ fn golden_minimum(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::identify::dataset::central_difference;
+    use crate::dataset::central_difference;
 
     #[test]
     fn finds_frequency_and_amplitude_of_a_sampled_sinusoid() {
