@@ -60,12 +60,7 @@ pub fn run_record_step(args: &RecordStepArgs) -> anyhow::Result<Recording> {
     plan.max_travel_mm = Some(args.max_travel_mm);
     plan.max_wait_s = args.max_wait_s;
     plan.validate()?;
-    let transport = SerialTransport::open(&args.port, config.link.baud)
-        .with_context(|| format!("cannot open port {}", args.port))?;
-    let builder = ClientBuilder::new()
-        .timeout(Duration::from_millis(config.link.timeout_ms))
-        .retries(config.link.retries);
-    let mut recorder = Recorder::new(builder, transport, WallClock::new());
+    let mut recorder = open_recorder(&args.port, &config)?;
     println!("{}", recorder.set_up_duty_accel(&plan)?);
     let recording = recorder.record(&plan)?;
     let file = std::fs::File::create(&args.out)
@@ -78,6 +73,19 @@ pub fn run_record_step(args: &RecordStepArgs) -> anyhow::Result<Recording> {
     println!("written to {}", args.out.display());
     warn_if_moving(&recording, &plan);
     Ok(recording)
+}
+
+/// A recorder on the serial `port` with the config's link settings, on wall time.
+fn open_recorder(
+    port: &str,
+    config: &Config,
+) -> anyhow::Result<Recorder<SerialTransport, WallClock>> {
+    let transport = SerialTransport::open(port, config.link.baud)
+        .with_context(|| format!("cannot open port {port}"))?;
+    let builder = ClientBuilder::new()
+        .timeout(Duration::from_millis(config.link.timeout_ms))
+        .retries(config.link.retries);
+    Ok(Recorder::new(builder, transport, WallClock::new()))
 }
 
 /// Warns on stderr when the leg moved during the recorded rest: it was not at rest when the
@@ -153,12 +161,7 @@ pub fn run_record_steps(args: &RecordStepsArgs) -> anyhow::Result<Vec<PathBuf>> 
     campaign.validate()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let transport = SerialTransport::open(&args.port, config.link.baud)
-        .with_context(|| format!("cannot open port {}", args.port))?;
-    let builder = ClientBuilder::new()
-        .timeout(Duration::from_millis(config.link.timeout_ms))
-        .retries(config.link.retries);
-    let mut recorder = Recorder::new(builder, transport, WallClock::new());
+    let mut recorder = open_recorder(&args.port, &config)?;
     println!("{}", recorder.set_up_duty_accel(&campaign.step)?);
     let mut written = Vec::new();
     let mut write_error = None;

@@ -5,7 +5,7 @@
 //! models exactly what the differenced speed contains and the amplitude it returns is that of
 //! the true speed oscillation, with no correction for the differentiator's gain.
 
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::{SMatrix, SVector, Vector4};
 
 use super::dataset::SpeedSample;
 use super::error::IdentifyError;
@@ -261,26 +261,37 @@ impl<'a> Window<'a> {
     /// Least-squares coefficients (level, trend, cos-like, sin-like) and the residual sum of
     /// squares at frequency `omega`.
     fn solve(&self, omega: f64) -> (Vector4<f64>, f64) {
-        let mut ata = Matrix4::<f64>::zeros();
-        let mut aty = Vector4::<f64>::zeros();
-        for s in self.samples {
-            let b = Vector4::new(
+        let fit = least_squares_on_speeds(self.samples, |s| {
+            Vector4::new(
                 1.0,
                 s.difference(|t| (t - self.centre).powi(2)),
                 s.difference(|t| (omega * t).sin() / omega),
                 s.difference(|t| -(omega * t).cos() / omega),
-            );
-            ata += b * b.transpose();
-            aty += b * s.speed;
-        }
-        match ata.cholesky() {
-            Some(ch) => {
-                let theta = ch.solve(&aty);
-                (theta, self.yy - theta.dot(&aty))
-            }
+            )
+        });
+        match fit {
+            Some((theta, aty)) => (theta, self.yy - theta.dot(&aty)),
             None => (Vector4::zeros(), self.yy),
         }
     }
+}
+
+/// Least squares of the speed readings on `regressors` (one vector per reading) by the normal
+/// equations: the coefficients and the regressors' inner products with the speeds, or `None`
+/// when the normal matrix is singular.
+pub(crate) fn least_squares_on_speeds<'a, const N: usize>(
+    samples: impl IntoIterator<Item = &'a SpeedSample>,
+    regressors: impl Fn(&SpeedSample) -> SVector<f64, N>,
+) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+    let mut ata = SMatrix::<f64, N, N>::zeros();
+    let mut aty = SVector::<f64, N>::zeros();
+    for s in samples {
+        let b = regressors(s);
+        ata += b * b.transpose();
+        aty += b * s.speed;
+    }
+    let theta = ata.cholesky()?.solve(&aty);
+    Some((theta, aty))
 }
 
 impl Window<'_> {

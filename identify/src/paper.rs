@@ -33,7 +33,7 @@ use super::identified::{
     prepare, Confidence, Identified, IdentifyOptions, Interval, Method, StepSummary,
 };
 use super::model::{fit_error, EffectiveInput};
-use super::oscillation::fit_oscillation;
+use super::oscillation::{fit_oscillation, least_squares_on_speeds};
 
 /// Fewest speed samples a steady window must hold.
 const MIN_STEADY_SAMPLES: usize = 50;
@@ -283,25 +283,18 @@ impl Ringing {
         {
             return Self::default();
         }
-        let mut ata = nalgebra::Matrix3::<f64>::zeros();
-        let mut aty = nalgebra::Vector3::<f64>::zeros();
-        for s in rest {
-            let b = nalgebra::Vector3::new(
+        let fit = least_squares_on_speeds(rest, |s| {
+            nalgebra::Vector3::new(
                 1.0,
                 s.difference(|t| (omega * t).sin() / omega),
                 s.difference(|t| -(omega * t).cos() / omega),
-            );
-            ata += b * b.transpose();
-            aty += b * s.speed;
-        }
-        match ata.cholesky() {
-            Some(ch) => {
-                let theta = ch.solve(&aty);
-                Self {
-                    cos: theta[1],
-                    sin: theta[2],
-                }
-            }
+            )
+        });
+        match fit {
+            Some((theta, _)) => Self {
+                cos: theta[1],
+                sin: theta[2],
+            },
             None => Self::default(),
         }
     }

@@ -83,11 +83,17 @@ fn synthetic_step_rows(u_d: f64, noise_counts: f64, seed: u64, dt: f64, n: usize
 
 /// The paper's six steps, each through a CSV round trip as a recorder would store it.
 fn paper_steps(noise_counts: f64, seed: u64) -> Vec<StepRecord> {
+    six_steps_through_csv(seed, |u, seed| synthetic_step(u, noise_counts, seed))
+}
+
+/// `step` at each of the paper's six voltages (seeds `seed`, `seed + 1`, ...), each written to
+/// a CSV and read back.
+fn six_steps_through_csv(seed: u64, step: impl Fn(f64, u64) -> StepRecord) -> Vec<StepRecord> {
     PAPER_STEPS_V
         .iter()
         .enumerate()
         .map(|(i, &u)| {
-            let record = synthetic_step(u, noise_counts, seed + i as u64);
+            let record = step(u, seed + i as u64);
             let mut csv = Vec::new();
             record.write_csv(&mut csv).expect("write CSV");
             StepRecord::from_csv_reader(record.name.clone(), csv.as_slice()).expect("read CSV")
@@ -200,16 +206,9 @@ fn ramped_step(u_d: f64, accel: u32, noise_counts: f64, seed: u64) -> StepRecord
 
 /// The paper's six steps through the factory duty ramp, each through a CSV round trip.
 fn ramped_paper_steps(noise_counts: f64, seed: u64) -> Vec<StepRecord> {
-    PAPER_STEPS_V
-        .iter()
-        .enumerate()
-        .map(|(i, &u)| {
-            let record = ramped_step(u, FACTORY_DUTY_ACCEL, noise_counts, seed + i as u64);
-            let mut csv = Vec::new();
-            record.write_csv(&mut csv).expect("write CSV");
-            StepRecord::from_csv_reader(record.name.clone(), csv.as_slice()).expect("read CSV")
-        })
-        .collect()
+    six_steps_through_csv(seed, |u, seed| {
+        ramped_step(u, FACTORY_DUTY_ACCEL, noise_counts, seed)
+    })
 }
 
 #[test]
@@ -329,16 +328,23 @@ fn known_dead_zone_lets_two_steps_identify_the_dynamics() {
         synthetic_step(-12.0, NOISE_COUNTS, 21),
         synthetic_step(10.0, NOISE_COUNTS, 22),
     ];
+    assert_both_recover_with_the_dead_zone_given(&records);
+}
+
+/// Both methods on `records` with eq. 14's dead zone given: each keeps it and recovers eq. 16's
+/// constants; gives the paper method's model and the least-squares one.
+fn assert_both_recover_with_the_dead_zone_given(records: &[StepRecord]) -> [Identified; 2] {
     let options = IdentifyOptions {
         dead_zone: Some(DeadZone::PAPER),
         ..IdentifyOptions::default()
     };
-    let paper = identify_paper_with(&records, &options).expect("paper method");
-    let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
+    let paper = identify_paper_with(records, &options).expect("paper method");
+    let fitted = identify_least_squares_with(records, &paper, &options).expect("least squares");
     for id in [&paper, &fitted] {
         assert_eq!(id.dead_zone, DeadZone::PAPER);
         assert_recovers_paper_model(id);
     }
+    [paper, fitted]
 }
 
 #[test]
@@ -349,15 +355,7 @@ fn records_of_20000_rows_identify_the_plant_as_short_ones_do() {
         .into_iter()
         .map(|(u, seed)| synthetic_step_rows(u, NOISE_COUNTS, seed, DT, 20_000))
         .collect();
-    let options = IdentifyOptions {
-        dead_zone: Some(DeadZone::PAPER),
-        ..IdentifyOptions::default()
-    };
-    let paper = identify_paper_with(&records, &options).expect("paper method");
-    let fitted = identify_least_squares_with(&records, &paper, &options).expect("least squares");
-    for id in [&paper, &fitted] {
-        assert_eq!(id.dead_zone, DeadZone::PAPER);
-        assert_recovers_paper_model(id);
+    for id in assert_both_recover_with_the_dead_zone_given(&records) {
         // Twenty seconds of oscillation pin ω far tighter than a 3 s record does.
         assert_within("omega", id.plant.omega, ActuatorModel::paper().omega, 0.001);
     }
