@@ -8,16 +8,16 @@ mod errors;
 use errors::assert_error;
 use std::time::Duration;
 
-use bench::identify::{
-    identify_least_squares_with, identify_paper_with, report, ActuatorModel, Calibration, DeadZone,
-    Identified, IdentifyOptions, Method, Outcome, StepRecord,
-};
-use bench::record::campaign::{
+use identify::record::campaign::{
     CampaignPlan, DEFAULT_MARGIN_MM, DEFAULT_STEP_S, DEFAULT_VOLTAGES, MOVE_TOLERANCE_MM,
 };
-use bench::record::{
+use identify::record::{
     Phase, RecordError, RecordErrorKind, Recorder, Recording, StepPlan, DEFAULT_MAX_WAIT_S,
     DEFAULT_REST_S, REST_DRIFT_WARN_MM, REST_STILL_MM, REST_STILL_S,
+};
+use identify::{
+    identify_least_squares_with, identify_paper_with, report, ActuatorModel, Calibration, DeadZone,
+    Identified, IdentifyOptions, Method, Outcome, StepRecord,
 };
 use plant_emulator::controller::Drive;
 use plant_emulator::{
@@ -119,8 +119,8 @@ fn leg_1_commanded_v(bus: &SimBus) -> f64 {
         .controller(at.address)
         .expect("leg 1's controller");
     let channel = &controller.channels[match at.channel {
-        platform_model::channel::Channel::M1 => 0,
-        platform_model::channel::Channel::M2 => 1,
+        platform_model::Channel::M1 => 0,
+        platform_model::Channel::M2 => 1,
     }];
     assert_eq!(channel.leg, LegId::new(1).expect("leg 1"));
     match channel.drive {
