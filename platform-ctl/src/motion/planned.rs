@@ -4,6 +4,8 @@ use super::error::{check, check_pose, TrajectoryError};
 use super::shapes::{lerp_pose, pose_delta};
 use super::{LegMotion, Trajectory};
 use crate::pose::{PerLeg, Pose, LEGS};
+// The leg limits are the control laws' (the designed controller derives them from the model).
+pub use control_laws::LegLimits;
 
 /// Leg speed limit of a planned move without the designed controller, mm/s (assumed: two
 /// thirds of the legs' 12 V speed, about 60 mm/s by eq. 16).
@@ -22,15 +24,6 @@ pub const MOVE_LIMITS: LegLimits = LegLimits {
 pub const PLAN_PATH_SAMPLES: usize = 512;
 /// Number of samples of normalised time used to find the fastest admissible move.
 pub const PLAN_TIME_SAMPLES: usize = 4000;
-
-/// Leg limits a planned move must respect.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LegLimits {
-    /// Largest leg speed, mm/s.
-    pub max_speed: f64,
-    /// Largest leg acceleration, mm/s².
-    pub max_acceleration: f64,
-}
 
 /// Quintic time scaling σ(τ) = 10τ³ − 15τ⁴ + 6τ⁵: zero velocity and acceleration at both ends,
 /// so the legs start and stop without a jump in the commanded acceleration.

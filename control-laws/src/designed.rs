@@ -1,13 +1,20 @@
 //! The `designed` controller, defined once for the CLI (`run --gains designed`) and the bench:
 //! pole-placement gains on the config's identified model (eqs. 9, 16, 17), a planned move (made
-//! in [`crate::plan`](mod@crate::plan)) from the start to the target pose whose peak leg speed and acceleration are
-//! a share of what a leg does at full voltage, and feed-forward of the plan's leg velocity and
-//! acceleration.
+//! by platform-ctl's run plan) from the start to the target pose whose peak leg speed and
+//! acceleration are a share of what a leg does at full voltage, and feed-forward of the plan's
+//! leg velocity and acceleration.
 
-use crate::config::{ActuatorConfig, Config, ModelSource};
-use crate::control::{place_poles, ClosedLoopPoles, ControlError, FeedForward, Gains};
-use crate::motion::LegLimits;
-use platform_model::ActuatorModel;
+use crate::{place_poles, ClosedLoopPoles, ControlError, FeedForward, Gains};
+use platform_model::{ActuatorConfig, ActuatorModel, Config, ModelSource};
+
+/// Leg limits a planned move must respect.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegLimits {
+    /// Largest leg speed, mm/s.
+    pub max_speed: f64,
+    /// Largest leg acceleration, mm/s².
+    pub max_acceleration: f64,
+}
 
 /// Closed-loop poles of the `designed` controller (pole placement on the identified model,
 /// eqs. 9 and 16, with eq. 17): a well-damped pair at 15 rad/s holds the tracking error of the
@@ -95,7 +102,7 @@ impl DesignedController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::closed_loop_polynomial;
+    use crate::closed_loop_polynomial;
 
     const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
 

@@ -2,7 +2,7 @@
 
 use platform_model::ActuatorModel;
 
-use super::ControlError;
+use crate::ControlError;
 
 /// The three gains of eq. 17: U_E/E(s) = kd(s² + kp/kd·s + ki/kd)/s = kp + ki/s + kd·s.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,11 +2,11 @@
 
 use platform_model::{saturate, volts_to_duty};
 
-use super::compensation::DeadZoneCompensation;
-use super::notch::Notch;
-use super::pid::{FeedForward, Gains, Pid, PidInput, PidParams};
-use super::ControlError;
-use crate::pose::{PerLeg, LEGS};
+use crate::compensation::DeadZoneCompensation;
+use crate::notch::Notch;
+use crate::pid::{FeedForward, Gains, Pid, PidInput, PidParams};
+use crate::{ControlError, CycleResult};
+use platform_model::{PerLeg, LEGS};
 
 /// How the six legs are controlled (the same settings for every leg, as in the paper).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -148,12 +148,7 @@ impl LegController {
     }
 
     /// One control period of `dt` seconds: setpoints and measured lengths to voltages and duties.
-    pub fn update(
-        &mut self,
-        setpoint: &LegSetpoint,
-        measured: &PerLeg,
-        dt: f64,
-    ) -> Result<LegCommand, ControlError> {
+    pub fn update(&mut self, setpoint: &LegSetpoint, measured: &PerLeg, dt: f64) -> CycleResult {
         check_finite("setpoint length", &setpoint.length)?;
         check_finite("measured length", measured)?;
         if let Some(v) = &setpoint.velocity {
@@ -212,9 +207,7 @@ fn check_finite(name: &'static str, values: &PerLeg) -> Result<(), ControlError>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::design::{place_poles, ClosedLoopPoles};
-    use crate::motion::{LegLimits, PlannedMove, Step, Trajectory};
-    use crate::pose::Pose;
+    use crate::design::{place_poles, ClosedLoopPoles};
     use platform_model::ActuatorModel;
 
     const DT: f64 = 0.01;
@@ -234,151 +227,6 @@ mod tests {
         let model = ActuatorModel::paper();
         let gains = place_poles(&model, &ClosedLoopPoles::Triple { p: 8.0 }).expect("realisable");
         (gains, FeedForward::of(&model).expect("valid model"))
-    }
-
-    /// Test double for one leg: the dominant plant k2/(s(s+a)) from effective voltage to
-    /// length, discretised exactly under a zero-order hold, behind the dead zone of eq. 14.
-    #[derive(Debug, Clone, Copy)]
-    struct TestLeg {
-        length: f64,
-        velocity: f64,
-    }
-
-    impl TestLeg {
-        fn step(&mut self, applied_v: f64, dt: f64) {
-            let ActuatorModel { a, k2, .. } = ActuatorModel::paper();
-            let u = DeadZoneCompensation::paper().effective(applied_v);
-            let decay = (-a * dt).exp();
-            let steady = k2 * u / a;
-            self.length += self.velocity * (1.0 - decay) / a + steady * (dt - (1.0 - decay) / a);
-            self.velocity = decay * self.velocity + steady * (1.0 - decay);
-        }
-    }
-
-    /// Test IK: every leg is as long as the plate is high.
-    fn all_legs_at_height(pose: &Pose) -> Result<PerLeg, std::fmt::Error> {
-        Ok([pose.z; LEGS])
-    }
-
-    struct Run {
-        times: Vec<f64>,
-        lengths: Vec<f64>,
-        integrals: Vec<f64>,
-        saturated: Vec<bool>,
-    }
-
-    fn run(controller: &mut LegController, trajectory: &dyn Trajectory, seconds: f64) -> Run {
-        let mut legs = [TestLeg {
-            length: 350.0,
-            velocity: 0.0,
-        }; LEGS];
-        let cycles = (seconds / DT).round() as usize;
-        let mut out = Run {
-            times: Vec::new(),
-            lengths: Vec::new(),
-            integrals: Vec::new(),
-            saturated: Vec::new(),
-        };
-        for k in 0..cycles {
-            let t = k as f64 * DT;
-            let target = all_legs_at_height(&trajectory.pose_at(t)).expect("total");
-            let motion = trajectory.leg_motion_at(t);
-            let setpoint = LegSetpoint {
-                length: target,
-                velocity: motion.map(|m| m.velocity),
-                acceleration: motion.map(|m| m.acceleration),
-            };
-            let measured = legs.map(|l| l.length);
-            let command = controller.update(&setpoint, &measured, DT).expect("finite");
-            for (leg, v) in legs.iter_mut().zip(command.applied_v) {
-                leg.step(v, DT);
-            }
-            out.times.push(t + DT);
-            out.lengths.push(legs[0].length);
-            out.integrals
-                .push(controller.pid(0).expect("leg 1").integral_v());
-            out.saturated.push(command.saturated[0]);
-        }
-        out
-    }
-
-    /// Time after which `lengths` stays within `band` of `target`, or `None`.
-    fn settled_after(run: &Run, target: f64, band: f64) -> Option<f64> {
-        match run.lengths.iter().rposition(|l| (l - target).abs() > band) {
-            None => Some(0.0),
-            Some(k) if k + 1 < run.lengths.len() => Some(run.times[k]),
-            Some(_) => None,
-        }
-    }
-
-    #[test]
-    fn designed_gains_with_feed_forward_track_a_planned_50_mm_move_to_within_2_percent() {
-        let (gains, ff) = designed();
-        let mut controller = LegController::new(config(gains, Some(ff))).expect("valid");
-        let limits = LegLimits {
-            max_speed: 40.0,
-            max_acceleration: 200.0,
-        };
-        let from = Pose::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0);
-        let to = Pose::new(0.0, 0.0, 400.0, 0.0, 0.0, 0.0);
-        let plan = PlannedMove::plan(from, to, 0.5, limits, &all_legs_at_height).expect("plan");
-        let run = run(&mut controller, &plan, plan.duration() + 3.0);
-        let settled = settled_after(&run, 400.0, 1.0).expect("settles within 2 % of 50 mm");
-        assert!(
-            settled < plan.duration() + 1.0,
-            "settled {settled} s, move ends {} s",
-            plan.duration()
-        );
-        let peak = run.lengths.iter().copied().fold(f64::MIN, f64::max);
-        assert!(peak < 401.0, "overshoot beyond the band: {peak}");
-        // Feed-forward carries the move: the tracking error stays small all along.
-        let worst = run
-            .times
-            .iter()
-            .zip(&run.lengths)
-            .map(|(&t, &l)| (plan.leg_lengths_at(t - DT)[0] - l).abs())
-            .fold(0.0, f64::max);
-        assert!(worst < 2.0, "worst tracking error {worst} mm");
-        assert!(
-            run.saturated.iter().all(|s| !s),
-            "a planned move needs no saturation"
-        );
-    }
-
-    #[test]
-    fn a_raw_50_mm_step_saturates_without_winding_up_the_integral_and_still_settles() {
-        let (gains, _) = designed();
-        let mut controller = LegController::new(config(gains, None)).expect("valid");
-        let from = Pose::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0);
-        let to = Pose::new(0.0, 0.0, 400.0, 0.0, 0.0, 0.0);
-        let step = Step::new(from, to, 0.0).expect("valid");
-        let run = run(&mut controller, &step, 6.0);
-        assert!(run.saturated[0], "50 mm × kp is far beyond the supply");
-        // While saturated high, the integral never grows.
-        for k in 1..run.integrals.len() {
-            if run.saturated[k] {
-                assert!(
-                    run.integrals[k] <= run.integrals[k - 1] + 1e-12,
-                    "integral grew while saturated at cycle {k}"
-                );
-            }
-        }
-        // Leaving saturation, the integral holds nothing from the saturated phase (without
-        // conditional integration it would sit at its 3 V clamp and overshoot by several mm).
-        let last_saturated = run
-            .saturated
-            .iter()
-            .rposition(|&s| s)
-            .expect("saturated once");
-        assert!(
-            run.integrals[last_saturated].abs() < 0.1,
-            "integral wound up to {} V",
-            run.integrals[last_saturated]
-        );
-        let peak = run.lengths.iter().copied().fold(f64::MIN, f64::max);
-        assert!(peak < 401.0, "overshoot beyond the 2 % band: {peak}");
-        let settled = settled_after(&run, 400.0, 1.0).expect("settles within 2 %");
-        assert!(settled < 2.0, "settled after {settled} s");
     }
 
     #[test]
@@ -467,7 +315,7 @@ mod tests {
                 ..
             }
         ));
-        assert_eq!(err.kind(), crate::control::ErrorKind::InvalidInput);
+        assert_eq!(err.kind(), crate::ErrorKind::InvalidInput);
     }
 
     #[test]

@@ -1,4 +1,12 @@
-//! Per-leg control: eq. 17 PID, dead-zone compensation (inverse of eq. 14), gain design.
+//! control-laws: the per-leg control laws of the six-leg Stewart platform, over the model of
+//! `platform-model`. Pure: no I/O, no threads, no logging; a law takes one cycle's setpoints
+//! and measured lengths and gives the voltages and duties to send.
+//!
+//! - [`pid`]: eq. 17 with feed-forward; [`legs`]: six of them with dead-zone compensation
+//!   ([`compensation`], the inverse of eq. 14) and an optional [`notch`].
+//! - [`design`]: pole placement of eq. 17 on eq. 9's model; [`designed`]: the designed
+//!   controller of a config.
+//! - [`near_limit`]: the near-limit step servo, eq. 17 holding; [`law`]: the one a run uses.
 
 pub mod compensation;
 pub mod design;
@@ -11,10 +19,14 @@ pub mod pid;
 
 pub use compensation::DeadZoneCompensation;
 pub use design::{closed_loop_polynomial, place_poles, ClosedLoopPoles};
+pub use designed::{DesignedController, LegLimits};
 pub use law::LegLaw;
 pub use legs::{LegCommand, LegController, LegControllerConfig, LegSetpoint};
 pub use near_limit::{NearLimitController, NearLimitParams};
 pub use pid::{FeedForward, Gains, Pid, PidInput, PidParams, PidTerms};
+
+/// A leg law's output for one cycle: the six legs' command, or why the cycle's input was refused.
+pub type CycleResult = Result<LegCommand, ControlError>;
 
 /// What went wrong in the control layer, for callers that branch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

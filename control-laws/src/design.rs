@@ -16,8 +16,8 @@ use nalgebra::Complex;
 
 use platform_model::ActuatorModel;
 
-use super::pid::{check_model, Gains};
-use super::ControlError;
+use crate::pid::{check_model, Gains};
+use crate::ControlError;
 
 /// The desired closed-loop poles: three roots of the characteristic polynomial.
 #[derive(Debug, Clone, Copy, PartialEq)]

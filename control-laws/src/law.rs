@@ -1,9 +1,9 @@
 //! The control law a run uses: eq. 17 per leg, or the near-limit servo with eq. 17 holding.
 
-use super::legs::{LegCommand, LegController, LegSetpoint};
-use super::near_limit::NearLimitController;
-use super::ControlError;
-use crate::pose::PerLeg;
+use crate::legs::{LegController, LegSetpoint};
+use crate::near_limit::NearLimitController;
+use crate::CycleResult;
+use platform_model::PerLeg;
 
 /// One of the two leg laws, chosen before the run.
 // Built once before the loop and never moved in it: the size of the larger variant costs
@@ -31,8 +31,8 @@ impl LegLaw {
     /// on a busy link moves that leg's read, not the others').
     pub fn observe_reads(
         &mut self,
-        after_start: &[std::time::Duration; crate::pose::LEGS],
-        spread: &[std::time::Duration; crate::pose::LEGS],
+        after_start: &[std::time::Duration; platform_model::LEGS],
+        spread: &[std::time::Duration; platform_model::LEGS],
     ) {
         if let Self::NearLimit(c) = self {
             c.observe_reads(
@@ -50,12 +50,7 @@ impl LegLaw {
     }
 
     /// One control period of `dt` seconds: setpoints and measured lengths to voltages and duties.
-    pub fn update(
-        &mut self,
-        setpoint: &LegSetpoint,
-        measured: &PerLeg,
-        dt: f64,
-    ) -> Result<LegCommand, ControlError> {
+    pub fn update(&mut self, setpoint: &LegSetpoint, measured: &PerLeg, dt: f64) -> CycleResult {
         match self {
             Self::Pid(c) => c.update(setpoint, measured, dt),
             Self::NearLimit(c) => c.update(setpoint, measured, dt),

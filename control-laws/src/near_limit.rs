@@ -11,9 +11,9 @@
 
 use platform_model::{saturate, volts_to_duty, ActuatorModel, DeadZone, DUTY_FULL_SCALE};
 
-use super::legs::{LegCommand, LegController, LegSetpoint};
-use super::ControlError;
-use crate::pose::{PerLeg, LEGS};
+use crate::legs::{LegController, LegSetpoint};
+use crate::{ControlError, CycleResult};
+use platform_model::{PerLeg, LEGS};
 
 /// The largest duty acceleration cmds 52-54 take (user manual: −100 % to +100 % in 100 ms).
 pub const MAX_DUTY_ACCEL: u32 = 655_359;
@@ -375,12 +375,7 @@ impl NearLimitController {
     }
 
     /// One control period of `dt` seconds, as [`LegController::update`].
-    pub fn update(
-        &mut self,
-        setpoint: &LegSetpoint,
-        measured: &PerLeg,
-        dt: f64,
-    ) -> Result<LegCommand, ControlError> {
+    pub fn update(&mut self, setpoint: &LegSetpoint, measured: &PerLeg, dt: f64) -> CycleResult {
         let mut command = self.hold.update(setpoint, measured, dt)?;
         let p = self.predictor_params;
         self.late_s = (dt - p.period_s).max(self.late_s * LATE_DECAY).max(0.0);
@@ -662,8 +657,9 @@ impl Predictor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::designed::DESIGNED_POLES;
-    use crate::control::{place_poles, DeadZoneCompensation, LegControllerConfig};
+    use crate::designed::DESIGNED_POLES;
+    use crate::LegCommand;
+    use crate::{place_poles, DeadZoneCompensation, LegControllerConfig};
 
     const DT: f64 = 0.01;
 

@@ -3,7 +3,7 @@
 
 use platform_model::DeadZone;
 
-use super::ControlError;
+use crate::ControlError;
 
 /// Default half-width of the blend band around U_E = 0, V.
 pub const DEFAULT_BLEND_V: f64 = 0.05;
