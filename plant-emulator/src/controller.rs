@@ -355,19 +355,8 @@ impl Channel {
     }
 }
 
-/// Moves `now` toward `goal` by at most `accel`·dt (accel 0 = step): one tick of the board's
-/// duty and speed ramps.
-pub fn ramp(now: f64, goal: f64, accel: u32, dt: f64) -> f64 {
-    if accel == 0 {
-        return goal;
-    }
-    let step = f64::from(accel) * dt;
-    if (goal - now).abs() <= step {
-        goal
-    } else {
-        now + step.copysign(goal - now)
-    }
-}
+// One tick of the board's ramps is platform-model's, which the near-limit servo predicts with.
+pub use platform_model::duty_ramp::tick as ramp;
 
 /// The speed a running move asks for now, or `None` when it is done.
 fn segment_speed(segment: Segment, start: i32, count: i32, speed_now: f64, dt: f64) -> Option<f64> {

@@ -4,7 +4,8 @@
 //! - [`config`]: the schema of `config/platform.toml`, validated once, errors naming the key.
 //! - [`geometry`] (eqs. 1-4), [`pose`], [`kinematics`] (IK eqs. 5-7, FK, Jacobian).
 //! - [`calibration`] (eq. 8), [`actuator`] (eqs. 9, 15, 16), [`deadzone`] (eq. 14),
-//!   [`duty`] (duty ↔ volts), [`channel`] (M1/M2 of a controller), [`bisect`] (the root finder).
+//!   [`duty`] (duty ↔ volts), [`duty_ramp`] (the board's duty ramp), [`channel`] (M1/M2 of a
+//!   controller), [`bisect`] (the root finder).
 
 pub mod actuator;
 pub mod bisect;
@@ -13,6 +14,7 @@ pub mod channel;
 pub mod config;
 pub mod deadzone;
 pub mod duty;
+pub mod duty_ramp;
 pub mod geometry;
 pub mod kinematics;
 pub mod pose;
