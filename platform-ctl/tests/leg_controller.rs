@@ -3,7 +3,7 @@
 
 use platform_ctl::control::design::{place_poles, ClosedLoopPoles};
 use platform_ctl::control::{
-    DeadZoneCompensation, FeedForward, Gains, LegController, LegControllerConfig, LegSetpoint,
+    DeadZoneCompensation, FeedForward, LegController, LegControllerConfig, LegSetpoint,
 };
 use platform_ctl::motion::{LegLimits, PlannedMove, Step, Trajectory};
 use platform_ctl::pose::Pose;
@@ -11,21 +11,21 @@ use platform_model::{ActuatorModel, PerLeg, LEGS};
 
 const DT: f64 = 0.01;
 
-fn config(gains: Gains, feed_forward: Option<FeedForward>) -> LegControllerConfig {
-    LegControllerConfig {
-        gains,
-        derivative_filter_s: 0.01,
-        integral_limit_v: 3.0,
-        supply_v: 12.0,
-        dead_zone: Some(DeadZoneCompensation::paper()),
-        feed_forward,
-    }
-}
-
-fn designed() -> (Gains, FeedForward) {
+/// Eq. 17 on every leg with the shipped config's settings: gains placing a triple pole at
+/// 8 rad/s on the paper's model, its dead-zone compensation, and its feed-forward if `with_ff`.
+fn controller(with_ff: bool) -> LegController {
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/platform.toml");
+    let c = platform_ctl::Config::load(shipped).expect("shipped config");
     let model = ActuatorModel::paper();
-    let gains = place_poles(&model, &ClosedLoopPoles::Triple { p: 8.0 }).expect("realisable");
-    (gains, FeedForward::of(&model).expect("valid model"))
+    LegController::new(LegControllerConfig {
+        gains: place_poles(&model, &ClosedLoopPoles::Triple { p: 8.0 }).expect("realisable"),
+        derivative_filter_s: c.control.derivative_filter_s,
+        integral_limit_v: c.control.integral_limit_v,
+        supply_v: c.actuator.supply_v,
+        dead_zone: Some(DeadZoneCompensation::paper()),
+        feed_forward: with_ff.then(|| FeedForward::of(&model).expect("valid model")),
+    })
+    .expect("valid")
 }
 
 /// Test double for one leg: the dominant plant k2/(s(s+a)) from effective voltage to
@@ -105,8 +105,7 @@ fn settled_after(run: &Run, target: f64, band: f64) -> Option<f64> {
 
 #[test]
 fn designed_gains_with_feed_forward_track_a_planned_50_mm_move_to_within_2_percent() {
-    let (gains, ff) = designed();
-    let mut controller = LegController::new(config(gains, Some(ff))).expect("valid");
+    let mut controller = controller(true);
     let limits = LegLimits {
         max_speed: 40.0,
         max_acceleration: 200.0,
@@ -139,8 +138,7 @@ fn designed_gains_with_feed_forward_track_a_planned_50_mm_move_to_within_2_perce
 
 #[test]
 fn a_raw_50_mm_step_saturates_without_winding_up_the_integral_and_still_settles() {
-    let (gains, _) = designed();
-    let mut controller = LegController::new(config(gains, None)).expect("valid");
+    let mut controller = controller(false);
     let from = Pose::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0);
     let to = Pose::new(0.0, 0.0, 400.0, 0.0, 0.0, 0.0);
     let step = Step::new(from, to, 0.0).expect("valid");
