@@ -79,8 +79,8 @@ fn describe(controller: &Controller) -> String {
         Controller::NearLimit(designed) => format!(
             "near-limit (platform-ctl run --gains near-limit): each leg of the raw step driven at full supply voltage and braked onto its target, the braking re-planned every cycle from the measured length and speed on the model of {} (eqs. 9, 14) with the board's duty ramp and the cycle's latency, the brake decided at {:.0} % of full reverse to keep a reserve; below {} mm/s the designed gains (kp {:.4}, ki {:.4}, kd {:.4}) hold.",
             designed.model_source,
-            platform_ctl::control::near_limit::BRAKE_SHARE * 100.0,
-            platform_ctl::control::near_limit::HOLD_SPEED_MM_S,
+            platform_ctl::control::near_limit::NearLimitTuning::DEFAULT.brake_share * 100.0,
+            platform_ctl::control::near_limit::NearLimitTuning::DEFAULT.hold_speed_mm_s,
             g.kp,
             g.ki,
             g.kd
