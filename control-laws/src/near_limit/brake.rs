@@ -181,3 +181,124 @@ fn solve_increasing(
     }
     0.5 * (lo + hi)
 }
+
+#[cfg(test)]
+mod tests {
+    use platform_model::duty_ramp::board_rate;
+    use platform_model::{ActuatorModel, DeadZone};
+
+    use super::*;
+    use crate::near_limit::NearLimitTuning;
+
+    /// The board's default ramp at the factory duty acceleration, 12 V: 240 V/s.
+    fn full_rate() -> f64 {
+        board_rate(655_360, 12.0)
+    }
+
+    fn predictor() -> Predictor {
+        Predictor::new(
+            ActuatorModel::paper(),
+            DeadZone::PAPER,
+            full_rate(),
+            &NearLimitTuning::DEFAULT,
+        )
+    }
+
+    /// A leg at 0 mm moving at `v` with the board at `level`, `target` mm away in `direction`.
+    fn problem(
+        predictor: &Predictor,
+        (level, v): (f64, f64),
+        target: f64,
+        direction: f64,
+        reserve_s: f64,
+    ) -> BrakeProblem<'_> {
+        BrakeProblem {
+            predictor,
+            state: LegState { x: 0.0, v, level },
+            lag: Held {
+                command: predictor.default_ramp(level),
+                span_s: 0.0,
+            },
+            direction,
+            target,
+            supply_v: 12.0,
+            period_s: 0.01,
+            reserve_s,
+            brake_share: 0.8,
+            iterations: 16,
+        }
+    }
+
+    /// Full speed at 12 V (eq. 9's first-order part through eq. 14), mm/s.
+    const FULL_SPEED: f64 = 74.75 / 12.79 * (12.0 - 1.9353);
+
+    /// The largest of 0.1 mm steps out to 40 mm at which a full-speed leg must start braking.
+    fn brake_distance(reserve_s: f64) -> f64 {
+        let p = predictor();
+        (1..=400)
+            .rev()
+            .map(|k| f64::from(k) * 0.1)
+            .find(|&d| {
+                let leg = problem(&p, (12.0, FULL_SPEED), d, 1.0, reserve_s);
+                matches!(drive(&leg), DriveCommand::Brake(_))
+            })
+            .expect("brakes short of 40 mm")
+    }
+
+    #[test]
+    fn far_from_its_target_a_driving_leg_drives_on_at_the_full_supply_either_way() {
+        let p = predictor();
+        for direction in [1.0, -1.0] {
+            let leg = problem(
+                &p,
+                (12.0 * direction, FULL_SPEED * direction),
+                40.0 * direction,
+                direction,
+                0.01,
+            );
+            assert_eq!(
+                drive(&leg),
+                DriveCommand::Drive(Ramp {
+                    goal: 12.0 * direction,
+                    rate: full_rate()
+                })
+            );
+        }
+    }
+
+    #[test]
+    fn the_first_brake_ramps_toward_the_full_reverse_no_faster_than_the_board() {
+        let p = predictor();
+        let d = brake_distance(0.01);
+        let leg = problem(&p, (12.0, FULL_SPEED), d, 1.0, 0.01);
+        let DriveCommand::Brake(ramp) = drive(&leg) else {
+            panic!("brakes at {d} mm");
+        };
+        assert_eq!(ramp.goal, -12.0);
+        assert!(ramp.rate > 0.0 && ramp.rate <= full_rate(), "{ramp:?}");
+        // A full-speed leg stops within a few mm (about 3 at the board's ramp).
+        assert!((1.0..10.0).contains(&d), "brakes at {d} mm");
+    }
+
+    #[test]
+    fn a_longer_reserve_for_a_late_cycle_starts_braking_further_out() {
+        // A next cycle 0.1 s late leaves the drive on 0.1 s longer, about 5.8 mm at full speed:
+        // the brake must start at least half that further out than with no reserve.
+        let (none, late) = (brake_distance(0.0), brake_distance(0.1));
+        assert!(late - none > 0.5 * 0.1 * FULL_SPEED, "{none} mm, {late} mm");
+    }
+
+    #[test]
+    fn a_brake_that_would_stop_short_eases_off_by_at_most_one_period_of_ramp() {
+        // At full reverse, slow and 5 mm short of the target: the brake eases toward the dead
+        // zone, by no more than the board ramps in a period (2.4 V).
+        let p = predictor();
+        let leg = problem(&p, (-12.0, 10.0), 5.0, 1.0, 0.01);
+        let ramp = brake(&leg);
+        assert_eq!(ramp.rate, full_rate());
+        assert!(
+            ramp.goal > -12.0 && ramp.goal <= -12.0 + full_rate() * 0.01 + 1e-9,
+            "{ramp:?}"
+        );
+    }
+}
