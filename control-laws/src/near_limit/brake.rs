@@ -1,6 +1,7 @@
 //! The brake planner: from a moving leg's state, the command for the next period that brakes
 //! as late as still stops the leg on its target, should the next cycle come on time or late.
 
+use platform_model::bisect;
 use platform_model::duty_ramp::Ramp;
 
 use super::predictor::{Held, LegState, Predictor};
@@ -27,7 +28,7 @@ pub(super) struct BrakeProblem<'a> {
     /// Share of the full reverse the planned brake ramps toward.
     pub(super) brake_share: f64,
     /// Bisection steps on the braking level.
-    pub(super) iterations: usize,
+    pub(super) iterations: u32,
 }
 
 /// A driving leg's next command.
@@ -165,21 +166,13 @@ impl BrakeProblem<'_> {
 /// The `u` in `[lo, hi]` at which `rest(u)`, growing with `u`, reaches `target` (bisection in
 /// `iterations` steps; an end of the range when it is not reached inside it).
 fn solve_increasing(
-    mut lo: f64,
-    mut hi: f64,
+    lo: f64,
+    hi: f64,
     target: f64,
-    iterations: usize,
+    iterations: u32,
     rest: impl Fn(f64) -> f64,
 ) -> f64 {
-    for _ in 0..iterations {
-        let mid = 0.5 * (lo + hi);
-        if rest(mid) < target {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
+    bisect(lo, hi, iterations, |mid| rest(mid) < target).mid()
 }
 
 #[cfg(test)]

@@ -29,7 +29,7 @@ pub struct NearLimitTuning {
     /// Longest prediction, s: a full-speed leg stops far sooner.
     pub predict_horizon_s: f64,
     /// Bisection steps on the braking level (24 V / 2¹⁶ ≈ 0.4 mV).
-    pub brake_iterations: usize,
+    pub brake_iterations: u32,
     /// Weight of the model in the estimate of a and k2, in samples of a full-voltage leg: the
     /// leg's own motion outweighs it within a cycle or two, and a leg that barely moves keeps it.
     pub prior_samples: f64,
