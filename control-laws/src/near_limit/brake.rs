@@ -284,14 +284,23 @@ mod tests {
     #[test]
     fn a_brake_that_would_stop_short_eases_off_by_at_most_one_period_of_ramp() {
         // At full reverse, slow and 5 mm short of the target: the brake eases toward the dead
-        // zone, by no more than the board ramps in a period (2.4 V).
+        // zone, by no more than the board ramps in a period (2.4 V), either way.
         let p = predictor();
-        let leg = problem(&p, (-12.0, 10.0), 5.0, 1.0, 0.01);
-        let ramp = brake(&leg);
-        assert_eq!(ramp.rate, full_rate());
-        assert!(
-            ramp.goal > -12.0 && ramp.goal <= -12.0 + full_rate() * 0.01 + 1e-9,
-            "{ramp:?}"
-        );
+        for direction in [1.0, -1.0] {
+            let leg = problem(
+                &p,
+                (-12.0 * direction, 10.0 * direction),
+                5.0 * direction,
+                direction,
+                0.01,
+            );
+            let ramp = brake(&leg);
+            assert_eq!(ramp.rate, full_rate());
+            let eased = (ramp.goal + 12.0 * direction) * direction;
+            assert!(
+                eased > 0.0 && eased <= full_rate() * 0.01 + 1e-9,
+                "{direction}: {ramp:?}"
+            );
+        }
     }
 }

@@ -274,3 +274,136 @@ impl LegServo {
         Predictor::new(model, p.dead_zone, cycle.full_rate(), cycle.tuning)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> NearLimitParams {
+        NearLimitParams {
+            model: ActuatorModel::paper(),
+            dead_zone: DeadZone::PAPER,
+            supply_v: 12.0,
+            duty_accel: 655_360,
+            latency_s: 0.005,
+            period_s: 0.01,
+            late_reserve_s: 0.005,
+        }
+    }
+
+    /// `servo`'s phase step for a leg read at `x` moving at `v` toward `wanted`.
+    fn advance(servo: &mut LegServo, x: f64, v: f64, wanted: f64) -> Option<Ramp> {
+        let (p, tuning) = (params(), NearLimitTuning::DEFAULT);
+        let nominal = Predictor::new(p.model, p.dead_zone, p.ramp_v_per_s(), &tuning);
+        let cycle = Cycle {
+            params: &p,
+            tuning: &tuning,
+            dt: p.period_s,
+            reserve_s: p.late_reserve_s,
+            nominal: &nominal,
+        };
+        let leg = LegRead {
+            x,
+            wanted,
+            read: ReadTime::default(),
+        };
+        let state = LegState { x, v, level: 0.0 };
+        let lag = Held {
+            command: servo.goal,
+            span_s: 0.0,
+        };
+        servo.advance(&cycle, &leg, state, lag)
+    }
+
+    fn braking(direction: f64) -> LegServo {
+        let mut servo = LegServo::at_rest(params().ramp_v_per_s());
+        servo.phase = ServoPhase::Brake {
+            direction,
+            slow_cycles: 0,
+        };
+        servo
+    }
+
+    fn retarget(servo: &mut LegServo, x: f64, wanted: f64) {
+        let leg = LegRead {
+            x,
+            wanted,
+            read: ReadTime::default(),
+        };
+        servo.retarget(&leg, &NearLimitTuning::DEFAULT);
+    }
+
+    #[test]
+    fn a_jump_of_the_setpoint_starts_a_move_toward_it_and_a_small_one_does_not() {
+        let mut servo = LegServo::at_rest(240.0);
+        retarget(&mut servo, 100.0, 100.5);
+        assert_eq!(servo.phase, ServoPhase::Hold);
+        retarget(&mut servo, 100.0, 60.0);
+        assert_eq!(servo.phase, ServoPhase::Drive { direction: -1.0 });
+        // The same target again, still far: the move goes on as it is (here, braking).
+        let mut servo = braking(-1.0);
+        servo.target = 60.0;
+        retarget(&mut servo, 63.0, 60.0);
+        assert_eq!(servo.phase, braking(-1.0).phase);
+        // A target moved on by more than the threshold starts a new move from the leg.
+        retarget(&mut servo, 63.0, 70.0);
+        assert_eq!(servo.phase, ServoPhase::Drive { direction: 1.0 });
+        // One moved on by less, with the leg far from it, does not.
+        let mut servo = braking(1.0);
+        servo.target = 70.0;
+        retarget(&mut servo, 60.0, 70.5);
+        assert_eq!(servo.phase, braking(1.0).phase);
+    }
+
+    #[test]
+    fn a_braking_leg_goes_on_braking_until_it_is_slow_and_close() {
+        // Fast, 2 mm short: braking goes on.
+        let mut servo = braking(1.0);
+        assert!(advance(&mut servo, 98.0, 20.0, 100.0).is_some());
+        assert_eq!(servo.phase, braking(1.0).phase);
+        // Slow but 0.5 mm short: braking goes on, counting the slow cycle.
+        assert!(advance(&mut servo, 99.5, 1.0, 100.0).is_some());
+        assert_eq!(
+            servo.phase,
+            ServoPhase::Brake {
+                direction: 1.0,
+                slow_cycles: 1
+            }
+        );
+        // Slower than 4 mm/s and within 0.05 mm: eq. 17 takes it.
+        let mut servo = braking(1.0);
+        assert_eq!(advance(&mut servo, 99.96, 3.5, 100.0), None);
+        assert_eq!(servo.phase, ServoPhase::Hold);
+        // Close but fast: braking goes on, either way.
+        for direction in [1.0, -1.0] {
+            let mut servo = braking(direction);
+            let close = 100.0 - 0.04 * direction;
+            assert!(advance(&mut servo, close, 20.0 * direction, 100.0).is_some());
+        }
+        // Past the target, however fast: eq. 17 takes it, either way.
+        for direction in [1.0, -1.0] {
+            let mut servo = braking(direction);
+            let past = 100.0 + 0.01 * direction;
+            assert_eq!(advance(&mut servo, past, 20.0 * direction, 100.0), None);
+            assert_eq!(servo.phase, ServoPhase::Hold);
+        }
+    }
+
+    #[test]
+    fn a_leg_creeping_short_of_its_target_is_handed_over_after_the_slow_cycles() {
+        let max = NearLimitTuning::DEFAULT.max_slow_cycles;
+        let mut servo = braking(1.0);
+        for _ in 0..max {
+            assert!(advance(&mut servo, 99.5, 1.0, 100.0).is_some());
+        }
+        assert_eq!(advance(&mut servo, 99.5, 1.0, 100.0), None);
+        assert_eq!(servo.phase, ServoPhase::Hold);
+        // A fast cycle in between starts the count again.
+        let mut servo = braking(1.0);
+        for _ in 0..max {
+            advance(&mut servo, 99.5, 1.0, 100.0);
+        }
+        advance(&mut servo, 99.0, 20.0, 100.0);
+        assert!(advance(&mut servo, 99.5, 1.0, 100.0).is_some());
+    }
+}

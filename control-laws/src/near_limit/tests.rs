@@ -100,7 +100,8 @@ struct Trace {
 /// `cycles` periods of every leg `target` mm on from where it powers up, under `c`, on the
 /// emulator's leg 1 of `truth`: each cycle reads the leg `read(cycle).0` ms into it and tells
 /// `c` the read as the bus stamps it, `read(cycle).1` = (instant, span) ms; each command
-/// lands 5 ms into its cycle. Lengths are passed and traced from the power-up stroke.
+/// lands 5 ms into its cycle. The controller sees strokes; the trace has them less the
+/// power-up stroke.
 fn run_leg(
     c: &mut NearLimitController,
     truth: &plant_emulator::Config,
@@ -118,11 +119,11 @@ fn run_leg(
         let (read_ms, (at, span)) = read(cycle);
         for k in 0..TICKS {
             if k == read_ms {
-                let x = rig.stroke() - start;
+                let x = rig.stroke();
                 c.observe_reads(&[at * 1e-3; LEGS], &[span * 1e-3; LEGS]);
-                let sp = LegSetpoint::lengths([target; LEGS]);
+                let sp = LegSetpoint::lengths([start + target; LEGS]);
                 let cmd = c.update(&sp, &[x; LEGS], DT).unwrap();
-                trace.reads.push((x, cmd, c.phases()[0]));
+                trace.reads.push((x - start, cmd, c.phases()[0]));
             }
             if k == 5 {
                 let (_, cmd, _) = trace.reads.last().expect("read before landing");

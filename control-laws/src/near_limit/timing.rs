@@ -93,3 +93,87 @@ impl Lateness {
         self.late_s.max(least_s)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-15
+    }
+
+    #[test]
+    fn a_reads_blur_is_half_what_its_span_exceeds_the_usual_span_by() {
+        let tuning = NearLimitTuning::DEFAULT;
+        let mut t = ReadTiming::default();
+        // The first span is the usual one.
+        t.observe(1e-3, 0.2e-3, &tuning);
+        assert_eq!(t.read.after_start_s, 1e-3);
+        assert_eq!(t.read.blur_s, 0.0);
+        // A wider span blurs the read and raises the usual span slowly...
+        t.observe(2e-3, 3.2e-3, &tuning);
+        assert_eq!(t.read.after_start_s, 2e-3);
+        assert!(close(t.read.blur_s, 1.5e-3), "{t:?}");
+        assert!(close(t.usual_span_s, 0.2e-3 + 0.02 * 3e-3), "{t:?}");
+        // ...and a narrower one brings it down fast, with no blur.
+        t.observe(0.0, 0.0, &tuning);
+        assert_eq!(t.read.blur_s, 0.0);
+        assert!(close(t.usual_span_s, 0.5 * 0.26e-3), "{t:?}");
+    }
+
+    #[test]
+    fn a_read_not_finite_or_negative_is_ignored() {
+        let tuning = NearLimitTuning::DEFAULT;
+        let mut t = ReadTiming::default();
+        t.observe(1e-3, 1e-3, &tuning);
+        let before = t;
+        for (at, spread) in [
+            (f64::NAN, 1e-3),
+            (-1e-3, 1e-3),
+            (1e-3, f64::INFINITY),
+            (1e-3, -1e-3),
+        ] {
+            t.observe(at, spread, &tuning);
+            assert_eq!(t, before, "({at}, {spread})");
+        }
+    }
+
+    fn read(after_start_ms: f64) -> ReadTime {
+        ReadTime {
+            after_start_s: after_start_ms * 1e-3,
+            blur_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_legs_times_run_from_its_own_reads() {
+        // Read 2 ms into this cycle, on time in the last, commands landing 5 ms in.
+        let t = leg_times(0.01, read(2.0), read(0.0), 0.005);
+        assert!(close(t.since_read, 0.012) && close(t.lag, 0.003), "{t:?}");
+        assert!(close(t.after_landing, 0.007), "{t:?}");
+        // Read after the last command landed: no lag.
+        let t = leg_times(0.01, read(7.0), read(0.0), 0.005);
+        assert_eq!(t.lag, 0.0);
+        assert!(close(t.after_landing, 0.012), "{t:?}");
+        // The landing lies between the reads: before this one, after the last.
+        let t = leg_times(0.01, read(0.0), read(0.0), 0.03);
+        assert_eq!(t.after_landing, 0.0);
+        let t = leg_times(0.01, read(0.0), read(9.0), 0.0);
+        assert!(close(t.since_read, 0.001), "{t:?}");
+        assert_eq!(t.after_landing, t.since_read);
+        // Two reads at one instant are still apart.
+        assert_eq!(leg_times(0.0, read(1.0), read(1.0), 0.0).since_read, 1e-6);
+    }
+
+    #[test]
+    fn the_reserve_is_the_largest_recent_lateness_fading_and_at_least_the_least() {
+        let mut late = Lateness::default();
+        assert_eq!(late.reserve(0.01, 0.01, 0.99, 0.005), 0.005);
+        assert_eq!(late.reserve(0.005, 0.01, 0.99, 0.005), 0.005);
+        let late_by = late.reserve(0.025, 0.01, 0.99, 0.005);
+        assert!(close(late_by, 0.015), "{late_by}");
+        let faded = late.reserve(0.01, 0.01, 0.99, 0.005);
+        assert!(close(faded, 0.015 * 0.99), "{faded}");
+        assert_eq!(late.reserve(0.01, 0.01, 0.99, 0.02), 0.02);
+    }
+}
