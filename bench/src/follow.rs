@@ -1,7 +1,7 @@
 //! `bench follow`: how closely `platform-ctl follow` tracks a live stream, in virtual time.
 //!
 //! The follower, the control loop and the controller (`[control]`'s gains by default, as
-//! `platform-ctl follow`) are platform-ctl's own ([`platform_ctl::follow::follow`]) over the emulator's in-memory bus; the stream is the
+//! `platform-ctl follow`) are platform-ctl's own ([`platform_ctl::Runner::follow`]) over the emulator's in-memory bus; the stream is the
 //! two-sine heave of the end-to-end test (±15 mm, 0.5 and 0.23 Hz), its datagrams delivered
 //! to the follower's ingest at their virtual arrival times: regular at 30, 60 and 100 Hz, and
 //! a jittery stream whose intervals are drawn uniformly from 5 to 50 ms. Each row gives the
@@ -9,19 +9,18 @@
 //! the span ratio, and how far from home the plate ends after the stream stops.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use anyhow::{bail, Context as _};
 use plant_emulator::{Emulator, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::control::designed::DesignedController;
 use platform_ctl::follow::{
-    self, fit_lag, two_sine_heave, FollowLimits, FollowReport, Follower, Ingest, InputKind, LagFit,
+    fit_lag, two_sine_heave, FollowLimits, FollowReport, Follower, Ingest, InputKind, LagFit,
     OutOfWorkspace, Received, SharedFeed, TargetFeed, Workspace, DEFAULT_MAX_JOINT_ANGLE_DEG,
     DEFAULT_STREAM_TIMEOUT_MS,
 };
 use platform_ctl::run::telemetry::read_all;
-use platform_ctl::{ClientBus, RunOptions, TelemetryWriter};
+use platform_ctl::{ClientBus, RunOptions, Runner, TelemetryWriter};
 use roboclaw_driver::ClientBuilder;
 
 use crate::record::DEFAULT_CONFIG;
@@ -222,21 +221,13 @@ pub fn follow_stream(
     let mut bus = ClientBus::new(client, config)?;
     let mut clock = VirtualClock::new(time);
     let mut telemetry = TelemetryWriter::new(Vec::new())?;
-    let never = AtomicBool::new(false);
     let mut targets_csv = Vec::new();
-    let report = follow::follow(
-        config,
-        &mut bus,
-        &mut clock,
-        &mut follower,
-        &shared,
-        &options,
-        &mut telemetry,
-        Some(&mut targets_csv),
-        &never,
-        &mut platform_ctl::run::NoObserver,
-        || {},
-    )?;
+    let report = Runner::builder(config)
+        .bus(&mut bus)
+        .clock(&mut clock)
+        .telemetry(&mut telemetry)
+        .build()?
+        .follow(&mut follower, &shared, Some(&mut targets_csv), &options)?;
     if let platform_ctl::Outcome::Stopped(reason) = &report.end.outcome {
         bail!("follow of the {} stream stopped: {reason}", timing.name());
     }

@@ -4,7 +4,6 @@
 
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
@@ -13,8 +12,8 @@ use platform_ctl::control::Gains;
 use platform_ctl::motion::TrajectoryError;
 use platform_ctl::run::telemetry::{read_all, TelemetryError};
 use platform_ctl::{
-    plan, plan_trajectory, run, ClientBus, Config, ControllerChoice, LegLimits, Motion, PlanError,
-    Pose, RunError, RunOptions, RunReport, RunRequest, TelemetryRow, TelemetryWriter, Trajectory,
+    plan, plan_trajectory, ClientBus, Config, ControllerChoice, LegLimits, Motion, PlanError, Pose,
+    RunError, RunOptions, RunReport, RunRequest, Runner, TelemetryRow, TelemetryWriter, Trajectory,
     LEGS,
 };
 use platform_model::{ActuatorConfig, ActuatorModel, PlantConfig};
@@ -610,16 +609,12 @@ pub fn run_in_virtual_time_on(
         clock = clock.with_replay(replay.clone());
     }
     let mut telemetry = TelemetryWriter::new(Vec::new())?;
-    let never = AtomicBool::new(false);
-    let report = run(
-        &setup.config,
-        &mut bus,
-        &mut clock,
-        trajectory,
-        options,
-        &mut telemetry,
-        &never,
-    )?;
+    let report = Runner::builder(&setup.config)
+        .bus(&mut bus)
+        .clock(&mut clock)
+        .telemetry(&mut telemetry)
+        .build()?
+        .run(trajectory, options)?;
     let telemetry_csv = telemetry.into_inner()?;
     let rows = read_all(telemetry_csv.as_slice())?;
     Ok(VirtualRun {

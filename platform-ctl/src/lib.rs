@@ -36,6 +36,6 @@ pub use run::safety::{check_reachable, StopKind, StopReason, Unreachable};
 pub use run::summary::Summary;
 pub use run::telemetry::{TelemetryReader, TelemetryRow, TelemetryWriter};
 pub use run::{
-    run, run_observed, BusError, BusErrorKind, ClientBus, Clock, LegBus, Outcome, PortsBus,
-    RunCounters, RunError, RunOptions, RunReport, WallClock,
+    BusError, BusErrorKind, ClientBus, Clock, LegBus, Outcome, PortsBus, RunCounters, RunError,
+    RunOptions, RunReport, Runner, WallClock,
 };

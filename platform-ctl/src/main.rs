@@ -17,8 +17,8 @@ use hil_cli::report::one_line;
 use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions};
 use platform_ctl::run::{recorder, OffLoopWriter};
 use platform_ctl::{
-    run_observed, ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError,
-    PortsBus, Pose, RunPlan, RunRequest, StopKind, TelemetryWriter, WallClock,
+    ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError, PortsBus, Pose,
+    RunPlan, RunRequest, Runner, StopKind, TelemetryWriter, WallClock,
 };
 use roboclaw_driver::{Client, Firmware};
 use serde_json::json;
@@ -263,16 +263,14 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let mut view = Live::start(dashboard_addr, "run", &source, &config, expected)?;
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
-    let report = run_observed(
-        &config,
-        bus.as_mut(),
-        &mut WallClock::new(),
-        plan.trajectory.as_ref(),
-        &plan.options,
-        &mut telemetry,
-        &stop,
-        &mut view.observer,
-    )?;
+    let report = Runner::builder(&config)
+        .bus(bus.as_mut())
+        .clock(&mut WallClock::new())
+        .telemetry(&mut telemetry)
+        .stop_flag(&stop)
+        .observer(&mut view.observer)
+        .build()?
+        .run(plan.trajectory.as_ref(), &plan.options)?;
     print!("{report}");
     println!("scheduling: {scheduling}");
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
@@ -514,23 +512,24 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     .with_stream(std::sync::Arc::clone(&shared));
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
-    let report = follow::follow(
-        &config,
-        bus.as_mut(),
-        &mut WallClock::new(),
-        &mut follower,
-        &shared,
-        &options,
-        &mut telemetry,
-        targets.as_mut().map(|t| t as &mut dyn io::Write),
-        &stop,
-        &mut view.observer,
-        || {
+    let report = Runner::builder(&config)
+        .bus(bus.as_mut())
+        .clock(&mut WallClock::new())
+        .telemetry(&mut telemetry)
+        .stop_flag(&stop)
+        .observer(&mut view.observer)
+        .on_start(|| {
             println!("{listening}");
             // The line is what a script waits for: it must not sit in a buffer.
             let _ = io::stdout().flush();
-        },
-    )?;
+        })
+        .build()?
+        .follow(
+            &mut follower,
+            &shared,
+            targets.as_mut().map(|t| t as &mut dyn io::Write),
+            &options,
+        )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;

@@ -11,7 +11,7 @@ use platform_ctl::motion::Step;
 use platform_ctl::run::bus::{BoardSetup, BusOp, SampledCounts};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    run, BusError, Clock, Config, Outcome, Pose, RunError, RunOptions, StopKind, StopReason,
+    BusError, Clock, Config, Outcome, Pose, RunError, RunOptions, Runner, StopKind, StopReason,
     TelemetryWriter, LEGS,
 };
 
@@ -242,7 +242,13 @@ fn run_on(
     // The loop's clock and the bus's clock must be one: drive both through the bus's.
     let mut clock = bus.clock.clone();
     let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
-    let result = run(config, bus, &mut clock, traj, opts, &mut telemetry, stop);
+    let result = Runner::builder(config)
+        .bus(bus)
+        .clock(&mut clock)
+        .telemetry(&mut telemetry)
+        .stop_flag(stop)
+        .build()
+        .and_then(|runner| runner.run(traj, opts));
     let bytes = telemetry.into_inner().unwrap();
     let rows = read_all(Cursor::new(bytes)).unwrap();
     Ran { result, rows }
@@ -627,15 +633,12 @@ fn run_into_sink<W: std::io::Write>(
     let mut clock = bus.clock.clone();
     let mut telemetry = TelemetryWriter::new(sink).unwrap();
     let traj = step_dz(config, 10.0);
-    let result = run(
-        config,
-        bus,
-        &mut clock,
-        &traj,
-        &options(config, duration_s),
-        &mut telemetry,
-        &AtomicBool::new(false),
-    );
+    let result = Runner::builder(config)
+        .bus(bus)
+        .clock(&mut clock)
+        .telemetry(&mut telemetry)
+        .build()
+        .and_then(|runner| runner.run(&traj, &options(config, duration_s)));
     Ran {
         result,
         rows: Vec::new(),

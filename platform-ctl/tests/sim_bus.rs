@@ -1,13 +1,12 @@
 //! The loop in process on the emulator's in-memory bus and virtual time, as the bench runs it:
 //! the heave step reaches its target, and a run is reproducible bit for bit.
 
-use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use plant_emulator::{Emulator, EmulatorConfig, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    plan, run, ClientBus, Clock, Config, ControllerChoice, LegBus, Motion, RunRequest,
+    plan, ClientBus, Clock, Config, ControllerChoice, LegBus, Motion, RunRequest, Runner,
     TelemetryWriter,
 };
 use roboclaw_driver::Client;
@@ -55,16 +54,13 @@ fn heave_run() -> (Vec<u8>, platform_ctl::RunReport) {
     .unwrap();
     let (trajectory, options) = (planned.trajectory, planned.options);
     let mut telemetry = TelemetryWriter::new(Vec::new()).unwrap();
-    let report = run(
-        &config,
-        &mut bus,
-        &mut Virtual(time),
-        trajectory.as_ref(),
-        &options,
-        &mut telemetry,
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let report = Runner::builder(&config)
+        .bus(&mut bus)
+        .clock(&mut Virtual(time))
+        .telemetry(&mut telemetry)
+        .build()
+        .and_then(|runner| runner.run(trajectory.as_ref(), &options))
+        .unwrap();
     (telemetry.into_inner().unwrap(), report)
 }
 

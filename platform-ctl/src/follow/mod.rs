@@ -1,7 +1,7 @@
 //! Following a live pose stream (`platform-ctl follow`): datagrams parsed and checked on a
 //! receiver thread ([`stream`]), the newest valid target reached each cycle by a jerk-limited
 //! motion ([`Follower`]), through the same control loop, safety and telemetry as `run`
-//! ([`crate::run::run_source`]).
+//! ([`Runner::follow`]).
 
 pub mod compare;
 mod follower;
@@ -11,7 +11,6 @@ pub mod workspace;
 
 use std::fmt;
 use std::io;
-use std::sync::atomic::AtomicBool;
 
 pub use compare::{fit_lag, two_sine_heave, LagFit};
 pub use follower::{
@@ -22,17 +21,15 @@ pub use parse::{parse_datagram, InputKind, Rejection};
 pub use stream::{Ingest, Received, Shared, SharedFeed, StreamStats, TargetFeed};
 pub use workspace::{OutOfWorkspace, Target, Workspace, DEFAULT_MAX_JOINT_ANGLE_DEG};
 
-use crate::config::Config;
 use crate::control::LegSetpoint;
 use crate::plan::MAX_RUN_S;
 use crate::pose::{PerLeg, LEGS};
 use crate::run::bus::LegBus;
 use crate::run::clock::Clock;
 use crate::run::safety::StopReason;
-use crate::run::telemetry::{TelemetryError, TelemetryRow, TelemetryWriter};
-use crate::run::CycleObserver;
-use crate::run::{run_source, LoopEnd, RunError, RunOptions, SetpointSource};
+use crate::run::telemetry::{TelemetryError, TelemetryRow};
 use crate::run::{write_closing, write_opening};
+use crate::run::{LoopEnd, RunError, RunOptions, Runner, SetpointSource};
 
 /// Header of the target log: the follower's target at every cycle.
 pub const TARGET_LOG_HEADER: &str = "t_s,state,target_x_mm,target_y_mm,target_z_mm,\
@@ -195,70 +192,53 @@ impl<F: TargetFeed> SetpointSource for Logged<'_, '_, F> {
     }
 }
 
-/// Follows `follower`'s stream on `bus` under `clock`: the start-up, loop, safety stops and
-/// telemetry of [`crate::run()`], for `options.duration_s` (infinite: until a stop). `stream`
-/// gives the stream's counters for the report; `targets` gets the target of every cycle
-/// ([`TARGET_LOG_HEADER`], written here first); `started` runs once, after start-up.
-#[allow(clippy::too_many_arguments)]
-pub fn follow<B, C, W, F>(
-    config: &Config,
-    bus: &mut B,
-    clock: &mut C,
-    follower: &mut Follower<F>,
-    stream: &Shared,
-    options: &RunOptions,
-    telemetry: &mut TelemetryWriter<W>,
-    mut targets: Option<&mut dyn io::Write>,
-    stop: &AtomicBool,
-    observer: &mut dyn CycleObserver,
-    started: impl FnOnce(),
-) -> Result<FollowReport, RunError>
+impl<B, C, W> Runner<'_, B, C, W>
 where
     B: LegBus + ?Sized,
     C: Clock + ?Sized,
     W: io::Write,
-    F: TargetFeed,
 {
-    // Rows for the tracking figures: the whole run when it is bounded (as `run`'s limit),
-    // none for a run until Ctrl-C, which must not grow.
-    let history_rows = if options.duration_s.is_finite() && options.duration_s <= MAX_RUN_S {
-        (options.duration_s * config.control.rate_hz).ceil() as usize + 2
-    } else {
-        0
-    };
-    if let Some(log) = targets.as_mut() {
-        writeln!(log, "{TARGET_LOG_HEADER}").map_err(|e| RunError::Telemetry(e.into()))?;
-    }
-    let mut source = Logged {
-        follower,
-        log: targets,
-    };
-    let ran = run_source(
-        config,
-        bus,
-        clock,
-        &mut source,
-        options,
-        telemetry,
-        stop,
-        history_rows,
-        observer,
-        started,
-    )?;
-    let mut end = ran.end;
-    if let Some(log) = source.log.as_mut() {
-        if let Err(e) = log.flush() {
-            tracing::error!(error = %e, "flushing the target log failed");
-            end.flush_failure.get_or_insert(TelemetryError::Io(e));
+    /// Follows `follower`'s stream: the start-up, loop, safety stops and telemetry of
+    /// [`Runner::run`], for `options.duration_s` (infinite: until a stop). `stream` gives the
+    /// stream's counters for the report; `targets` gets the target of every cycle
+    /// ([`TARGET_LOG_HEADER`], written here first).
+    pub fn follow<F: TargetFeed>(
+        self,
+        follower: &mut Follower<F>,
+        stream: &Shared,
+        mut targets: Option<&mut dyn io::Write>,
+        options: &RunOptions,
+    ) -> Result<FollowReport, RunError> {
+        // Rows for the tracking figures: the whole run when it is bounded (as `run`'s limit),
+        // none for a run until Ctrl-C, which must not grow.
+        let history_rows = if options.duration_s.is_finite() && options.duration_s <= MAX_RUN_S {
+            (options.duration_s * self.config().control.rate_hz).ceil() as usize + 2
+        } else {
+            0
+        };
+        if let Some(log) = targets.as_mut() {
+            writeln!(log, "{TARGET_LOG_HEADER}").map_err(|e| RunError::Telemetry(e.into()))?;
         }
+        let mut source = Logged {
+            follower,
+            log: targets,
+        };
+        let ran = self.run_source(&mut source, options, history_rows)?;
+        let mut end = ran.end;
+        if let Some(log) = source.log.as_mut() {
+            if let Err(e) = log.flush() {
+                tracing::error!(error = %e, "flushing the target log failed");
+                end.flush_failure.get_or_insert(TelemetryError::Io(e));
+            }
+        }
+        stream.shut_down();
+        Ok(FollowReport {
+            end,
+            stream: stream.stats(),
+            follower: source.follower.counters(),
+            tracking: Tracking::of(&ran.history),
+        })
     }
-    stream.shut_down();
-    Ok(FollowReport {
-        end,
-        stream: stream.stats(),
-        follower: source.follower.counters(),
-        tracking: Tracking::of(&ran.history),
-    })
 }
 
 #[cfg(test)]

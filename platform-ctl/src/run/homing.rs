@@ -15,7 +15,7 @@ use crate::run::bus::{BoardSetup, BusError, LegBus};
 use crate::run::clock::Clock;
 use crate::run::observer::{CycleObserver, NoObserver};
 use crate::run::telemetry::TelemetryWriter;
-use crate::run::{run_observed, PlatformModel, RunError, RunOptions, RunReport};
+use crate::run::{PlatformModel, RunError, RunOptions, RunReport, Runner};
 use platform_model::volts_to_duty;
 
 /// How homing seeks the end stops and returns.
@@ -223,17 +223,15 @@ where
         RunOptions::with_config_gains(config, plan.move_duration() + options.settle_s)
             .map_err(|e| after_motion(bus, e.into()))?;
     run_options.homed = true;
-    let move_home = run_observed(
-        config,
-        bus,
-        clock,
-        &plan,
-        &run_options,
-        telemetry,
-        stop,
-        observer,
-    )
-    .map_err(|e| after_motion(bus, e.into()))?;
+    let move_home = Runner::builder(config)
+        .bus(&mut *bus)
+        .clock(clock)
+        .telemetry(telemetry)
+        .stop_flag(stop)
+        .observer(observer)
+        .build()
+        .and_then(|runner| runner.run(&plan, &run_options))
+        .map_err(|e| after_motion(bus, e.into()))?;
     Ok(HomingReport {
         boards,
         seek_cycles,

@@ -12,6 +12,7 @@ pub mod recorder;
 mod report;
 mod runner;
 pub mod safety;
+pub mod scheduler;
 pub mod summary;
 pub mod telemetry;
 
@@ -23,6 +24,8 @@ pub use recorder::OffLoopWriter;
 pub(crate) use report::{write_closing, write_opening};
 pub use report::{MissingFigure, Outcome, PrintedCounters, RunCounters, RunReport};
 pub use runner::{
-    leg_controller, run, run_observed, run_source, LoopEnd, LoopResult, PlatformModel,
-    SetpointSource, TrajectorySource, ESTIMATE_MAX_ITERATIONS, ESTIMATE_TOLERANCE_MM,
+    leg_controller, LoopEnd, LoopResult, PlatformModel, Runner, RunnerBuilder, SetpointSource,
+    TrajectorySource, Unset, ESTIMATE_MAX_ITERATIONS, ESTIMATE_TOLERANCE_MM,
 };
+pub use safety::SafetyMonitor;
+pub use scheduler::Scheduler;

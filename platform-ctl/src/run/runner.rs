@@ -1,5 +1,7 @@
 //! The control loop (docs/architecture.md, "One control cycle") with the safety rules and the
-//! start-up of the same document.
+//! start-up of the same document: a [`Runner`] built once over a bus, a clock and a telemetry
+//! writer runs a trajectory or any [`SetpointSource`]; each cycle reads, controls, writes and
+//! records, the [`Scheduler`] times it and the [`SafetyMonitor`] stops it.
 //!
 //! Generic over the [`LegBus`] and the [`Clock`], so the same loop drives real controllers on
 //! wall time and the bench's in-memory bus on virtual time. The cycle allocates nothing: the
@@ -8,6 +10,7 @@
 //! them; the telemetry adds the retracted length once, to log joint-to-joint lengths.
 
 use std::io;
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -23,12 +26,13 @@ use crate::geometry::Geometry;
 use crate::kinematics::FkOptions;
 use crate::motion::Trajectory;
 use crate::pose::{PerLeg, Pose, LEGS};
-use crate::run::bus::{BoardSetup, BusError, LegBus};
+use crate::run::bus::{BoardSetup, BusError, LegBus, SampledCounts};
 use crate::run::clock::Clock;
 use crate::run::observer::{CycleObserver, NoObserver};
 use crate::run::options::{RunError, RunOptions};
 use crate::run::report::{Outcome, RunCounters, RunReport};
-use crate::run::safety::{check_reachable, StopReason};
+use crate::run::safety::{check_reachable, SafetyMonitor, StopReason};
+use crate::run::scheduler::Scheduler;
 use crate::run::summary::Summary;
 use crate::run::telemetry::{TelemetryRow, TelemetryWriter};
 
@@ -125,7 +129,7 @@ pub fn leg_controller(config: &Config, options: &RunOptions) -> Result<LegLaw, R
     })
 }
 
-/// Where each cycle's setpoint comes from: a trajectory known before the run ([`run`]) or a
+/// Where each cycle's setpoint comes from: a trajectory known before the run ([`Runner::run`]) or a
 /// live stream (`follow`). Called once per cycle, on the control thread: it must not block.
 pub trait SetpointSource {
     /// The setpoint strokes at `t` (s from the start of the loop), with the leg velocities and
@@ -177,98 +181,298 @@ impl SetpointSource for TrajectorySource<'_> {
     }
 }
 
-/// Runs `trajectory` on `bus` under `clock`, writing one telemetry row per cycle.
+/// A piece of a [`RunnerBuilder`] not given yet.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Unset;
+
+/// The stop flag of a runner built without one: never raised.
+static NEVER_STOP: AtomicBool = AtomicBool::new(false);
+
+/// The control loop over one bus, clock and telemetry writer, ready to run once.
 ///
-/// [`run_observed`] with no observer.
-pub fn run<B, C, W>(
-    config: &Config,
-    bus: &mut B,
-    clock: &mut C,
-    trajectory: &dyn Trajectory,
-    options: &RunOptions,
-    telemetry: &mut TelemetryWriter<W>,
-    stop: &AtomicBool,
-) -> Result<RunReport, RunError>
-where
-    B: LegBus + ?Sized,
-    C: Clock + ?Sized,
-    W: io::Write,
-{
-    run_observed(
-        config,
-        bus,
-        clock,
-        trajectory,
-        options,
-        telemetry,
-        stop,
-        &mut NoObserver,
-    )
+/// Built with [`Runner::builder`]; [`Runner::run`] runs a trajectory, [`Runner::run_source`]
+/// any [`SetpointSource`] (`follow` runs its stream through it).
+pub struct Runner<'a, B: ?Sized, C: ?Sized, W: io::Write> {
+    config: &'a Config,
+    plant: PlatformModel,
+    bus: &'a mut B,
+    clock: &'a mut C,
+    telemetry: &'a mut TelemetryWriter<W>,
+    stop: &'a AtomicBool,
+    observer: Option<&'a mut dyn CycleObserver>,
+    on_start: Option<Box<dyn FnOnce() + 'a>>,
 }
 
-/// Runs `trajectory` on `bus` under `clock`, writing one telemetry row per cycle and handing
-/// each cycle to `observer` (the live dashboard).
-///
-/// Before any motion: checks the whole trajectory is reachable, arms the serial timeout, and
-/// (unless `options.homed`) sets the encoders to the home pose's counts. Then cycles until
-/// `options.duration_s` or a safety stop; every exit after start-up sends duty 0 to every
-/// channel and flushes the telemetry. `stop` is polled once per cycle (Ctrl-C).
-#[allow(clippy::too_many_arguments)]
-pub fn run_observed<B, C, W>(
-    config: &Config,
-    bus: &mut B,
-    clock: &mut C,
-    trajectory: &dyn Trajectory,
-    options: &RunOptions,
-    telemetry: &mut TelemetryWriter<W>,
-    stop: &AtomicBool,
-    observer: &mut dyn CycleObserver,
-) -> Result<RunReport, RunError>
+/// The pieces of a [`Runner`]: the bus, the clock and the telemetry writer are required
+/// (`build` exists once all three are given), the stop flag, the observer and the start hook
+/// are optional.
+pub struct RunnerBuilder<'a, B, C, T> {
+    config: &'a Config,
+    bus: B,
+    clock: C,
+    telemetry: T,
+    stop: &'a AtomicBool,
+    observer: Option<&'a mut dyn CycleObserver>,
+    on_start: Option<Box<dyn FnOnce() + 'a>>,
+}
+
+// The writer type is a placeholder: the builder's own types come from what it is given.
+impl<'a> Runner<'a, Unset, Unset, io::Sink> {
+    /// A builder for a runner of `config`'s platform.
+    pub fn builder(config: &'a Config) -> RunnerBuilder<'a, Unset, Unset, Unset> {
+        RunnerBuilder {
+            config,
+            bus: Unset,
+            clock: Unset,
+            telemetry: Unset,
+            stop: &NEVER_STOP,
+            observer: None,
+            on_start: None,
+        }
+    }
+}
+
+impl<'a, B, C, T> RunnerBuilder<'a, B, C, T> {
+    /// The legs' bus.
+    pub fn bus<B2: LegBus + ?Sized>(self, bus: &'a mut B2) -> RunnerBuilder<'a, &'a mut B2, C, T> {
+        RunnerBuilder {
+            config: self.config,
+            bus,
+            clock: self.clock,
+            telemetry: self.telemetry,
+            stop: self.stop,
+            observer: self.observer,
+            on_start: self.on_start,
+        }
+    }
+
+    /// The clock the loop reads and sleeps on (the bus's own, on virtual time).
+    pub fn clock<C2: Clock + ?Sized>(
+        self,
+        clock: &'a mut C2,
+    ) -> RunnerBuilder<'a, B, &'a mut C2, T> {
+        RunnerBuilder {
+            config: self.config,
+            bus: self.bus,
+            clock,
+            telemetry: self.telemetry,
+            stop: self.stop,
+            observer: self.observer,
+            on_start: self.on_start,
+        }
+    }
+
+    /// Where one telemetry row per cycle goes.
+    pub fn telemetry<W: io::Write>(
+        self,
+        telemetry: &'a mut TelemetryWriter<W>,
+    ) -> RunnerBuilder<'a, B, C, &'a mut TelemetryWriter<W>> {
+        RunnerBuilder {
+            config: self.config,
+            bus: self.bus,
+            clock: self.clock,
+            telemetry,
+            stop: self.stop,
+            observer: self.observer,
+            on_start: self.on_start,
+        }
+    }
+
+    /// A flag polled once per cycle: raised (Ctrl-C), it stops the run.
+    pub fn stop_flag(mut self, stop: &'a AtomicBool) -> Self {
+        self.stop = stop;
+        self
+    }
+
+    /// Hands every cycle to `observer` (the live dashboard).
+    pub fn observer(mut self, observer: &'a mut dyn CycleObserver) -> Self {
+        self.observer = Some(observer);
+        self
+    }
+
+    /// Runs `hook` once, after start-up and before the first cycle.
+    pub fn on_start(mut self, hook: impl FnOnce() + 'a) -> Self {
+        self.on_start = Some(Box::new(hook));
+        self
+    }
+}
+
+impl<'a, B, C, W> RunnerBuilder<'a, &'a mut B, &'a mut C, &'a mut TelemetryWriter<W>>
 where
     B: LegBus + ?Sized,
     C: Clock + ?Sized,
     W: io::Write,
 {
-    // A trajectory run is bounded: its summary keeps every row.
-    if !options.duration_s.is_finite() {
-        return Err(RunError::InvalidOption {
-            name: "duration_s",
-            value: options.duration_s,
-        });
+    /// The runner, with the platform model derived from the config once.
+    pub fn build(self) -> Result<Runner<'a, B, C, W>, RunError> {
+        Ok(Runner {
+            plant: PlatformModel::from_config(self.config)?,
+            config: self.config,
+            bus: self.bus,
+            clock: self.clock,
+            telemetry: self.telemetry,
+            stop: self.stop,
+            observer: self.observer,
+            on_start: self.on_start,
+        })
     }
-    check_duration(options)?;
-    let plant = PlatformModel::from_config(config)?;
-    check_reachable(
-        &plant.geometry,
-        trajectory,
-        options.duration_s,
-        plant.period_s,
-    )?;
-    // One row per cycle for the summary: duration × rate, plus the cycle at the boundary.
-    let history_rows = (options.duration_s / plant.period_s).ceil() as usize + 2;
-    let mut source = TrajectorySource::new(trajectory, &plant.geometry);
-    let ran = run_source(
-        config,
-        bus,
-        clock,
-        &mut source,
-        options,
-        telemetry,
-        stop,
-        history_rows,
-        observer,
-        || {},
-    )?;
-    let summary = Summary::compute(
-        &ran.history,
-        trajectory,
-        &plant.geometry,
-        options.duration_s,
-    );
-    Ok(RunReport {
-        end: ran.end,
-        summary,
-    })
+}
+
+impl<B, C, W> Runner<'_, B, C, W>
+where
+    B: LegBus + ?Sized,
+    C: Clock + ?Sized,
+    W: io::Write,
+{
+    /// The config the runner was built for.
+    pub fn config(&self) -> &Config {
+        self.config
+    }
+
+    /// Runs `trajectory`, writing one telemetry row per cycle, and sums it up.
+    ///
+    /// Before any motion: checks the whole trajectory is reachable, arms the serial timeout,
+    /// and (unless `options.homed`) sets the encoders to the home pose's counts. Then cycles
+    /// until `options.duration_s` or a safety stop; every exit after start-up sends duty 0 to
+    /// every channel and flushes the telemetry.
+    pub fn run(
+        self,
+        trajectory: &dyn Trajectory,
+        options: &RunOptions,
+    ) -> Result<RunReport, RunError> {
+        // A trajectory run is bounded: its summary keeps every row.
+        if !options.duration_s.is_finite() {
+            return Err(RunError::InvalidOption {
+                name: "duration_s",
+                value: options.duration_s,
+            });
+        }
+        check_duration(options)?;
+        let plant = self.plant.clone();
+        check_reachable(
+            &plant.geometry,
+            trajectory,
+            options.duration_s,
+            plant.period_s,
+        )?;
+        // One row per cycle for the summary: duration × rate, plus the cycle at the boundary.
+        let history_rows = (options.duration_s / plant.period_s).ceil() as usize + 2;
+        let mut source = TrajectorySource::new(trajectory, &plant.geometry);
+        let ran = self.run_source(&mut source, options, history_rows)?;
+        let summary = Summary::compute(
+            &ran.history,
+            trajectory,
+            &plant.geometry,
+            options.duration_s,
+        );
+        Ok(RunReport {
+            end: ran.end,
+            summary,
+        })
+    }
+
+    /// The loop of [`Runner::run`] over any [`SetpointSource`]: start-up, cycles until
+    /// `options.duration_s` (may be infinite) or a safety stop, duty 0 and a telemetry flush
+    /// on every exit after start-up. Keeps the first `history_rows` rows (reserved before the
+    /// first cycle, so the cycle allocates nothing).
+    pub fn run_source(
+        self,
+        source: &mut dyn SetpointSource,
+        options: &RunOptions,
+        history_rows: usize,
+    ) -> Result<LoopResult, RunError> {
+        check_duration(options)?;
+        let Self {
+            config,
+            plant,
+            bus,
+            clock,
+            telemetry,
+            stop,
+            observer,
+            on_start,
+        } = self;
+        let mut controller = leg_controller(config, options)?;
+        let home_counts = plant.home_counts()?;
+
+        let boards = match start_up(config, bus, options, &home_counts) {
+            Ok(boards) => boards,
+            Err(e) => {
+                if let Err(stop_err) = bus.stop_all() {
+                    tracing::error!(error = %stop_err, "stopping after a failed start-up failed too");
+                }
+                return Err(e.into());
+            }
+        };
+        // The slowest ramp any board read back is the one a leg may meet.
+        if let Some(slowest) = boards.iter().map(|b| b.duty_accel).min() {
+            controller.set_duty_accel(slowest);
+        }
+        tracing::info!(
+            duration_s = options.duration_s,
+            rate_hz = config.control.rate_hz,
+            "control loop starting"
+        );
+        if let Some(hook) = on_start {
+            hook();
+        }
+
+        let mut unobserved = NoObserver;
+        let observer: &mut dyn CycleObserver = match observer {
+            Some(o) => o,
+            None => &mut unobserved,
+        };
+        let mut cycle = Cycle {
+            retracted: plant.geometry.retracted_length_mm(),
+            estimate: Some(plant.geometry.home_pose()),
+            plant: &plant,
+            source,
+            duration_s: options.duration_s,
+            safety: SafetyMonitor::new(config),
+            fk_options: FkOptions {
+                max_iterations: ESTIMATE_MAX_ITERATIONS,
+                tolerance_mm: ESTIMATE_TOLERANCE_MM,
+            },
+            history: Vec::with_capacity(history_rows),
+            counters: RunCounters::default(),
+            retries_at_start: 0,
+            measured: None,
+            last: LegCommand::default(),
+            last_update: None,
+            bus: &mut *bus,
+            clock,
+            telemetry: &mut *telemetry,
+            stop,
+            observer,
+            controller: &mut controller,
+        };
+        let outcome = cycle.run();
+        let (mut counters, history, retries_at_start) =
+            (cycle.counters, cycle.history, cycle.retries_at_start);
+        let stop_failure = bus.stop_all().err();
+        if let Some(e) = &stop_failure {
+            tracing::error!(error = %e, "sending duty 0 at the end of the run failed");
+        }
+        let flush_failure = telemetry.flush().err();
+        if let Some(e) = &flush_failure {
+            tracing::error!(error = %e, "flushing telemetry failed");
+        }
+        counters.retries = bus.retries().saturating_sub(retries_at_start);
+        match &outcome {
+            Outcome::Completed => tracing::info!(cycles = counters.cycles, "run completed"),
+            Outcome::Stopped(reason) => tracing::error!(%reason, "run stopped"),
+        }
+        Ok(LoopResult {
+            end: LoopEnd {
+                outcome,
+                boards,
+                counters,
+                stop_failure,
+                flush_failure,
+            },
+            history,
+        })
+    }
 }
 
 fn check_duration(options: &RunOptions) -> Result<(), RunError> {
@@ -306,81 +510,6 @@ pub struct LoopResult {
     pub history: Vec<TelemetryRow>,
 }
 
-/// The loop of [`run`] over any [`SetpointSource`]: start-up, cycles until
-/// `options.duration_s` (may be infinite) or a safety stop, duty 0 and a telemetry flush on
-/// every exit after start-up. Keeps the first `history_rows` rows (reserved before the first
-/// cycle, so the cycle allocates nothing); `started` runs once, after start-up and before the
-/// first cycle.
-#[allow(clippy::too_many_arguments)]
-pub fn run_source<B, C, W>(
-    config: &Config,
-    bus: &mut B,
-    clock: &mut C,
-    source: &mut dyn SetpointSource,
-    options: &RunOptions,
-    telemetry: &mut TelemetryWriter<W>,
-    stop: &AtomicBool,
-    history_rows: usize,
-    observer: &mut dyn CycleObserver,
-    started: impl FnOnce(),
-) -> Result<LoopResult, RunError>
-where
-    B: LegBus + ?Sized,
-    C: Clock + ?Sized,
-    W: io::Write,
-{
-    check_duration(options)?;
-    let plant = PlatformModel::from_config(config)?;
-    let mut controller = leg_controller(config, options)?;
-    let home_counts = plant.home_counts()?;
-
-    let boards = match start_up(config, bus, options, &home_counts) {
-        Ok(boards) => boards,
-        Err(e) => {
-            if let Err(stop_err) = bus.stop_all() {
-                tracing::error!(error = %stop_err, "stopping after a failed start-up failed too");
-            }
-            return Err(e.into());
-        }
-    };
-    // The slowest ramp any board read back is the one a leg may meet.
-    if let Some(slowest) = boards.iter().map(|b| b.duty_accel).min() {
-        controller.set_duty_accel(slowest);
-    }
-    tracing::info!(
-        duration_s = options.duration_s,
-        rate_hz = config.control.rate_hz,
-        "control loop starting"
-    );
-    started();
-
-    let mut cycle = Cycle::new(config, &plant, options, source, history_rows);
-    let outcome = cycle.run(bus, clock, &mut controller, telemetry, stop, observer);
-    let stop_failure = bus.stop_all().err();
-    if let Some(e) = &stop_failure {
-        tracing::error!(error = %e, "sending duty 0 at the end of the run failed");
-    }
-    let flush_failure = telemetry.flush().err();
-    if let Some(e) = &flush_failure {
-        tracing::error!(error = %e, "flushing telemetry failed");
-    }
-    cycle.counters.retries = bus.retries().saturating_sub(cycle.retries_at_start);
-    match &outcome {
-        Outcome::Completed => tracing::info!(cycles = cycle.counters.cycles, "run completed"),
-        Outcome::Stopped(reason) => tracing::error!(%reason, "run stopped"),
-    }
-    Ok(LoopResult {
-        end: LoopEnd {
-            outcome,
-            boards,
-            counters: cycle.counters,
-            stop_failure,
-            flush_failure,
-        },
-        history: cycle.history,
-    })
-}
-
 /// Reads what the boards are and sets the duty acceleration the loop relies on, arms the
 /// serial timeout, and (unless homed) sets the encoders to the home pose's counts.
 fn start_up<B: LegBus + ?Sized>(
@@ -400,225 +529,219 @@ fn start_up<B: LegBus + ?Sized>(
     Ok(boards)
 }
 
-/// State carried from cycle to cycle.
-struct Cycle<'a> {
-    plant: &'a PlatformModel,
-    source: &'a mut dyn SetpointSource,
+/// When a cycle started: the clock's reading and its time from the start of the loop, s.
+#[derive(Debug, Clone, Copy)]
+struct Tick {
+    now: Duration,
+    t: f64,
+}
+
+/// The loop's pieces and the state carried from cycle to cycle.
+struct Cycle<'c, B: ?Sized, C: ?Sized, W: io::Write> {
+    bus: &'c mut B,
+    clock: &'c mut C,
+    telemetry: &'c mut TelemetryWriter<W>,
+    stop: &'c AtomicBool,
+    observer: &'c mut dyn CycleObserver,
+    controller: &'c mut LegLaw,
+    plant: &'c PlatformModel,
+    source: &'c mut dyn SetpointSource,
     duration_s: f64,
-    max_failed: u32,
-    max_missed: u32,
-    /// Longest time allowed between two acknowledged duty commands, s.
-    max_command_gap_s: f64,
+    safety: SafetyMonitor,
     fk_options: FkOptions,
+    /// Retracted leg length, mm: telemetry logs joint-to-joint lengths.
+    retracted: f64,
     history: Vec<TelemetryRow>,
     counters: RunCounters,
     retries_at_start: u64,
     estimate: Option<Pose>,
+    /// The last measured lengths; before any successful read there are none.
+    measured: Option<PerLeg>,
+    /// The last command the boards acknowledged: a failed cycle holds it.
+    last: LegCommand,
+    /// When the control law last ran: a late cycle hands the law the time that really passed.
+    last_update: Option<Duration>,
 }
 
-impl<'a> Cycle<'a> {
-    fn new(
-        config: &Config,
-        plant: &'a PlatformModel,
-        options: &RunOptions,
-        source: &'a mut dyn SetpointSource,
-        history_rows: usize,
-    ) -> Self {
-        Self {
-            plant,
-            source,
-            duration_s: options.duration_s,
-            max_failed: config.safety.max_failed_cycles,
-            max_missed: config.safety.max_missed_deadlines,
-            max_command_gap_s: config.safety.command_gap_ms() as f64 / 1e3,
-            fk_options: FkOptions {
-                max_iterations: ESTIMATE_MAX_ITERATIONS,
-                tolerance_mm: ESTIMATE_TOLERANCE_MM,
-            },
-            history: Vec::with_capacity(history_rows),
-            counters: RunCounters::default(),
-            retries_at_start: 0,
-            estimate: Some(plant.geometry.home_pose()),
-        }
-    }
-
-    fn run<B, C, W>(
-        &mut self,
-        bus: &mut B,
-        clock: &mut C,
-        controller: &mut LegLaw,
-        telemetry: &mut TelemetryWriter<W>,
-        stop: &AtomicBool,
-        observer: &mut dyn CycleObserver,
-    ) -> Outcome
-    where
-        B: LegBus + ?Sized,
-        C: Clock + ?Sized,
-        W: io::Write,
-    {
-        // At least 1 ns: the config requires a positive finite rate.
-        let period = Duration::from_nanos((self.plant.period_s * 1e9).round().max(1.0) as u64);
-        let start = clock.now();
-        self.retries_at_start = bus.retries();
-        let retracted = self.plant.geometry.retracted_length_mm();
-        let mut failed_streak = 0_u32;
-        let mut slow_streak = 0_u32;
-        let mut measured: Option<PerLeg> = None;
-        let mut last = LegCommand::default();
-        // When the last duty command was acknowledged, and when the control law last ran: a
-        // late cycle hands the law the time that really passed, and a gap that nears the
-        // armed serial timeout stops the run before the controllers stop on their own.
-        let mut last_command: Option<Duration> = None;
-        let mut last_update: Option<Duration> = None;
-        // The period boundary the current cycle runs up to.
-        let mut next = start;
+impl<B, C, W> Cycle<'_, B, C, W>
+where
+    B: LegBus + ?Sized,
+    C: Clock + ?Sized,
+    W: io::Write,
+{
+    /// Cycles until the duration ran or a rule stops the loop.
+    fn run(&mut self) -> Outcome {
+        let start = self.clock.now();
+        self.retries_at_start = self.bus.retries();
+        let mut scheduler = Scheduler::new(self.plant.period_s, start);
         loop {
-            let now = clock.now();
-            let t = now.saturating_sub(start).as_secs_f64();
-            // First: a run whose loop was held up past the limit (for whatever reason) stops
-            // under the safety rules, even when its time is up meanwhile.
-            if let Some(reason) = self.command_gap(last_command, now) {
-                return self.stop(t, reason);
-            }
-            if t >= self.duration_s {
-                self.counters.elapsed_s = t;
-                return Outcome::Completed;
-            }
-            let cycle = self.counters.cycles;
-            let _span = tracing::debug_span!("cycle", cycle).entered();
-            if stop.load(Ordering::Relaxed) {
-                self.counters.elapsed_s = t;
-                return Outcome::Stopped(StopReason::Interrupted);
-            }
-
-            let read = bus.read_counts_sampled(&|| clock.now());
-            // A read that stalled may have brought the serial timeout within reach too.
-            if let Some(reason) = self.command_gap(last_command, clock.now()) {
-                return self.stop(t, reason);
-            }
-            let setpoint = match self.source.setpoint(t) {
-                Ok(s) => s,
-                Err(reason) => return self.stop(t, reason),
+            let now = self.clock.now();
+            let tick = Tick {
+                now,
+                t: scheduler.elapsed_s(now),
             };
-            let mut row = TelemetryRow {
-                time_s: t,
-                cycle,
-                setpoint_mm: setpoint.length.map(|s| s + retracted),
-                ..TelemetryRow::default()
-            };
-
-            let mut failure: Option<BusError> = None;
-            match read {
-                Ok(sampled) => {
-                    let strokes = self.plant.strokes_from_counts(&sampled.counts);
-                    let lengths = strokes.map(|s| s + retracted);
-                    measured = Some(lengths);
-                    if let Err(source) = self.plant.geometry.check_strokes(&strokes) {
-                        row.measured_mm = lengths;
-                        row.duty = last.duty;
-                        if let Some(e) = self.log(telemetry, &mut row, bus) {
-                            tracing::error!(error = %e, "logging the last cycle failed");
-                        }
-                        return self
-                            .stop(t, StopReason::MeasurementOutOfStroke { time_s: t, source });
-                    }
-                    let dt = last_update.map_or(self.plant.period_s, |at| {
-                        now.saturating_sub(at).as_secs_f64().max(1e-6)
-                    });
-                    last_update = Some(now);
-                    controller.observe_reads(
-                        &sampled.at.map(|at| at.saturating_sub(now)),
-                        &sampled.spread,
-                    );
-                    match controller.update(&setpoint, &strokes, dt) {
-                        Ok(command) => {
-                            match bus.write_ramped_duties(&command.duty, &command.duty_accel) {
-                                Ok(()) => {
-                                    last = command;
-                                    let acked = clock.now();
-                                    last_command = Some(acked);
-                                    controller.observe_latency(acked.saturating_sub(now));
-                                }
-                                Err(e) => failure = Some(e),
-                            }
-                        }
-                        Err(e) => return self.stop(t, StopReason::Control(e)),
-                    }
-                    self.estimate = self.estimate_pose(&strokes);
-                    if self.estimate.is_none() {
-                        self.counters.pose_estimate_failures += 1;
-                    }
-                    row.pose = self.estimate;
-                }
-                Err(e) => failure = Some(e),
+            if let ControlFlow::Break(outcome) = self.cycle(tick, &mut scheduler) {
+                return outcome;
             }
-            // Before any successful read there is no measurement to show: NaN, never a guess.
-            row.measured_mm = measured.unwrap_or([f64::NAN; LEGS]);
-            // A failed cycle holds the last command: the controllers keep the last duty.
-            row.effective_v = last.effective_v;
-            row.applied_v = last.applied_v;
-            row.duty = last.duty;
-            row.failed = failure.is_some();
-            if let Some(reason) = self.log(telemetry, &mut row, bus) {
-                return self.stop(t, reason);
-            }
-            match failure {
-                Some(e) => {
-                    self.counters.failed_cycles += 1;
-                    failed_streak += 1;
-                    tracing::warn!(error = %e, streak = failed_streak, "cycle failed");
-                    if failed_streak >= self.max_failed {
-                        return self.stop(
-                            t,
-                            StopReason::FailedCycles {
-                                count: failed_streak,
-                                last: e,
-                            },
-                        );
-                    }
-                }
-                None => failed_streak = 0,
-            }
-
-            let worked = clock.now();
-            let cycle_s = worked.saturating_sub(now).as_secs_f64();
-            self.counters.max_cycle_s = self.counters.max_cycle_s.max(cycle_s);
-            self.counters.total_cycle_s += cycle_s;
-            next += period;
-            if worked > next {
-                // The next cycle starts at once and the period grid is laid afresh from it:
-                // one slow cycle costs one missed deadline, not a burst of late catch-up
-                // cycles, and a loop whose cycle outgrows its period runs at the rate its
-                // cycle allows instead of skipping to the next boundary (half the rate for a
-                // cycle just over a period).
-                next = worked;
-                self.counters.missed_deadlines += 1;
-                tracing::warn!("cycle overran its period");
-            }
-            observer.cycle(&row, cycle_s, &self.counters);
-            // An overrun alone is weather: the law gets the measured time and the command-gap
-            // rule guards the serial timeout. What threatens control is a loop that keeps
-            // running at under half its rate, so only cycles longer than two periods count
-            // towards the streak that stops the run.
-            if cycle_s > 2.0 * self.plant.period_s {
-                slow_streak += 1;
-                if slow_streak >= self.max_missed {
-                    return self.stop(t, StopReason::MissedDeadlines { count: slow_streak });
-                }
-            } else {
-                slow_streak = 0;
-            }
-            clock.sleep_until(next);
         }
     }
 
-    /// The stop reason when more than the allowed gap has passed since the last command.
-    fn command_gap(&self, last_command: Option<Duration>, now: Duration) -> Option<StopReason> {
-        let gap_s = now.saturating_sub(last_command?).as_secs_f64();
-        (gap_s > self.max_command_gap_s).then_some(StopReason::CommandGap {
-            gap_ms: gap_s * 1e3,
-            limit_ms: self.max_command_gap_s * 1e3,
-        })
+    /// One cycle: read → control → write → record, then its timing and the sleep.
+    fn cycle(&mut self, tick: Tick, scheduler: &mut Scheduler) -> ControlFlow<Outcome> {
+        self.may_go_on(tick)?;
+        let _span = tracing::debug_span!("cycle", cycle = self.counters.cycles).entered();
+        let (mut row, failure) = self.read_control_write(tick)?;
+        self.record(tick, &mut row, failure)?;
+
+        let timing = scheduler.end_cycle(tick.now, self.clock.now());
+        self.counters.max_cycle_s = self.counters.max_cycle_s.max(timing.cycle_s);
+        self.counters.total_cycle_s += timing.cycle_s;
+        if timing.overran {
+            self.counters.missed_deadlines += 1;
+            tracing::warn!("cycle overran its period");
+        }
+        self.observer.cycle(&row, timing.cycle_s, &self.counters);
+        if let Some(reason) = self.safety.cycle_time(timing.cycle_s) {
+            return ControlFlow::Break(self.stop(tick.t, reason));
+        }
+        self.clock.sleep_until(scheduler.next_start());
+        ControlFlow::Continue(())
+    }
+
+    /// Whether the loop goes on into a cycle at `tick`: not past the command gap, the
+    /// duration or a raised stop flag.
+    fn may_go_on(&mut self, tick: Tick) -> ControlFlow<Outcome> {
+        // First: a run whose loop was held up past the limit (for whatever reason) stops
+        // under the safety rules, even when its time is up meanwhile.
+        if let Some(reason) = self.safety.command_gap(tick.now) {
+            return ControlFlow::Break(self.stop(tick.t, reason));
+        }
+        if tick.t >= self.duration_s {
+            self.counters.elapsed_s = tick.t;
+            return ControlFlow::Break(Outcome::Completed);
+        }
+        if self.stop.load(Ordering::Relaxed) {
+            self.counters.elapsed_s = tick.t;
+            return ControlFlow::Break(Outcome::Stopped(StopReason::Interrupted));
+        }
+        ControlFlow::Continue(())
+    }
+
+    /// Reads the encoders, takes the setpoint, and on a good read runs the law and writes its
+    /// command: the cycle's row so far and the bus failure of the cycle, if any.
+    fn read_control_write(
+        &mut self,
+        tick: Tick,
+    ) -> ControlFlow<Outcome, (TelemetryRow, Option<BusError>)> {
+        let clock = &*self.clock;
+        let read = self.bus.read_counts_sampled(&|| clock.now());
+        // A read that stalled may have brought the serial timeout within reach too.
+        if let Some(reason) = self.safety.command_gap(self.clock.now()) {
+            return ControlFlow::Break(self.stop(tick.t, reason));
+        }
+        let setpoint = match self.source.setpoint(tick.t) {
+            Ok(s) => s,
+            Err(reason) => return ControlFlow::Break(self.stop(tick.t, reason)),
+        };
+        let mut row = TelemetryRow {
+            time_s: tick.t,
+            cycle: self.counters.cycles,
+            setpoint_mm: setpoint.length.map(|s| s + self.retracted),
+            ..TelemetryRow::default()
+        };
+        let failure = match read {
+            Ok(sampled) => self.control_and_write(tick, &sampled, &setpoint, &mut row)?,
+            Err(e) => Some(e),
+        };
+        ControlFlow::Continue((row, failure))
+    }
+
+    /// The law on a good read, its command written, and the pose estimate: the write's
+    /// failure, if any.
+    fn control_and_write(
+        &mut self,
+        tick: Tick,
+        sampled: &SampledCounts,
+        setpoint: &LegSetpoint,
+        row: &mut TelemetryRow,
+    ) -> ControlFlow<Outcome, Option<BusError>> {
+        let Tick { now, t } = tick;
+        let strokes = self.plant.strokes_from_counts(&sampled.counts);
+        let lengths = strokes.map(|s| s + self.retracted);
+        self.measured = Some(lengths);
+        if let Err(source) = self.plant.geometry.check_strokes(&strokes) {
+            row.measured_mm = lengths;
+            row.duty = self.last.duty;
+            if let Some(e) = self.log(row) {
+                tracing::error!(error = %e, "logging the last cycle failed");
+            }
+            return ControlFlow::Break(
+                self.stop(t, StopReason::MeasurementOutOfStroke { time_s: t, source }),
+            );
+        }
+        let dt = self.last_update.map_or(self.plant.period_s, |at| {
+            now.saturating_sub(at).as_secs_f64().max(1e-6)
+        });
+        self.last_update = Some(now);
+        self.controller.observe_reads(
+            &sampled.at.map(|at| at.saturating_sub(now)),
+            &sampled.spread,
+        );
+        let command = match self.controller.update(setpoint, &strokes, dt) {
+            Ok(command) => command,
+            Err(e) => return ControlFlow::Break(self.stop(t, StopReason::Control(e))),
+        };
+        let failure = self.write(command, now);
+        self.estimate = self.estimate_pose(&strokes);
+        if self.estimate.is_none() {
+            self.counters.pose_estimate_failures += 1;
+        }
+        row.pose = self.estimate;
+        ControlFlow::Continue(failure)
+    }
+
+    /// Writes `command`; once acknowledged it is the one held and the command gap restarts.
+    fn write(&mut self, command: LegCommand, began: Duration) -> Option<BusError> {
+        match self
+            .bus
+            .write_ramped_duties(&command.duty, &command.duty_accel)
+        {
+            Ok(()) => {
+                self.last = command;
+                let acked = self.clock.now();
+                self.safety.command_acknowledged(acked);
+                self.controller.observe_latency(acked.saturating_sub(began));
+                None
+            }
+            Err(e) => Some(e),
+        }
+    }
+
+    /// Completes the row with what the legs were last told, writes it, and counts a failed
+    /// cycle towards its streak.
+    fn record(
+        &mut self,
+        tick: Tick,
+        row: &mut TelemetryRow,
+        failure: Option<BusError>,
+    ) -> ControlFlow<Outcome> {
+        // Before any successful read there is no measurement to show: NaN, never a guess.
+        row.measured_mm = self.measured.unwrap_or([f64::NAN; LEGS]);
+        // A failed cycle holds the last command: the controllers keep the last duty.
+        row.effective_v = self.last.effective_v;
+        row.applied_v = self.last.applied_v;
+        row.duty = self.last.duty;
+        row.failed = failure.is_some();
+        if let Some(reason) = self.log(row) {
+            return ControlFlow::Break(self.stop(tick.t, reason));
+        }
+        if failure.is_some() {
+            self.counters.failed_cycles += 1;
+        }
+        match self.safety.cycle_failed(failure) {
+            Some(reason) => ControlFlow::Break(self.stop(tick.t, reason)),
+            None => ControlFlow::Continue(()),
+        }
     }
 
     fn stop(&mut self, t: f64, reason: StopReason) -> Outcome {
@@ -627,18 +750,16 @@ impl<'a> Cycle<'a> {
     }
 
     /// Writes the row and keeps it for the summary; a write failure becomes a stop reason.
-    fn log<B: LegBus + ?Sized, W: io::Write>(
-        &mut self,
-        telemetry: &mut TelemetryWriter<W>,
-        row: &mut TelemetryRow,
-        bus: &B,
-    ) -> Option<StopReason> {
-        row.retries = bus.retries().saturating_sub(self.retries_at_start);
+    fn log(&mut self, row: &mut TelemetryRow) -> Option<StopReason> {
+        row.retries = self.bus.retries().saturating_sub(self.retries_at_start);
         self.counters.cycles += 1;
         if self.history.len() < self.history.capacity() {
             self.history.push(*row);
         }
-        telemetry.write_row(row).err().map(StopReason::Telemetry)
+        self.telemetry
+            .write_row(row)
+            .err()
+            .map(StopReason::Telemetry)
     }
 
     /// FK warm-started from the previous estimate (or home after a refusal).

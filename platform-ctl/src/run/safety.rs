@@ -1,7 +1,11 @@
-//! Why a run stops early (docs/architecture.md, "Safety"), and the reachability check made before any motion.
+//! Why a run stops early (docs/architecture.md, "Safety"), the monitor of the rules the loop
+//! checks each cycle, and the reachability check made before any motion.
+
+use std::time::Duration;
 
 use thiserror::Error;
 
+use crate::config::Config;
 use crate::control::ControlError;
 use crate::geometry::Geometry;
 use crate::kinematics::IkError;
@@ -98,6 +102,86 @@ impl StopReason {
             Self::Control(_) => StopKind::Control,
             Self::Telemetry(_) => StopKind::Telemetry,
         }
+    }
+}
+
+/// The safety rules checked every cycle: a streak of failed cycles, a streak of cycles that
+/// took more than two periods, and the gap since the last acknowledged duty command.
+#[derive(Debug, Clone)]
+pub struct SafetyMonitor {
+    max_failed: u32,
+    max_slow: u32,
+    /// Longest time allowed between two acknowledged duty commands, s.
+    max_command_gap_s: f64,
+    period_s: f64,
+    failed_streak: u32,
+    slow_streak: u32,
+    /// When the last duty command was acknowledged: a gap that nears the armed serial timeout
+    /// stops the run before the controllers stop on their own.
+    last_command: Option<Duration>,
+}
+
+impl SafetyMonitor {
+    /// The limits of `config`'s `[safety]` at its control period.
+    pub fn new(config: &Config) -> Self {
+        Self {
+            max_failed: config.safety.max_failed_cycles,
+            max_slow: config.safety.max_missed_deadlines,
+            max_command_gap_s: config.safety.command_gap_ms() as f64 / 1e3,
+            period_s: config.control_period_s(),
+            failed_streak: 0,
+            slow_streak: 0,
+            last_command: None,
+        }
+    }
+
+    /// Notes that a duty command was acknowledged at `at`.
+    pub fn command_acknowledged(&mut self, at: Duration) {
+        self.last_command = Some(at);
+    }
+
+    /// The stop reason when more than the allowed gap has passed since the last command.
+    pub fn command_gap(&self, now: Duration) -> Option<StopReason> {
+        let gap_s = now.saturating_sub(self.last_command?).as_secs_f64();
+        (gap_s > self.max_command_gap_s).then_some(StopReason::CommandGap {
+            gap_ms: gap_s * 1e3,
+            limit_ms: self.max_command_gap_s * 1e3,
+        })
+    }
+
+    /// Counts a cycle that failed with `failure` (or succeeded): the stop reason when the
+    /// streak of failed cycles reaches the limit.
+    pub fn cycle_failed(&mut self, failure: Option<BusError>) -> Option<StopReason> {
+        let Some(e) = failure else {
+            self.failed_streak = 0;
+            return None;
+        };
+        self.failed_streak += 1;
+        tracing::warn!(error = %e, streak = self.failed_streak, "cycle failed");
+        (self.failed_streak >= self.max_failed).then_some(StopReason::FailedCycles {
+            count: self.failed_streak,
+            last: e,
+        })
+    }
+
+    /// Counts a cycle of `cycle_s`: the stop reason when the streak of cycles longer than
+    /// two periods reaches the limit.
+    pub fn cycle_time(&mut self, cycle_s: f64) -> Option<StopReason> {
+        // An overrun alone is weather: the law gets the measured time and the command-gap
+        // rule guards the serial timeout. What threatens control is a loop that keeps
+        // running at under half its rate, so only cycles longer than two periods count
+        // towards the streak that stops the run.
+        if cycle_s > 2.0 * self.period_s {
+            self.slow_streak += 1;
+            if self.slow_streak >= self.max_slow {
+                return Some(StopReason::MissedDeadlines {
+                    count: self.slow_streak,
+                });
+            }
+        } else {
+            self.slow_streak = 0;
+        }
+        None
     }
 }
 
