@@ -14,8 +14,9 @@ use std::time::Duration;
 
 use anyhow::{bail, Context as _, Result};
 use hil_cli::report::one_line;
+use platform_ctl::plan::FollowRequest;
 use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions};
-use platform_ctl::run::{recorder, OffLoopWriter};
+use platform_ctl::run::{recorder, OffLoopWriter, SummaryJson};
 use platform_ctl::{
     ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError, PortsBus, Pose,
     RunPlan, RunRequest, Runner, StopKind, TelemetryWriter, WallClock,
@@ -187,16 +188,28 @@ fn request_of(args: &cli::RunArgs) -> Result<RunRequest> {
     };
     Ok(RunRequest {
         motion,
-        controller: match args.gains {
-            cli::Gains::Designed => ControllerChoice::Designed,
-            cli::Gains::Config => ControllerChoice::ConfigGains,
-            cli::Gains::NearLimit => ControllerChoice::NearLimit,
-        },
+        controller: controller_of(args.gains),
         max_speed: args.max_speed,
         max_acceleration: args.max_accel,
         duration_s: args.duration,
-        homed: args.homed,
+        homed: args.record.homed,
     })
+}
+
+/// The library's controller choice for `--gains`.
+fn controller_of(gains: cli::Gains) -> ControllerChoice {
+    match gains {
+        cli::Gains::Designed => ControllerChoice::Designed,
+        cli::Gains::Config => ControllerChoice::ConfigGains,
+        cli::Gains::NearLimit => ControllerChoice::NearLimit,
+    }
+}
+
+/// Says when the designed controller stands on eq. 16's constants for want of a model.
+fn warn_if_fallback(designed: Option<&platform_ctl::DesignedController>) {
+    if designed.is_some_and(|d| d.model_source == ModelSource::PaperFallback) {
+        eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
+    }
 }
 
 /// A plan error about a request value, told with the flag that gave it.
@@ -215,6 +228,7 @@ fn flag_error(e: PlanError) -> anyhow::Error {
             min,
             max,
         } => cli::move_limit_error(name, value, min, max),
+        PlanError::FollowLimit(e) => cli::follow_limit_error(&e),
         PlanError::Duration(d) => anyhow::anyhow!(
             "--duration {d} must be a finite number of seconds, > 0 and at most {}",
             platform_ctl::plan::MAX_RUN_S
@@ -225,10 +239,8 @@ fn flag_error(e: PlanError) -> anyhow::Error {
 
 /// Prints what the plan decided: the designed gains and the planned move.
 fn describe(plan: &RunPlan) {
+    warn_if_fallback(plan.designed.as_ref());
     if let Some(designed) = &plan.designed {
-        if designed.model_source == ModelSource::PaperFallback {
-            eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
-        }
         let g = designed.gains;
         println!(
             "designed: kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm on the model of {}",
@@ -255,7 +267,8 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let plan = platform_ctl::plan(&config, &request_of(args)?).map_err(flag_error)?;
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
     describe(&plan);
-    let mut telemetry = TelemetryWriter::new(recorder(&args.telemetry, "telemetry", &config)?)?;
+    let mut telemetry =
+        TelemetryWriter::new(recorder(&args.record.telemetry, "telemetry", &config)?)?;
     let mut bus = open_bus(&config)?;
     let stop = interrupt_flag()?;
     let source = format!("trajectory ({})", motion_text(args));
@@ -273,8 +286,11 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
         .run(plan.trajectory.as_ref(), &plan.options)?;
     print!("{report}");
     println!("scheduling: {scheduling}");
+    let written = write_summary(args.record.summary_json.as_deref(), || {
+        SummaryJson::of_run(&report, view.observer.p99_s())
+    });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_status(&report.end, false))
+    Ok(exit_status(&report.end, false, written))
 }
 
 /// What `run` was asked to follow, as the dashboard names it.
@@ -386,12 +402,28 @@ fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
     got
 }
 
+/// Writes `summary` to `path` when one was asked for; the error is said on stderr and counts
+/// as a failed flush in the exit status.
+fn write_summary(path: Option<&Path>, summary: impl FnOnce() -> SummaryJson) -> bool {
+    let Some(path) = path else {
+        return true;
+    };
+    match summary().write(path) {
+        Ok(()) => true,
+        Err(e) => {
+            eprintln!("platform-ctl: error: {}", one_line(&e));
+            false
+        }
+    }
+}
+
 /// The exit status of a run or follow that started, from how it ended and what failed at
-/// its end, saying on stderr why it is not 0.
+/// its end (`written`: the summary file, when asked for, was written), saying on stderr why
+/// it is not 0.
 ///
 /// An endless `follow` ends when the operator stops it: that interruption is its normal end
 /// (`endless`), where it cuts a bounded run short.
-fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool) -> ExitCode {
+fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool, written: bool) -> ExitCode {
     let outcome = &end.outcome;
     let flush_failure = end.flush_failure.as_ref();
     let stop_failure = end.stop_failure.as_ref();
@@ -411,14 +443,15 @@ fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool) -> ExitCode {
     if let Some(e) = stop_failure {
         return unconfirmed_stop(e);
     }
-    match (outcome, flush_failure) {
-        (platform_ctl::Outcome::Stopped(_), None) if ended_by_operator => ExitCode::SUCCESS,
-        (platform_ctl::Outcome::Stopped(_), Some(_)) if ended_by_operator => {
+    let failed_at_end = flush_failure.is_some() || !written;
+    match (outcome, failed_at_end) {
+        (platform_ctl::Outcome::Stopped(_), false) if ended_by_operator => ExitCode::SUCCESS,
+        (platform_ctl::Outcome::Stopped(_), true) if ended_by_operator => {
             ExitCode::from(EXIT_ERROR)
         }
         (platform_ctl::Outcome::Stopped(_), _) => ExitCode::from(EXIT_STOPPED),
-        (platform_ctl::Outcome::Completed, Some(_)) => ExitCode::from(EXIT_ERROR),
-        (platform_ctl::Outcome::Completed, None) => ExitCode::SUCCESS,
+        (platform_ctl::Outcome::Completed, true) => ExitCode::from(EXIT_ERROR),
+        (platform_ctl::Outcome::Completed, false) => ExitCode::SUCCESS,
     }
 }
 
@@ -426,28 +459,26 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     use platform_ctl::follow::{self, Follower, Ingest, InputKind, Workspace};
     let config = config_with_ports(&args.ports)?;
     // Everything is checked here, before the telemetry file, the socket or a port is opened.
-    platform_ctl::plan::check_link_writing(&config, args.gains == cli::Gains::NearLimit)?;
-    // Bounded by the argument parser.
-    let duration_s = args.duration.unwrap_or(f64::INFINITY);
+    let plan = platform_ctl::plan::plan_follow(
+        &config,
+        &FollowRequest {
+            controller: controller_of(args.gains),
+            // Bounded by the argument parser.
+            duration_s: args.duration.unwrap_or(f64::INFINITY),
+            homed: args.record.homed,
+            max_speed: args.max_speed,
+            max_acceleration: args.max_accel,
+            max_jerk: args.max_jerk,
+        },
+    )
+    .map_err(flag_error)?;
+    warn_if_fallback(plan.designed.as_ref());
+    let (options, limits) = (plan.options, plan.limits);
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
-    let limits = cli::follow_limits(&config, args)?;
     // None: standard input.
     let listen = (!args.stdin)
         .then(|| live::parse_addr("--listen", &args.listen))
         .transpose()?;
-    let mut options = platform_ctl::RunOptions::with_config_gains(&config, duration_s)?;
-    options.homed = args.homed;
-    if matches!(args.gains, cli::Gains::Designed | cli::Gains::NearLimit) {
-        let designed = platform_ctl::DesignedController::for_config(&config)?;
-        if designed.model_source == ModelSource::PaperFallback {
-            eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
-        }
-        options.gains = designed.gains;
-        options.feed_forward = Some(designed.feed_forward()?);
-    }
-    if args.gains == cli::Gains::NearLimit {
-        options.near_limit = Some(platform_ctl::plan::near_limit_params(&config));
-    }
     let kind = match args.input {
         cli::Input::Pose => InputKind::Pose,
         cli::Input::Legs => InputKind::Legs,
@@ -467,7 +498,8 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
         "follow: leg speed {:.1} mm/s, acceleration {:.0} mm/s², jerk {:.0} mm/s³, stream timeout {} ms",
         limits.max_speed, limits.max_acceleration, limits.max_jerk, args.stream_timeout_ms
     );
-    let mut telemetry = TelemetryWriter::new(recorder(&args.telemetry, "telemetry", &config)?)?;
+    let mut telemetry =
+        TelemetryWriter::new(recorder(&args.record.telemetry, "telemetry", &config)?)?;
     let mut targets = match &args.targets {
         Some(path) => Some(BufWriter::new(recorder(path, "target log", &config)?)),
         None => None,
@@ -532,6 +564,9 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
         )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
+    let written = write_summary(args.record.summary_json.as_deref(), || {
+        SummaryJson::of_follow(&report, view.observer.p99_s())
+    });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     // A UDP receiver ends within its poll; one blocked on standard input ends with the process.
     if !args.stdin {
@@ -541,7 +576,7 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
             Err(_) => eprintln!("platform-ctl: error: the UDP receiver panicked"),
         }
     }
-    Ok(exit_status(&report.end, args.duration.is_none()))
+    Ok(exit_status(&report.end, args.duration.is_none(), written))
 }
 
 fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
@@ -593,8 +628,11 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     );
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
+    let written = write_summary(args.summary_json.as_deref(), || {
+        SummaryJson::of_run(&report.move_home, view.observer.p99_s())
+    });
     view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_status(&report.move_home.end, false))
+    Ok(exit_status(&report.move_home.end, false, written))
 }
 
 /// The exit status of a homing that ended after the legs moved, saying why on stderr.

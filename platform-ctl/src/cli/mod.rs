@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use platform_ctl::follow::FollowLimits;
+use platform_ctl::follow::FollowLimitError;
 use platform_ctl::pose::{Short, MAX_ANGLE_RAD};
 use platform_ctl::{Config, Pose, LEGS};
 
@@ -156,12 +156,9 @@ pub struct RunArgs {
     /// Run length, s (> 0, at most an hour).
     #[arg(long, allow_hyphen_values = true, value_parser = run_duration)]
     pub duration: f64,
-    /// Telemetry CSV to write, one row per cycle.
-    #[arg(long)]
-    pub telemetry: PathBuf,
-    /// The encoders already count absolutely: do not set them to the home count.
-    #[arg(long)]
-    pub homed: bool,
+    /// Telemetry, summary file and start-up.
+    #[command(flatten)]
+    pub record: LoopArgs,
     /// Controller to use (see the values below).
     #[arg(long, value_enum, default_value_t = Gains::Config)]
     pub gains: Gains,
@@ -234,15 +231,12 @@ pub struct FollowArgs {
     /// then is the normal end (exit status 0).
     #[arg(long, allow_hyphen_values = true, value_parser = follow_duration)]
     pub duration: Option<f64>,
-    /// Telemetry CSV to write, one row per cycle.
-    #[arg(long)]
-    pub telemetry: PathBuf,
+    /// Telemetry, summary file and start-up.
+    #[command(flatten)]
+    pub record: LoopArgs,
     /// CSV of the follower's target at every cycle.
     #[arg(long, value_name = "FILE")]
     pub targets: Option<PathBuf>,
-    /// The encoders already count absolutely: do not set them to the home count.
-    #[arg(long)]
-    pub homed: bool,
     /// Controller to use; both get the motion's velocity and acceleration feed-forward. config:
     /// [control] kp, ki, kd. designed: the pole placement of `run --gains designed`, which in
     /// virtual time (`bench follow --designed`) falls into a ±1.5 mm limit cycle at the hold
@@ -275,9 +269,26 @@ pub struct HomeArgs {
     /// Telemetry CSV of the move home.
     #[arg(long)]
     pub telemetry: Option<PathBuf>,
+    /// Write the summary of the move home as JSON to FILE once it ends.
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
     /// The live dashboard (of the move home).
     #[command(flatten)]
     pub dashboard: DashboardArgs,
+}
+
+/// What a loop that starts from the encoders records, shared by `run` and `follow`.
+#[derive(Debug, Args)]
+pub struct LoopArgs {
+    /// Telemetry CSV to write, one row per cycle.
+    #[arg(long)]
+    pub telemetry: PathBuf,
+    /// Write the run's summary as JSON to FILE once it ends (the printed summary's figures).
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
+    /// The encoders already count absolutely: do not set them to the home count.
+    #[arg(long)]
+    pub homed: bool,
 }
 
 /// `status` arguments.
@@ -394,19 +405,15 @@ pub fn parse_step(text: &str) -> Result<[f64; 6]> {
     Ok(delta)
 }
 
-/// `follow`'s motion limits: the config's, with those the flags give in their place, each
-/// within what the legs can do; a refusal names the flag and its range.
-pub fn follow_limits(config: &Config, args: &FollowArgs) -> Result<FollowLimits> {
-    FollowLimits::with_overrides(config, args.max_speed, args.max_accel, args.max_jerk).map_err(
-        |e| {
-            let flag = match e.name {
-                "max_speed" => "--max-speed",
-                "max_acceleration" => "--max-accel",
-                _ => "--max-jerk",
-            };
-            limit_outside(flag, e.value, e.min, e.max, e.unit)
-        },
-    )
+/// `follow`'s refusal of a motion limit outside what the legs can do, naming its flag and
+/// range.
+pub fn follow_limit_error(e: &FollowLimitError) -> anyhow::Error {
+    let flag = match e.name {
+        "max_speed" => "--max-speed",
+        "max_acceleration" => "--max-accel",
+        _ => "--max-jerk",
+    };
+    limit_outside(flag, e.value, e.min, e.max, e.unit)
 }
 
 /// `run`'s refusal of a planned-move limit (`max_speed` or `max_acceleration`) outside

@@ -4,6 +4,7 @@
 pub mod bus;
 pub mod clock;
 pub mod homing;
+pub mod json;
 pub mod link;
 pub mod metrics;
 pub mod observer;
@@ -18,6 +19,7 @@ pub mod telemetry;
 
 pub use bus::{BoardSetup, BusError, BusErrorKind, ClientBus, LegBus, PortsBus, SampledCounts};
 pub use clock::{Clock, WallClock};
+pub use json::{SummaryFileError, SummaryJson};
 pub use observer::{CycleObserver, NoObserver};
 pub use options::{RunError, RunErrorKind, RunOptions};
 pub use recorder::OffLoopWriter;

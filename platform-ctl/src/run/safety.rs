@@ -16,8 +16,9 @@ use crate::run::telemetry::TelemetryError;
 /// Samples per control period when the whole trajectory is checked before motion.
 pub const REACH_SAMPLES_PER_PERIOD: u32 = 4;
 
-/// What callers branch on when a run stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What callers branch on when a run stopped (named in snake case in the summary file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum StopKind {
     /// The operator asked to stop (Ctrl-C).
