@@ -16,7 +16,7 @@ use anyhow::{bail, Context as _, Result};
 use hil_cli::report::one_line;
 use platform_ctl::plan::FollowRequest;
 use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions};
-use platform_ctl::run::{recorder, OffLoopWriter, SummaryJson};
+use platform_ctl::run::{recorder, OffLoopWriter, RunnerBuilder, SummaryJson};
 use platform_ctl::{
     ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError, PortsBus, Pose,
     RunPlan, RunRequest, Runner, StopKind, TelemetryWriter, WallClock,
@@ -276,14 +276,16 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let mut view = Live::start(dashboard_addr, "run", &source, &config, expected)?;
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
-    let report = Runner::builder(&config)
-        .bus(bus.as_mut())
-        .clock(&mut WallClock::new())
-        .telemetry(&mut telemetry)
-        .stop_flag(&stop)
-        .observer(&mut view.observer)
-        .build()?
-        .run(plan.trajectory.as_ref(), &plan.options)?;
+    let report = wall_runner(
+        &config,
+        bus.as_mut(),
+        &mut WallClock::new(),
+        &mut telemetry,
+        &stop,
+        &mut view.observer,
+    )
+    .build()?
+    .run(plan.trajectory.as_ref(), &plan.options)?;
     print!("{report}");
     println!("scheduling: {scheduling}");
     let written = write_summary(args.record.summary_json.as_deref(), || {
@@ -291,6 +293,24 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_status(&report.end, false, written))
+}
+
+/// The runner of `run` and `follow` on wall time, recording to `telemetry` off the loop.
+fn wall_runner<'a>(
+    config: &'a Config,
+    bus: &'a mut dyn LegBus,
+    clock: &'a mut WallClock,
+    telemetry: &'a mut TelemetryWriter<OffLoopWriter>,
+    stop: &'a AtomicBool,
+    observer: &'a mut live::LiveView,
+) -> RunnerBuilder<'a, &'a mut dyn LegBus, &'a mut WallClock, &'a mut TelemetryWriter<OffLoopWriter>>
+{
+    Runner::builder(config)
+        .bus(bus)
+        .clock(clock)
+        .telemetry(telemetry)
+        .stop_flag(stop)
+        .observer(observer)
 }
 
 /// What `run` was asked to follow, as the dashboard names it.
@@ -544,24 +564,26 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     .with_stream(std::sync::Arc::clone(&shared));
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
-    let report = Runner::builder(&config)
-        .bus(bus.as_mut())
-        .clock(&mut WallClock::new())
-        .telemetry(&mut telemetry)
-        .stop_flag(&stop)
-        .observer(&mut view.observer)
-        .on_start(|| {
-            println!("{listening}");
-            // The line is what a script waits for: it must not sit in a buffer.
-            let _ = io::stdout().flush();
-        })
-        .build()?
-        .follow(
-            &mut follower,
-            &shared,
-            targets.as_mut().map(|t| t as &mut dyn io::Write),
-            &options,
-        )?;
+    let report = wall_runner(
+        &config,
+        bus.as_mut(),
+        &mut WallClock::new(),
+        &mut telemetry,
+        &stop,
+        &mut view.observer,
+    )
+    .on_start(|| {
+        println!("{listening}");
+        // The line is what a script waits for: it must not sit in a buffer.
+        let _ = io::stdout().flush();
+    })
+    .build()?
+    .follow(
+        &mut follower,
+        &shared,
+        targets.as_mut().map(|t| t as &mut dyn io::Write),
+        &options,
+    )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
     let written = write_summary(args.record.summary_json.as_deref(), || {

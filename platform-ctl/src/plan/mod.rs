@@ -16,6 +16,7 @@ use crate::control::designed::DESIGNED_PEAK_SHARE;
 use crate::control::designed::{full_voltage_limits, DesignedController};
 use crate::control::{ControlError, FeedForward, Gains, NearLimitParams};
 use crate::follow::FollowLimitError;
+use crate::geometry::Geometry;
 use crate::motion::{
     CsvTrajectory, LegLimits, PlannedMove, Step, Trajectory, TrajectoryError, MOVE_LIMITS,
 };
@@ -305,19 +306,28 @@ pub fn plan(config: &Config, request: &RunRequest) -> Result<RunPlan, PlanError>
         }
         Ok(to) => (Box::new(Step::new(home, to, 0.0)?), None),
     };
-    check_reachable(
+    reachable(
+        config,
         &geometry,
-        trajectory.as_ref(),
-        duration_s,
+        RunPlan {
+            trajectory,
+            options: law.options(duration_s, request.homed),
+            designed,
+            planned_move_s,
+            limits: planned.then_some(limits),
+        },
+    )
+}
+
+/// `plan` once its trajectory is checked reachable over the whole run at the control period.
+fn reachable(config: &Config, geometry: &Geometry, plan: RunPlan) -> Result<RunPlan, PlanError> {
+    check_reachable(
+        geometry,
+        plan.trajectory.as_ref(),
+        plan.options.duration_s,
         config.control_period_s(),
     )?;
-    Ok(RunPlan {
-        trajectory,
-        options: law.options(duration_s, request.homed),
-        designed,
-        planned_move_s,
-        limits: planned.then_some(limits),
-    })
+    Ok(plan)
 }
 
 /// What the near-limit servo is told of `config`'s plant and loop: the model and dead zone,
@@ -409,19 +419,18 @@ pub fn plan_trajectory(
     check_link_for(config, controller)?;
     let geometry = config.geometry()?;
     let law = control_law(config, controller, duration_s)?;
-    check_reachable(
+    let options = law.options(duration_s, homed);
+    reachable(
+        config,
         &geometry,
-        trajectory.as_ref(),
-        duration_s,
-        config.control_period_s(),
-    )?;
-    Ok(RunPlan {
-        trajectory,
-        options: law.options(duration_s, homed),
-        designed: law.designed,
-        planned_move_s: None,
-        limits: None,
-    })
+        RunPlan {
+            trajectory,
+            options,
+            designed: law.designed,
+            planned_move_s: None,
+            limits: None,
+        },
+    )
 }
 
 /// Refuses a run length that is not finite, > 0 and at most [`MAX_RUN_S`].

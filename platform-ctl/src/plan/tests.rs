@@ -23,6 +23,13 @@ fn request(motion: Motion, controller: ControllerChoice) -> RunRequest {
     }
 }
 
+/// Gains of a plain eq. 17 plan.
+const PLAIN_GAINS: Gains = Gains {
+    kp: 1.0,
+    ki: 0.1,
+    kd: 0.01,
+};
+
 /// The error of a plan that must be refused.
 fn refused(planned: Result<RunPlan, PlanError>) -> PlanError {
     planned.err().expect("refused")
@@ -64,11 +71,7 @@ fn config_gains_keep_a_raw_step_and_plain_gains_have_no_feed_forward() {
     assert_eq!(raw.trajectory.pose_at(0.0).z, raw.trajectory.pose_at(5.0).z);
     assert_eq!(raw.options.gains.kp, config.control.kp);
     assert!(raw.options.feed_forward.is_some());
-    let gains = Gains {
-        kp: 1.0,
-        ki: 0.1,
-        kd: 0.01,
-    };
+    let gains = PLAIN_GAINS;
     let plain = plan(&config, &request(dz(50.0), ControllerChoice::Plain(gains))).unwrap();
     assert_eq!(plain.options.gains, gains);
     assert!(plain.options.feed_forward.is_none());
@@ -201,11 +204,7 @@ fn a_given_trajectory_keeps_its_shape_with_each_controllers_gains_and_feed_forwa
         plan_trajectory(&config, sine(), ControllerChoice::ConfigGains, 3.0, false).unwrap();
     assert_eq!(config_gains.options.gains.kp, config.control.kp);
     assert!(config_gains.options.feed_forward.is_some());
-    let gains = Gains {
-        kp: 1.0,
-        ki: 0.1,
-        kd: 0.01,
-    };
+    let gains = PLAIN_GAINS;
     let plain =
         plan_trajectory(&config, sine(), ControllerChoice::Plain(gains), 3.0, false).unwrap();
     assert_eq!(plain.options.gains, gains);
