@@ -2,7 +2,10 @@
 //! cycle times for the printed p99 and, when a dashboard serves, turns each cycle into a
 //! [`Snapshot`] and hands it over without waiting.
 
+use std::io::{self, Write as _};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, ToSocketAddrs as _};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use anyhow::{bail, Context as _, Result};
 use std::sync::Arc;
@@ -13,7 +16,7 @@ use dashboard::{
 };
 use platform_ctl::follow::{Rejection, Shared};
 use platform_ctl::run::{CycleObserver, Outcome, RunCounters};
-use platform_ctl::{Geometry, TelemetryRow, LEGS};
+use platform_ctl::{Config, Geometry, TelemetryRow, LEGS};
 
 /// Cycles the page's rate and p99 are taken over (2.56 s at the shipped 100 Hz).
 const WINDOW: usize = 256;
@@ -217,6 +220,94 @@ impl CycleObserver for LiveView {
             // A busy slot drops this snapshot; the next cycle's replaces it.
             publisher.publish(&snapshot);
         }
+    }
+}
+
+/// `--dashboard`'s address, checked before any port is opened.
+pub fn dashboard_addr(args: &crate::cli::DashboardArgs) -> Result<Option<std::net::SocketAddr>> {
+    args.dashboard
+        .as_deref()
+        .map(|text| parse_addr("--dashboard", text))
+        .transpose()
+}
+
+/// The cycle observer of a run and, with `--dashboard`, the server it feeds.
+pub struct Live {
+    /// The observer to hand the runner.
+    pub observer: LiveView,
+    dashboard: Option<dashboard::Dashboard>,
+}
+
+impl Live {
+    /// Serves the dashboard when asked; before real-time scheduling (see [`live::start`]).
+    pub fn start(
+        addr: Option<std::net::SocketAddr>,
+        command: &str,
+        source: &str,
+        config: &Config,
+        expected_cycles: usize,
+    ) -> Result<Self> {
+        let geometry = config.geometry()?;
+        let served = match addr {
+            Some(addr) => Some(start(
+                addr,
+                dashboard::RunInfo {
+                    command: command.to_owned(),
+                    source: source.to_owned(),
+                    scheduling: String::new(),
+                    rate_hz: config.control.rate_hz,
+                    stroke_mm: geometry.stroke_mm(),
+                    stop: None,
+                },
+            )?),
+            None => None,
+        };
+        let (dashboard, publisher) = served.unzip();
+        Ok(Self {
+            observer: LiveView::new(geometry, expected_cycles, publisher),
+            dashboard,
+        })
+    }
+
+    /// Shows a live stream's counters on the page (`follow`).
+    pub fn with_stream(self, stream: std::sync::Arc<platform_ctl::follow::Shared>) -> Self {
+        Self {
+            observer: self.observer.with_stream(stream),
+            dashboard: self.dashboard,
+        }
+    }
+
+    /// Shows the loop's scheduling on the page.
+    pub fn scheduling(&self, scheduling: &hil_cli::realtime::Scheduling) {
+        if let Some(d) = &self.dashboard {
+            d.set_scheduling(scheduling.to_string());
+        }
+    }
+
+    /// Prints the cycle-time p99, shows the end on the page and holds it as asked.
+    /// Ctrl-C ends the hold (a run it interrupted holds no time).
+    pub fn finish(
+        self,
+        outcome: &platform_ctl::Outcome,
+        args: &crate::cli::DashboardArgs,
+        stop: &AtomicBool,
+    ) -> Result<()> {
+        if let Some(p99) = self.observer.p99_s() {
+            println!(
+                "cycle time p99 {:.3} ms over {} cycles",
+                p99 * 1e3,
+                self.observer.kept()
+            );
+        }
+        io::stdout().flush()?;
+        if let Some(d) = &self.dashboard {
+            d.set_stop(stop_text(outcome));
+            let until = std::time::Instant::now() + Duration::from_secs_f64(args.dashboard_hold);
+            while std::time::Instant::now() < until && !stop.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+        Ok(())
     }
 }
 

@@ -8,7 +8,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write as _};
 use std::path::Path;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -25,6 +25,7 @@ use roboclaw_driver::{Client, Firmware};
 use serde_json::json;
 
 use cli::{Cli, Command};
+use live::{dashboard_addr, Live};
 
 /// Exit status of an error before any motion (config, pose, port, plan).
 const EXIT_ERROR: u8 = 1;
@@ -323,92 +324,6 @@ fn motion_text(args: &cli::RunArgs) -> String {
         format!("csv {}", path.display())
     } else {
         "none".to_owned()
-    }
-}
-
-/// `--dashboard`'s address, checked before any port is opened.
-fn dashboard_addr(args: &cli::DashboardArgs) -> Result<Option<std::net::SocketAddr>> {
-    args.dashboard
-        .as_deref()
-        .map(|text| live::parse_addr("--dashboard", text))
-        .transpose()
-}
-
-/// The cycle observer of a run and, with `--dashboard`, the server it feeds.
-struct Live {
-    observer: live::LiveView,
-    dashboard: Option<dashboard::Dashboard>,
-}
-
-impl Live {
-    /// Serves the dashboard when asked; before real-time scheduling (see [`live::start`]).
-    fn start(
-        addr: Option<std::net::SocketAddr>,
-        command: &str,
-        source: &str,
-        config: &Config,
-        expected_cycles: usize,
-    ) -> Result<Self> {
-        let geometry = config.geometry()?;
-        let served = match addr {
-            Some(addr) => Some(live::start(
-                addr,
-                dashboard::RunInfo {
-                    command: command.to_owned(),
-                    source: source.to_owned(),
-                    scheduling: String::new(),
-                    rate_hz: config.control.rate_hz,
-                    stroke_mm: geometry.stroke_mm(),
-                    stop: None,
-                },
-            )?),
-            None => None,
-        };
-        let (dashboard, publisher) = served.unzip();
-        Ok(Self {
-            observer: live::LiveView::new(geometry, expected_cycles, publisher),
-            dashboard,
-        })
-    }
-
-    /// Shows a live stream's counters on the page (`follow`).
-    fn with_stream(self, stream: std::sync::Arc<platform_ctl::follow::Shared>) -> Self {
-        Self {
-            observer: self.observer.with_stream(stream),
-            dashboard: self.dashboard,
-        }
-    }
-
-    fn scheduling(&self, scheduling: &hil_cli::realtime::Scheduling) {
-        if let Some(d) = &self.dashboard {
-            d.set_scheduling(scheduling.to_string());
-        }
-    }
-
-    /// Prints the cycle-time p99, shows the end on the page and holds it as asked.
-    /// Ctrl-C ends the hold (a run it interrupted holds no time).
-    fn finish(
-        self,
-        outcome: &platform_ctl::Outcome,
-        args: &cli::DashboardArgs,
-        stop: &AtomicBool,
-    ) -> Result<()> {
-        if let Some(p99) = self.observer.p99_s() {
-            println!(
-                "cycle time p99 {:.3} ms over {} cycles",
-                p99 * 1e3,
-                self.observer.kept()
-            );
-        }
-        io::stdout().flush()?;
-        if let Some(d) = &self.dashboard {
-            d.set_stop(live::stop_text(outcome));
-            let until = std::time::Instant::now() + Duration::from_secs_f64(args.dashboard_hold);
-            while std::time::Instant::now() < until && !stop.load(Ordering::Relaxed) {
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        }
-        Ok(())
     }
 }
 

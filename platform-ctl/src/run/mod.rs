@@ -3,6 +3,7 @@
 
 pub mod bus;
 pub mod clock;
+mod cycle;
 pub mod homing;
 pub mod json;
 pub mod link;
