@@ -8,22 +8,24 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write as _};
 use std::path::Path;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context as _, Result};
 use hil_cli::report::one_line;
+use platform_ctl::plan::FollowRequest;
 use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions};
-use platform_ctl::run::{recorder, OffLoopWriter};
+use platform_ctl::run::{recorder, OffLoopWriter, RunnerBuilder, SummaryJson};
 use platform_ctl::{
-    run_observed, ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError,
-    PortsBus, Pose, RunPlan, RunRequest, StopKind, TelemetryWriter, WallClock,
+    ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError, PortsBus, Pose,
+    RunPlan, RunRequest, Runner, StopKind, TelemetryWriter, WallClock,
 };
 use roboclaw_driver::{Client, Firmware};
 use serde_json::json;
 
 use cli::{Cli, Command};
+use live::{dashboard_addr, Live};
 
 /// Exit status of an error before any motion (config, pose, port, plan).
 const EXIT_ERROR: u8 = 1;
@@ -187,16 +189,28 @@ fn request_of(args: &cli::RunArgs) -> Result<RunRequest> {
     };
     Ok(RunRequest {
         motion,
-        controller: match args.gains {
-            cli::Gains::Designed => ControllerChoice::Designed,
-            cli::Gains::Config => ControllerChoice::ConfigGains,
-            cli::Gains::NearLimit => ControllerChoice::NearLimit,
-        },
+        controller: controller_of(args.gains),
         max_speed: args.max_speed,
         max_acceleration: args.max_accel,
         duration_s: args.duration,
-        homed: args.homed,
+        homed: args.record.homed,
     })
+}
+
+/// The library's controller choice for `--gains`.
+fn controller_of(gains: cli::Gains) -> ControllerChoice {
+    match gains {
+        cli::Gains::Designed => ControllerChoice::Designed,
+        cli::Gains::Config => ControllerChoice::ConfigGains,
+        cli::Gains::NearLimit => ControllerChoice::NearLimit,
+    }
+}
+
+/// Says when the designed controller stands on eq. 16's constants for want of a model.
+fn warn_if_fallback(designed: Option<&platform_ctl::DesignedController>) {
+    if designed.is_some_and(|d| d.model_source == ModelSource::PaperFallback) {
+        eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
+    }
 }
 
 /// A plan error about a request value, told with the flag that gave it.
@@ -215,6 +229,7 @@ fn flag_error(e: PlanError) -> anyhow::Error {
             min,
             max,
         } => cli::move_limit_error(name, value, min, max),
+        PlanError::FollowLimit(e) => cli::follow_limit_error(&e),
         PlanError::Duration(d) => anyhow::anyhow!(
             "--duration {d} must be a finite number of seconds, > 0 and at most {}",
             platform_ctl::plan::MAX_RUN_S
@@ -225,10 +240,8 @@ fn flag_error(e: PlanError) -> anyhow::Error {
 
 /// Prints what the plan decided: the designed gains and the planned move.
 fn describe(plan: &RunPlan) {
+    warn_if_fallback(plan.designed.as_ref());
     if let Some(designed) = &plan.designed {
-        if designed.model_source == ModelSource::PaperFallback {
-            eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
-        }
         let g = designed.gains;
         println!(
             "designed: kp {:.4} V/mm, ki {:.4} V/(mm·s), kd {:.4} V·s/mm on the model of {}",
@@ -255,7 +268,8 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let plan = platform_ctl::plan(&config, &request_of(args)?).map_err(flag_error)?;
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
     describe(&plan);
-    let mut telemetry = TelemetryWriter::new(recorder(&args.telemetry, "telemetry", &config)?)?;
+    let mut telemetry =
+        TelemetryWriter::new(recorder(&args.record.telemetry, "telemetry", &config)?)?;
     let mut bus = open_bus(&config)?;
     let stop = interrupt_flag()?;
     let source = format!("trajectory ({})", motion_text(args));
@@ -263,20 +277,41 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     let mut view = Live::start(dashboard_addr, "run", &source, &config, expected)?;
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
-    let report = run_observed(
+    let report = wall_runner(
         &config,
         bus.as_mut(),
         &mut WallClock::new(),
-        plan.trajectory.as_ref(),
-        &plan.options,
         &mut telemetry,
         &stop,
         &mut view.observer,
-    )?;
+    )
+    .build()?
+    .run(plan.trajectory.as_ref(), &plan.options)?;
     print!("{report}");
     println!("scheduling: {scheduling}");
+    let written = write_summary(args.record.summary_json.as_deref(), || {
+        SummaryJson::of_run(&report, view.observer.p99_s())
+    });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_status(&report.end, false))
+    Ok(exit_status(&report.end, false, written))
+}
+
+/// The runner of `run` and `follow` on wall time, recording to `telemetry` off the loop.
+fn wall_runner<'a>(
+    config: &'a Config,
+    bus: &'a mut dyn LegBus,
+    clock: &'a mut WallClock,
+    telemetry: &'a mut TelemetryWriter<OffLoopWriter>,
+    stop: &'a AtomicBool,
+    observer: &'a mut live::LiveView,
+) -> RunnerBuilder<'a, &'a mut dyn LegBus, &'a mut WallClock, &'a mut TelemetryWriter<OffLoopWriter>>
+{
+    Runner::builder(config)
+        .bus(bus)
+        .clock(clock)
+        .telemetry(telemetry)
+        .stop_flag(stop)
+        .observer(observer)
 }
 
 /// What `run` was asked to follow, as the dashboard names it.
@@ -292,92 +327,6 @@ fn motion_text(args: &cli::RunArgs) -> String {
     }
 }
 
-/// `--dashboard`'s address, checked before any port is opened.
-fn dashboard_addr(args: &cli::DashboardArgs) -> Result<Option<std::net::SocketAddr>> {
-    args.dashboard
-        .as_deref()
-        .map(|text| live::parse_addr("--dashboard", text))
-        .transpose()
-}
-
-/// The cycle observer of a run and, with `--dashboard`, the server it feeds.
-struct Live {
-    observer: live::LiveView,
-    dashboard: Option<dashboard::Dashboard>,
-}
-
-impl Live {
-    /// Serves the dashboard when asked; before real-time scheduling (see [`live::start`]).
-    fn start(
-        addr: Option<std::net::SocketAddr>,
-        command: &str,
-        source: &str,
-        config: &Config,
-        expected_cycles: usize,
-    ) -> Result<Self> {
-        let geometry = config.geometry()?;
-        let served = match addr {
-            Some(addr) => Some(live::start(
-                addr,
-                dashboard::RunInfo {
-                    command: command.to_owned(),
-                    source: source.to_owned(),
-                    scheduling: String::new(),
-                    rate_hz: config.control.rate_hz,
-                    stroke_mm: geometry.stroke_mm(),
-                    stop: None,
-                },
-            )?),
-            None => None,
-        };
-        let (dashboard, publisher) = served.unzip();
-        Ok(Self {
-            observer: live::LiveView::new(geometry, expected_cycles, publisher),
-            dashboard,
-        })
-    }
-
-    /// Shows a live stream's counters on the page (`follow`).
-    fn with_stream(self, stream: std::sync::Arc<platform_ctl::follow::Shared>) -> Self {
-        Self {
-            observer: self.observer.with_stream(stream),
-            dashboard: self.dashboard,
-        }
-    }
-
-    fn scheduling(&self, scheduling: &hil_cli::realtime::Scheduling) {
-        if let Some(d) = &self.dashboard {
-            d.set_scheduling(scheduling.to_string());
-        }
-    }
-
-    /// Prints the cycle-time p99, shows the end on the page and holds it as asked.
-    /// Ctrl-C ends the hold (a run it interrupted holds no time).
-    fn finish(
-        self,
-        outcome: &platform_ctl::Outcome,
-        args: &cli::DashboardArgs,
-        stop: &AtomicBool,
-    ) -> Result<()> {
-        if let Some(p99) = self.observer.p99_s() {
-            println!(
-                "cycle time p99 {:.3} ms over {} cycles",
-                p99 * 1e3,
-                self.observer.kept()
-            );
-        }
-        io::stdout().flush()?;
-        if let Some(d) = &self.dashboard {
-            d.set_stop(live::stop_text(outcome));
-            let until = std::time::Instant::now() + Duration::from_secs_f64(args.dashboard_hold);
-            while std::time::Instant::now() < until && !stop.load(Ordering::Relaxed) {
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        }
-        Ok(())
-    }
-}
-
 /// Asks for real-time scheduling of this (the loop's) thread, as `--rt-priority` says.
 fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
     let got = hil_cli::realtime::request(ports.rt_priority);
@@ -388,12 +337,28 @@ fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
     got
 }
 
+/// Writes `summary` to `path` when one was asked for; the error is said on stderr and counts
+/// as a failed flush in the exit status.
+fn write_summary(path: Option<&Path>, summary: impl FnOnce() -> SummaryJson) -> bool {
+    let Some(path) = path else {
+        return true;
+    };
+    match summary().write(path) {
+        Ok(()) => true,
+        Err(e) => {
+            eprintln!("platform-ctl: error: {}", one_line(&e));
+            false
+        }
+    }
+}
+
 /// The exit status of a run or follow that started, from how it ended and what failed at
-/// its end, saying on stderr why it is not 0.
+/// its end (`written`: the summary file, when asked for, was written), saying on stderr why
+/// it is not 0.
 ///
 /// An endless `follow` ends when the operator stops it: that interruption is its normal end
 /// (`endless`), where it cuts a bounded run short.
-fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool) -> ExitCode {
+fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool, written: bool) -> ExitCode {
     let outcome = &end.outcome;
     let flush_failure = end.flush_failure.as_ref();
     let stop_failure = end.stop_failure.as_ref();
@@ -413,14 +378,15 @@ fn exit_status(end: &platform_ctl::run::LoopEnd, endless: bool) -> ExitCode {
     if let Some(e) = stop_failure {
         return unconfirmed_stop(e);
     }
-    match (outcome, flush_failure) {
-        (platform_ctl::Outcome::Stopped(_), None) if ended_by_operator => ExitCode::SUCCESS,
-        (platform_ctl::Outcome::Stopped(_), Some(_)) if ended_by_operator => {
+    let failed_at_end = flush_failure.is_some() || !written;
+    match (outcome, failed_at_end) {
+        (platform_ctl::Outcome::Stopped(_), false) if ended_by_operator => ExitCode::SUCCESS,
+        (platform_ctl::Outcome::Stopped(_), true) if ended_by_operator => {
             ExitCode::from(EXIT_ERROR)
         }
         (platform_ctl::Outcome::Stopped(_), _) => ExitCode::from(EXIT_STOPPED),
-        (platform_ctl::Outcome::Completed, Some(_)) => ExitCode::from(EXIT_ERROR),
-        (platform_ctl::Outcome::Completed, None) => ExitCode::SUCCESS,
+        (platform_ctl::Outcome::Completed, true) => ExitCode::from(EXIT_ERROR),
+        (platform_ctl::Outcome::Completed, false) => ExitCode::SUCCESS,
     }
 }
 
@@ -428,28 +394,26 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     use platform_ctl::follow::{self, Follower, Ingest, InputKind, Workspace};
     let config = config_with_ports(&args.ports)?;
     // Everything is checked here, before the telemetry file, the socket or a port is opened.
-    platform_ctl::plan::check_link_writing(&config, args.gains == cli::Gains::NearLimit)?;
-    // Bounded by the argument parser.
-    let duration_s = args.duration.unwrap_or(f64::INFINITY);
+    let plan = platform_ctl::plan::plan_follow(
+        &config,
+        &FollowRequest {
+            controller: controller_of(args.gains),
+            // Bounded by the argument parser.
+            duration_s: args.duration.unwrap_or(f64::INFINITY),
+            homed: args.record.homed,
+            max_speed: args.max_speed,
+            max_acceleration: args.max_accel,
+            max_jerk: args.max_jerk,
+        },
+    )
+    .map_err(flag_error)?;
+    warn_if_fallback(plan.designed.as_ref());
+    let (options, limits) = (plan.options, plan.limits);
     let dashboard_addr = dashboard_addr(&args.dashboard)?;
-    let limits = cli::follow_limits(&config, args)?;
     // None: standard input.
     let listen = (!args.stdin)
         .then(|| live::parse_addr("--listen", &args.listen))
         .transpose()?;
-    let mut options = platform_ctl::RunOptions::with_config_gains(&config, duration_s)?;
-    options.homed = args.homed;
-    if matches!(args.gains, cli::Gains::Designed | cli::Gains::NearLimit) {
-        let designed = platform_ctl::DesignedController::for_config(&config)?;
-        if designed.model_source == ModelSource::PaperFallback {
-            eprintln!("platform-ctl: warning: the config has no [plant] section: the designed controller uses eq. 16's constants");
-        }
-        options.gains = designed.gains;
-        options.feed_forward = Some(designed.feed_forward()?);
-    }
-    if args.gains == cli::Gains::NearLimit {
-        options.near_limit = Some(platform_ctl::plan::near_limit_params(&config));
-    }
     let kind = match args.input {
         cli::Input::Pose => InputKind::Pose,
         cli::Input::Legs => InputKind::Legs,
@@ -469,7 +433,8 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
         "follow: leg speed {:.1} mm/s, acceleration {:.0} mm/s², jerk {:.0} mm/s³, stream timeout {} ms",
         limits.max_speed, limits.max_acceleration, limits.max_jerk, args.stream_timeout_ms
     );
-    let mut telemetry = TelemetryWriter::new(recorder(&args.telemetry, "telemetry", &config)?)?;
+    let mut telemetry =
+        TelemetryWriter::new(recorder(&args.record.telemetry, "telemetry", &config)?)?;
     let mut targets = match &args.targets {
         Some(path) => Some(BufWriter::new(recorder(path, "target log", &config)?)),
         None => None,
@@ -514,25 +479,31 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     .with_stream(std::sync::Arc::clone(&shared));
     let scheduling = realtime(&args.ports);
     view.scheduling(&scheduling);
-    let report = follow::follow(
+    let report = wall_runner(
         &config,
         bus.as_mut(),
         &mut WallClock::new(),
-        &mut follower,
-        &shared,
-        &options,
         &mut telemetry,
-        targets.as_mut().map(|t| t as &mut dyn io::Write),
         &stop,
         &mut view.observer,
-        || {
-            println!("{listening}");
-            // The line is what a script waits for: it must not sit in a buffer.
-            let _ = io::stdout().flush();
-        },
+    )
+    .on_start(|| {
+        println!("{listening}");
+        // The line is what a script waits for: it must not sit in a buffer.
+        let _ = io::stdout().flush();
+    })
+    .build()?
+    .follow(
+        &mut follower,
+        &shared,
+        targets.as_mut().map(|t| t as &mut dyn io::Write),
+        &options,
     )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
+    let written = write_summary(args.record.summary_json.as_deref(), || {
+        SummaryJson::of_follow(&report, view.observer.p99_s())
+    });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     // A UDP receiver ends within its poll; one blocked on standard input ends with the process.
     if !args.stdin {
@@ -542,7 +513,7 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
             Err(_) => eprintln!("platform-ctl: error: the UDP receiver panicked"),
         }
     }
-    Ok(exit_status(&report.end, args.duration.is_none()))
+    Ok(exit_status(&report.end, args.duration.is_none(), written))
 }
 
 fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
@@ -594,8 +565,11 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     );
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
+    let written = write_summary(args.summary_json.as_deref(), || {
+        SummaryJson::of_run(&report.move_home, view.observer.p99_s())
+    });
     view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
-    Ok(exit_status(&report.move_home.end, false))
+    Ok(exit_status(&report.move_home.end, false, written))
 }
 
 /// The exit status of a homing that ended after the legs moved, saying why on stderr.

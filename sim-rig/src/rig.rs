@@ -2,13 +2,12 @@
 //! in-memory bus, and the runner's clock is the bus's [`VirtualTime`] as the host wakes on it.
 
 use std::borrow::Cow;
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use plant_emulator::{Emulator, Faults, SimBus, VirtualTime, Wiring};
 use platform_ctl::run::telemetry::read_all;
 use platform_ctl::{
-    run, ClientBus, Outcome, RunError, RunOptions, RunReport, TelemetryRow, TelemetryWriter,
+    ClientBus, Outcome, RunError, RunOptions, RunReport, Runner, TelemetryRow, TelemetryWriter,
     Trajectory,
 };
 use roboclaw_driver::ClientBuilder;
@@ -99,16 +98,12 @@ impl<'a> Rig<'a> {
         let started = Instant::now();
         let (mut bus, mut clock) = self.connect()?;
         let mut telemetry = TelemetryWriter::new(Vec::new())?;
-        let never = AtomicBool::new(false);
-        let report = run(
-            &self.setup().config,
-            &mut bus,
-            &mut clock,
-            trajectory,
-            options,
-            &mut telemetry,
-            &never,
-        )?;
+        let report = Runner::builder(&self.setup().config)
+            .bus(&mut bus)
+            .clock(&mut clock)
+            .telemetry(&mut telemetry)
+            .build()?
+            .run(trajectory, options)?;
         let telemetry_csv = telemetry.into_inner()?;
         let rows = read_all(telemetry_csv.as_slice())?;
         Ok(VirtualRun {

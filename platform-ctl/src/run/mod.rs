@@ -3,7 +3,9 @@
 
 pub mod bus;
 pub mod clock;
+mod cycle;
 pub mod homing;
+pub mod json;
 pub mod link;
 pub mod metrics;
 pub mod observer;
@@ -12,6 +14,7 @@ pub mod recorder;
 mod report;
 mod runner;
 pub mod safety;
+pub mod scheduler;
 pub mod summary;
 pub mod telemetry;
 
@@ -20,12 +23,15 @@ pub use bus::{
     SampledCounts,
 };
 pub use clock::{Clock, WallClock};
+pub use json::{SummaryFileError, SummaryJson};
 pub use observer::{CycleObserver, NoObserver};
 pub use options::{RunError, RunErrorKind, RunOptions};
 pub use recorder::OffLoopWriter;
 pub(crate) use report::{write_closing, write_opening};
 pub use report::{MissingFigure, Outcome, PrintedCounters, RunCounters, RunReport};
 pub use runner::{
-    leg_controller, run, run_observed, run_source, LoopEnd, LoopResult, PlatformModel,
-    SetpointSource, TrajectorySource, ESTIMATE_MAX_ITERATIONS, ESTIMATE_TOLERANCE_MM,
+    leg_controller, LoopEnd, LoopResult, PlatformModel, Runner, RunnerBuilder, SetpointSource,
+    TrajectorySource, Unset, ESTIMATE_MAX_ITERATIONS, ESTIMATE_TOLERANCE_MM,
 };
+pub use safety::SafetyMonitor;
+pub use scheduler::Scheduler;
