@@ -24,7 +24,7 @@ use plant_emulator::{
     Emulator, EmulatorConfig, FaultConfig, Faults, LegId, NoiseConfig, RippleConfig, SimBus,
     VirtualTime, Wiring,
 };
-use platform_ctl::Config;
+use platform_model::Config;
 use roboclaw_driver::client::DEFAULT_DRAIN_QUIET;
 use roboclaw_driver::{ClientBuilder, Command, Transport, TransportError};
 

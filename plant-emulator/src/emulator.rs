@@ -238,16 +238,16 @@ impl Emulator {
                 Response::Ack => "Ack".to_owned(),
                 Response::Data(reply) => trace::compact(reply),
             };
-            let line = trace::out_line(
-                now,
+            let line = trace::OutLine {
+                t: now,
                 link,
-                frame.address,
-                command.number(),
-                fault_name(&reply.fault),
-                &value,
-                &reply.sent,
-                &reply.wire,
-            );
+                addr: frame.address,
+                cmd: command.number(),
+                fault: fault_name(&reply.fault),
+                value: &value,
+                sent: &reply.sent,
+                wire: &reply.wire,
+            };
             writeln!(sink, "{line}")?;
         }
         Ok(Some(reply))

@@ -104,24 +104,42 @@ pub fn timeout_line(t: Duration, link: usize, addr: u8) -> String {
     )
 }
 
-/// The line of a reply sent.
-#[allow(clippy::too_many_arguments)] // one argument per documented field
-pub fn out_line(
-    t: Duration,
-    link: usize,
-    addr: u8,
-    cmd: u8,
-    fault: &str,
-    value: &str,
-    sent: &[u8],
-    wire: &[u8],
-) -> String {
-    format!(
-        "t_us={} dir=out link={link} addr=0x{addr:02X} cmd={cmd} fault={fault} value={value} sent={} wire={}",
-        t.as_micros(),
-        hex(sent),
-        hex(wire)
-    )
+/// A reply sent, one field a trace field: its line is its `Display`.
+#[derive(Debug, Clone, Copy)]
+pub struct OutLine<'a> {
+    /// When it was sent.
+    pub t: Duration,
+    /// Link (port) index.
+    pub link: usize,
+    /// Address of the answering controller.
+    pub addr: u8,
+    /// Command number answered.
+    pub cmd: u8,
+    /// Fault injected into it (`none` for none).
+    pub fault: &'a str,
+    /// The reply's value, compact.
+    pub value: &'a str,
+    /// Bytes the controller sent.
+    pub sent: &'a [u8],
+    /// Bytes that reached the wire (after the fault).
+    pub wire: &'a [u8],
+}
+
+impl std::fmt::Display for OutLine<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "t_us={} dir=out link={} addr=0x{:02X} cmd={} fault={} value={} sent={} wire={}",
+            self.t.as_micros(),
+            self.link,
+            self.addr,
+            self.cmd,
+            self.fault,
+            self.value,
+            hex(self.sent),
+            hex(self.wire)
+        )
+    }
 }
 
 impl TraceRecord {

@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use platform_ctl::Clock;
+use roboclaw_driver::Clock;
 use roboclaw_driver::{Transport, MAX_DUTY};
 
 use super::error::invalid;

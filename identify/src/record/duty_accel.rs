@@ -1,8 +1,8 @@
 //! The board's default duty acceleration (cmds 81, 68, 69): read, set where it differs,
 //! checked by reading it back.
 
-use platform_ctl::Clock;
 use platform_model::Channel;
+use roboclaw_driver::Clock;
 use roboclaw_driver::{Motor, Transport, MAX_DUTY};
 
 use super::error::{Phase, RecordError};

@@ -32,7 +32,7 @@
 //! step starts, so it is the count at the step.
 //!
 //! The core is generic over the [`Transport`](roboclaw_driver::Transport) and the
-//! [`Clock`](platform_ctl::Clock), so the same code records from hardware on wall time and
+//! [`Clock`](roboclaw_driver::Clock), so the same code records from hardware on wall time and
 //! from the emulator's in-memory bus in virtual time.
 
 pub mod campaign;

@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use platform_ctl::Config;
 use platform_model::Channel;
+use platform_model::Config;
 use roboclaw_driver::MAX_DUTY;
 
 use super::error::{invalid, RecordError};

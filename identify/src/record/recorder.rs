@@ -2,8 +2,8 @@
 
 use std::time::Duration;
 
-use platform_ctl::Clock;
 use platform_model::Channel;
+use roboclaw_driver::Clock;
 use roboclaw_driver::{Client, ClientBuilder, Transport};
 
 use super::duty_accel::DutyAccelSetup;

@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use platform_ctl::Clock;
+use roboclaw_driver::Clock;
 use roboclaw_driver::{Transport, TransportError};
 
 /// A transport that remembers when its last write finished, on a [`Clock`].

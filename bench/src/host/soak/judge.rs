@@ -162,16 +162,16 @@ mod tests {
             &mut sent,
         )
         .expect("encodes");
-        let line = plant_emulator::trace::out_line(
-            Duration::ZERO,
-            0,
-            address,
-            roboclaw_driver::Command::ReadEncoders.number(),
-            "none",
-            &plant_emulator::trace::compact(&reply),
-            &sent,
-            &sent,
-        );
+        let line = plant_emulator::trace::OutLine {
+            t: Duration::ZERO,
+            link: 0,
+            addr: address,
+            cmd: roboclaw_driver::Command::ReadEncoders.number(),
+            fault: "none",
+            value: &plant_emulator::trace::compact(&reply),
+            sent: &sent,
+            wire: &sent,
+        };
         format!("{line}\n").into_bytes()
     }
 
