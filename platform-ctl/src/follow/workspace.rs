@@ -192,18 +192,14 @@ impl Workspace {
         };
         let at =
             |s: f64| -> [f64; 6] { std::array::from_fn(|k| from[k] + s * (values[k] - from[k])) };
-        let (mut inside, mut outside) = (0.0, 1.0);
         let mut best = self.home();
-        for _ in 0..CLAMP_STEPS {
-            let mid = 0.5 * (inside + outside);
-            match self.reach(&at(mid)) {
-                Some(target) => {
-                    inside = mid;
-                    best = target;
-                }
-                None => outside = mid,
+        platform_model::bisect(0.0, 1.0, CLAMP_STEPS, |s| match self.reach(&at(s)) {
+            Some(target) => {
+                best = target;
+                true
             }
-        }
+            None => false,
+        });
         Ok((best, true))
     }
 }
