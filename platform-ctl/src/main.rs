@@ -289,8 +289,9 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     .run(plan.trajectory.as_ref(), &plan.options)?;
     print!("{report}");
     println!("scheduling: {scheduling}");
-    let written = write_summary(args.record.summary_json.as_deref(), || {
-        SummaryJson::of_run(&report, view.observer.p99_s())
+    let written = write_summary(args.record.summary_json.as_deref(), || SummaryJson {
+        scheduling: Some(scheduling.to_string()),
+        ..SummaryJson::of_run(&report, view.observer.p99_s())
     });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_status(&report.end, false, written))
@@ -501,8 +502,9 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
-    let written = write_summary(args.record.summary_json.as_deref(), || {
-        SummaryJson::of_follow(&report, view.observer.p99_s())
+    let written = write_summary(args.record.summary_json.as_deref(), || SummaryJson {
+        scheduling: Some(scheduling.to_string()),
+        ..SummaryJson::of_follow(&report, view.observer.p99_s())
     });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     // A UDP receiver ends within its poll; one blocked on standard input ends with the process.
@@ -565,8 +567,9 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     );
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
-    let written = write_summary(args.summary_json.as_deref(), || {
-        SummaryJson::of_run(&report.move_home, view.observer.p99_s())
+    let written = write_summary(args.summary_json.as_deref(), || SummaryJson {
+        scheduling: Some(scheduling.to_string()),
+        ..SummaryJson::of_run(&report.move_home, view.observer.p99_s())
     });
     view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_status(&report.move_home.end, false, written))

@@ -93,6 +93,10 @@ fn assert_agree(stdout: &str, json: &Value, what: &str) {
         kept.starts_with(&format!("{} ms over ", shown(&time["p99"], 3))),
         "{kept} vs {json:#}"
     );
+    line(format!(
+        "scheduling: {}",
+        json["scheduling"].as_str().expect("scheduling")
+    ));
 }
 
 fn summary(path: &std::path::Path, done: &stewart_hil_tests::Finished) -> Value {

@@ -16,7 +16,6 @@ use std::thread::JoinHandle;
 
 use anyhow::Context as _;
 use hil_cli::realtime::DEFAULT_PRIORITY;
-use platform_ctl::run::PrintedCounters;
 use platform_ctl::StepMetrics;
 
 use crate::host::hil::{locate_binaries, scratch_folder, HilError, HilExtra, HilRig};
@@ -119,14 +118,15 @@ impl BusyRun {
 
     /// Missed deadlines of a completed run.
     fn missed(&self) -> Option<u64> {
-        self.completed().map(|c| c.counts.missed_deadlines)
+        self.completed().map(|c| c.missed_deadlines)
     }
 }
 
 /// A run that platform-ctl completed.
 struct Completed {
     scheduling: String,
-    counts: PrintedCounters,
+    cycles: u64,
+    missed_deadlines: u64,
     pose: Option<StepMetrics>,
 }
 
@@ -154,13 +154,10 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
         let result = rig.run(Scenario::Dz, &designed, &extra);
         drop(load);
         let outcome = match result {
-            Ok((record, stdout)) => Ok(Completed {
-                scheduling: stdout
-                    .lines()
-                    .find_map(|l| l.strip_prefix("scheduling: "))
-                    .unwrap_or("not printed")
-                    .to_owned(),
-                counts: PrintedCounters::parse(&stdout)?,
+            Ok((record, summary)) => Ok(Completed {
+                scheduling: summary.scheduling.unwrap_or_else(|| "not given".to_owned()),
+                missed_deadlines: summary.missed_deadlines,
+                cycles: summary.cycles,
                 pose: record.summary.pose.and_then(|p| p.metrics.ok()),
             }),
             // A run the loop's guards stopped is a result of the measurement, not a failure
@@ -189,8 +186,8 @@ pub fn run_busy_host(args: &BusyHostArgs) -> anyhow::Result<bool> {
             Ok(c) => println!(
                 "  {} hogs: {} cycles, {} missed deadlines, pose z settling {}, overshoot {}; {}",
                 r.hogs,
-                c.counts.cycles,
-                c.counts.missed_deadlines,
+                c.cycles,
+                c.missed_deadlines,
                 r.settling()
                     .map_or("never".to_owned(), |s| format!("{s:.3} s")),
                 c.pose
@@ -263,12 +260,8 @@ mod tests {
             None => Err("stopped: 171.9 ms without a duty command".to_owned()),
             Some(m) => Ok(Completed {
                 scheduling: "SCHED_FIFO priority 50".to_owned(),
-                counts: PrintedCounters {
-                    cycles: 1000,
-                    failed_cycles: 0,
-                    retries: 0,
-                    missed_deadlines: m,
-                },
+                cycles: 1000,
+                missed_deadlines: m,
                 pose: Some(StepMetrics {
                     settling_time: Some(0.947),
                     overshoot: 0.3,

@@ -16,8 +16,6 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use hil_cli::realtime::DEFAULT_PRIORITY;
 
-use platform_ctl::run::PrintedCounters;
-
 use crate::host::hil::{locate_binaries, scratch_folder, HilExtra, HilRig};
 use crate::host::tty_workers::RaisedTtyWorkers;
 use crate::record::DEFAULT_CONFIG;
@@ -185,15 +183,6 @@ fn read_response(reader: &mut BufReader<TcpStream>) -> std::io::Result<u16> {
     Ok(status)
 }
 
-/// The `cycle time p99 X ms` figure platform-ctl printed, ms.
-fn printed_p99_ms(stdout: &str) -> Option<f64> {
-    stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("cycle time p99 "))
-        .and_then(|rest| rest.split_whitespace().next())
-        .and_then(|x| x.parse().ok())
-}
-
 /// A free loopback port now (the run binds it a moment later).
 fn free_port() -> anyhow::Result<SocketAddr> {
     let l = TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
@@ -240,9 +229,12 @@ pub fn run_dashboard_load(args: &DashboardLoadArgs) -> anyhow::Result<()> {
             };
             let result = rig.run(Scenario::Dz, &designed, &extra);
             let reads = clients.map(Clients::finish);
-            let (_, stdout) = result?;
-            let p99 = printed_p99_ms(&stdout).context("platform-ctl printed no cycle-time p99")?;
-            let late = PrintedCounters::parse(&stdout)?.missed_deadlines;
+            let (_, summary) = result?;
+            let p99 = summary
+                .cycle_time_ms
+                .p99
+                .context("the run's summary has no cycle-time p99")?;
+            let late = summary.missed_deadlines;
             pair[k] = p99;
             missed[k].push(late as f64);
             match reads {
@@ -285,10 +277,18 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_printed_p99_is_read_from_the_summary() {
-        let out = "scheduling: SCHED_FIFO 50\ncycle time p99 6.123 ms over 1000 cycles\n";
-        assert_eq!(printed_p99_ms(out), Some(6.123));
-        assert_eq!(printed_p99_ms("nothing here"), None);
+    fn a_run_summary_reads_the_figures_it_needs_and_ignores_the_rest() {
+        let json = r#"{"outcome":"completed","stop":null,"cycles":1000,"missed_deadlines":2,
+            "failed_cycles":0,"retries":3,"achieved_rate_hz":100.0,
+            "cycle_time_ms":{"mean":5.5,"p99":6.123,"max":9.0},"legs":[],"pose":{},
+            "stop_failure":null,"flush_failure":null,"scheduling":"SCHED_FIFO priority 50"}"#;
+        let s: crate::host::hil::RunSummary = serde_json::from_str(json).unwrap();
+        assert_eq!((s.cycles, s.missed_deadlines, s.retries), (1000, 2, 3));
+        assert_eq!(s.cycle_time_ms.p99, Some(6.123));
+        assert_eq!(s.scheduling.as_deref(), Some("SCHED_FIFO priority 50"));
+        let no_p99 = json.replace("\"p99\":6.123", "\"p99\":null");
+        let s: crate::host::hil::RunSummary = serde_json::from_str(&no_p99).unwrap();
+        assert_eq!(s.cycle_time_ms.p99, None);
     }
 
     #[test]

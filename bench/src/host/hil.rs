@@ -84,6 +84,14 @@ pub enum HilError {
     /// The scenario could not be planned.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// The run's summary file could not be read back.
+    #[error("summary of {run}: {source}")]
+    Summary {
+        /// Scenario and controller.
+        run: String,
+        /// Underlying error.
+        source: serde_json::Error,
+    },
     /// The telemetry could not be read back.
     #[error("telemetry of {run}: {source}")]
     Telemetry {
@@ -116,6 +124,7 @@ impl HilError {
             | Self::Io { .. }
             | Self::Config(_)
             | Self::Scenario(_)
+            | Self::Summary { .. }
             | Self::Telemetry { .. } => HilErrorKind::Data,
         }
     }
@@ -348,19 +357,19 @@ pub fn run_one_with(
     bins: &HilBinaries,
     work: &Path,
     extra: &HilExtra,
-) -> Result<(RunRecord, String), HilError> {
+) -> Result<(RunRecord, RunSummary), HilError> {
     HilRig::new(setup, config_path, bins, work).run(scenario, controller, extra)
 }
 
 impl HilRig<'_> {
     /// One scenario × controller through the binaries with `extra` arguments: the run's
-    /// record and what `platform-ctl` printed on stdout (its summary).
+    /// record and its summary file.
     pub fn run(
         &self,
         scenario: Scenario,
         controller: &Controller,
         extra: &HilExtra,
-    ) -> Result<(RunRecord, String), HilError> {
+    ) -> Result<(RunRecord, RunSummary), HilError> {
         let HilRig {
             setup,
             config_path,
@@ -374,6 +383,7 @@ impl HilRig<'_> {
             setup.config.controllers.len(),
         );
         let telemetry = work.join(format!("{name}.csv"));
+        let summary_json = work.join(format!("{name}.json"));
         let (trajectory, _) = setup.plan(scenario, controller, DURATION_S)?;
         let (config, gains) = match controller {
             Controller::PaperFit { .. } => {
@@ -395,6 +405,8 @@ impl HilRig<'_> {
             .arg(DURATION_S.to_string())
             .arg("--telemetry")
             .arg(&telemetry)
+            .arg("--summary-json")
+            .arg(&summary_json)
             .arg("--step")
             .arg(scenario.step_arg())
             .arg("--gains")
@@ -421,7 +433,8 @@ impl HilRig<'_> {
             eprintln!("bench: could not stop plant-emulator: {e}");
         }
         let stderr = stderr_reader.finish()?;
-        let stdout = stdout_reader.finish()?;
+        // What it printed is the report a person reads; the bench reads the summary file.
+        stdout_reader.finish()?;
         if !status.success() {
             return Err(HilError::RunFailed {
                 run: name,
@@ -429,6 +442,12 @@ impl HilRig<'_> {
                 stderr: stderr.trim().to_owned(),
             });
         }
+        let printed = std::fs::read(&summary_json)
+            .map_err(io(format!("reading {}", summary_json.display())))?;
+        let run_summary = serde_json::from_slice(&printed).map_err(|source| HilError::Summary {
+            run: name.clone(),
+            source,
+        })?;
         let bytes =
             std::fs::read(&telemetry).map_err(io(format!("reading {}", telemetry.display())))?;
         let rows = read_all(bytes.as_slice()).map_err(|source| HilError::Telemetry {
@@ -445,8 +464,37 @@ impl HilRig<'_> {
             rows,
             summary,
         };
-        Ok((record, stdout))
+        Ok((record, run_summary))
     }
+}
+
+/// What the bench reads of a run's `--summary-json` file: its counters, cycle time and the
+/// loop's scheduling.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+pub struct RunSummary {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles that overran their period.
+    pub missed_deadlines: u64,
+    /// Cycles with a transaction that failed after its retries.
+    pub failed_cycles: u64,
+    /// Retries the bus spent.
+    pub retries: u64,
+    /// Cycle times, ms.
+    pub cycle_time_ms: CycleTimeMs,
+    /// The loop thread's scheduling.
+    pub scheduling: Option<String>,
+}
+
+/// Cycle times of a run, ms.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+pub struct CycleTimeMs {
+    /// Mean.
+    pub mean: f64,
+    /// 99th percentile, `None` without one.
+    pub p99: Option<f64>,
+    /// Longest.
+    pub max: f64,
 }
 
 /// Runs every scenario with every controller through the binaries, one fresh emulator each;

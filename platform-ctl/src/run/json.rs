@@ -110,6 +110,10 @@ pub struct SummaryJson {
     /// `follow` only: stream, follower and tracking figures.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub follow: Option<serde_json::Value>,
+    /// The scheduling the loop's thread had (`SCHED_FIFO priority 50`, or why not), where the
+    /// caller knows it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scheduling: Option<String>,
 }
 
 impl SummaryJson {
@@ -144,6 +148,7 @@ impl SummaryJson {
             stop_failure: end.stop_failure.as_ref().map(ToString::to_string),
             flush_failure: end.flush_failure.as_ref().map(ToString::to_string),
             follow: None,
+            scheduling: None,
         }
     }
 
@@ -322,6 +327,7 @@ mod tests {
             stop_failure: None,
             flush_failure: None,
             follow: None,
+            scheduling: None,
         };
         let path = Path::new("/nonexistent-dir/summary.json");
         let err = json.write(path).unwrap_err();
