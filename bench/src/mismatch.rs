@@ -8,7 +8,7 @@ use std::path::Path;
 use platform_ctl::run::metrics::MetricsError;
 use platform_ctl::{StepMetrics, TelemetryRow};
 
-use crate::hil::{run_one_with, HilBinaries, HilError, HilExtra, RT_PRIORITY};
+use crate::hil::{HilBinaries, HilError, HilExtra, HilRig, RT_PRIORITY};
 use sim_rig::bound::{limit_ratio, physical_bound, Bound, BoundError};
 use sim_rig::host::due_and_started;
 use sim_rig::{Controller, ControllerKind, PlantMismatch, Rig, Scenario, ScenarioError, Setup};
@@ -233,12 +233,12 @@ pub fn mismatch_hil_rows(
         for scenario in Scenario::ALL {
             let bound = case_bound(&plant, scenario, mismatch)?;
             for controller in controllers {
-                let (record, _) =
-                    run_one_with(setup, config_path, scenario, controller, bins, work, &extra)
-                        .map_err(|source| MismatchError::Hil {
-                            case: mismatch.name,
-                            source,
-                        })?;
+                let (record, _) = HilRig::new(setup, config_path, bins, work)
+                    .run(scenario, controller, &extra)
+                    .map_err(|source| MismatchError::Hil {
+                        case: mismatch.name,
+                        source,
+                    })?;
                 let mut row = row_of(
                     mismatch,
                     scenario,

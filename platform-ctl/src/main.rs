@@ -15,7 +15,7 @@ use std::time::Duration;
 use anyhow::{bail, Context as _, Result};
 use hil_cli::report::one_line;
 use platform_ctl::plan::FollowRequest;
-use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions};
+use platform_ctl::run::homing::{home_observed, HomingError, HomingOptions, Recording};
 use platform_ctl::run::{recorder, OffLoopWriter, RunnerBuilder, SummaryJson};
 use platform_ctl::{
     ClientBus, Config, ControllerChoice, LegBus, ModelSource, Motion, PlanError, PortsBus, Pose,
@@ -546,9 +546,11 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
         bus.as_mut(),
         &mut WallClock::new(),
         &options,
-        &mut telemetry,
-        &stop,
-        &mut view.observer,
+        Recording {
+            telemetry: &mut telemetry,
+            stop: &stop,
+            observer: &mut view.observer,
+        },
     );
     let report = match homed {
         Ok(report) => report,

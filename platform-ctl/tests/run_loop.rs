@@ -501,7 +501,7 @@ fn a_gap_between_commands_past_half_the_serial_timeout_stops_the_run() {
 
 #[test]
 fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
-    use platform_ctl::run::homing::{home_observed, HomingOptions};
+    use platform_ctl::run::homing::{home_observed, HomingOptions, Recording};
     let config = config();
     // Legs somewhere mid-stroke; the counters read 0 there.
     let mut bus = FakeBus::new(&config, 40.0);
@@ -513,9 +513,11 @@ fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
         &mut bus,
         &mut clock,
         &options,
-        &mut telemetry,
-        &AtomicBool::new(false),
-        &mut NoObserver,
+        Recording {
+            telemetry: &mut telemetry,
+            stop: &AtomicBool::new(false),
+            observer: &mut NoObserver,
+        },
     )
     .expect("homing succeeds");
     assert!(bus
@@ -536,7 +538,7 @@ fn homing_finds_the_retracted_stops_sets_the_counts_and_moves_home() {
 
 #[test]
 fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
-    use platform_ctl::run::homing::{home_observed, HomingErrorKind, HomingOptions};
+    use platform_ctl::run::homing::{home_observed, HomingErrorKind, HomingOptions, Recording};
     let config = config();
     let mut bus = FakeBus::new(&config, 40.0);
     let mut options = HomingOptions::for_config(&config);
@@ -547,9 +549,11 @@ fn homing_refuses_a_seek_voltage_inside_the_dead_zone() {
         &mut bus,
         &mut VirtualTime::new(),
         &options,
-        &mut telemetry,
-        &AtomicBool::new(false),
-        &mut NoObserver,
+        Recording {
+            telemetry: &mut telemetry,
+            stop: &AtomicBool::new(false),
+            observer: &mut NoObserver,
+        },
     )
     .unwrap_err();
     assert_eq!(err.kind(), HomingErrorKind::Invalid);
@@ -647,7 +651,9 @@ fn a_loop_held_up_past_the_command_gap_stops_even_when_its_time_ran_out_meanwhil
 
 #[test]
 fn homing_interrupted_after_the_legs_moved_says_so_and_leaves_duty_0() {
-    use platform_ctl::run::homing::{home_observed, HomingError, HomingErrorKind, HomingOptions};
+    use platform_ctl::run::homing::{
+        home_observed, HomingError, HomingErrorKind, HomingOptions, Recording,
+    };
     let config = config();
     let stop = Rc::new(AtomicBool::new(false));
     let mut bus = FakeBus::new(&config, 40.0);
@@ -659,9 +665,11 @@ fn homing_interrupted_after_the_legs_moved_says_so_and_leaves_duty_0() {
         &mut bus,
         &mut clock,
         &HomingOptions::for_config(&config),
-        &mut telemetry,
-        &stop,
-        &mut NoObserver,
+        Recording {
+            telemetry: &mut telemetry,
+            stop: &stop,
+            observer: &mut NoObserver,
+        },
     )
     .unwrap_err();
     assert!(err.after_motion(), "{err:?}");

@@ -348,19 +348,6 @@ pub fn scratch_folder(name: &str) -> Result<PathBuf, HilError> {
     Ok(work)
 }
 
-/// [`HilRig::run`] on a rig given part by part (the plant-mismatch study's call).
-pub fn run_one_with(
-    setup: &Setup,
-    config_path: &Path,
-    scenario: Scenario,
-    controller: &Controller,
-    bins: &HilBinaries,
-    work: &Path,
-    extra: &HilExtra,
-) -> Result<(RunRecord, RunSummary), HilError> {
-    HilRig::new(setup, config_path, bins, work).run(scenario, controller, extra)
-}
-
 impl HilRig<'_> {
     /// One scenario × controller through the binaries with `extra` arguments: the run's
     /// record and its summary file.

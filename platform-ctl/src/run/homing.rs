@@ -152,16 +152,24 @@ pub struct HomingReport {
     pub move_home: RunReport,
 }
 
+/// Where a homing's move home is recorded, and what stops it.
+pub struct Recording<'a, W: io::Write> {
+    /// The move's telemetry.
+    pub telemetry: &'a mut TelemetryWriter<W>,
+    /// Set by a stop signal: the homing stops at its next cycle.
+    pub stop: &'a AtomicBool,
+    /// Handed each cycle of the move home (the seek is not shown).
+    pub observer: &'a mut dyn CycleObserver,
+}
+
 /// Seeks the retracted end stops, sets the encoders, then runs a planned move to home,
-/// handing each cycle of that move to `observer` (the seek is not shown).
+/// recorded as `recording` says.
 pub fn home_observed<B, C, W>(
     config: &Config,
     bus: &mut B,
     clock: &mut C,
     options: &HomingOptions,
-    telemetry: &mut TelemetryWriter<W>,
-    stop: &AtomicBool,
-    observer: &mut dyn CycleObserver,
+    recording: Recording<'_, W>,
 ) -> Result<HomingReport, HomingError>
 where
     B: LegBus + ?Sized,
@@ -175,6 +183,11 @@ where
             edge_v,
         });
     }
+    let Recording {
+        telemetry,
+        stop,
+        observer,
+    } = recording;
     let plant = PlatformModel::from_config(config)?;
     let stop_counts = stop_counts(&plant)?;
     // The seek drives with cmd 34 too: its ramp must not be whatever the NVM holds.
