@@ -289,9 +289,8 @@ fn run_cmd(args: &cli::RunArgs) -> Result<ExitCode> {
     .run(plan.trajectory.as_ref(), &plan.options)?;
     print!("{report}");
     println!("scheduling: {scheduling}");
-    let written = write_summary(args.record.summary_json.as_deref(), || SummaryJson {
-        scheduling: Some(scheduling.to_string()),
-        ..SummaryJson::of_run(&report, view.observer.p99_s())
+    let written = write_summary(args.record.summary_json.as_deref(), &scheduling, || {
+        SummaryJson::of_run(&report, view.observer.p99_s())
     });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_status(&report.end, false, written))
@@ -338,13 +337,21 @@ fn realtime(ports: &cli::PortArgs) -> hil_cli::realtime::Scheduling {
     got
 }
 
-/// Writes `summary` to `path` when one was asked for; the error is said on stderr and counts
-/// as a failed flush in the exit status.
-fn write_summary(path: Option<&Path>, summary: impl FnOnce() -> SummaryJson) -> bool {
+/// Writes `summary`, with the loop's `scheduling`, to `path` when one was asked for; the error
+/// is said on stderr and counts as a failed flush in the exit status.
+fn write_summary(
+    path: Option<&Path>,
+    scheduling: &hil_cli::realtime::Scheduling,
+    summary: impl FnOnce() -> SummaryJson,
+) -> bool {
     let Some(path) = path else {
         return true;
     };
-    match summary().write(path) {
+    let summary = SummaryJson {
+        scheduling: Some(scheduling.to_string()),
+        ..summary()
+    };
+    match summary.write(path) {
         Ok(()) => true,
         Err(e) => {
             eprintln!("platform-ctl: error: {}", one_line(&e));
@@ -502,9 +509,8 @@ fn follow_cmd(args: &cli::FollowArgs) -> Result<ExitCode> {
     )?;
     print!("{report}");
     println!("scheduling: {scheduling}");
-    let written = write_summary(args.record.summary_json.as_deref(), || SummaryJson {
-        scheduling: Some(scheduling.to_string()),
-        ..SummaryJson::of_follow(&report, view.observer.p99_s())
+    let written = write_summary(args.record.summary_json.as_deref(), &scheduling, || {
+        SummaryJson::of_follow(&report, view.observer.p99_s())
     });
     view.finish(&report.end.outcome, &args.dashboard, &stop)?;
     // A UDP receiver ends within its poll; one blocked on standard input ends with the process.
@@ -569,9 +575,8 @@ fn home_cmd(args: &cli::HomeArgs) -> Result<ExitCode> {
     );
     print!("{}", report.move_home);
     println!("scheduling: {scheduling}");
-    let written = write_summary(args.summary_json.as_deref(), || SummaryJson {
-        scheduling: Some(scheduling.to_string()),
-        ..SummaryJson::of_run(&report.move_home, view.observer.p99_s())
+    let written = write_summary(args.summary_json.as_deref(), &scheduling, || {
+        SummaryJson::of_run(&report.move_home, view.observer.p99_s())
     });
     view.finish(&report.move_home.end.outcome, &args.dashboard, &stop)?;
     Ok(exit_status(&report.move_home.end, false, written))
