@@ -9,6 +9,8 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
+// One tick of the board's ramps is platform-model's, which the near-limit servo predicts with.
+use platform_model::duty_ramp::tick as ramp;
 use roboclaw_driver::{EncoderStatus, VelocityPid, MAX_DUTY};
 
 use crate::plant::LegId;
@@ -354,9 +356,6 @@ impl Channel {
         (out * f64::from(MAX_DUTY)).round() as i16
     }
 }
-
-// One tick of the board's ramps is platform-model's, which the near-limit servo predicts with.
-pub use platform_model::duty_ramp::tick as ramp;
 
 /// The speed a running move asks for now, or `None` when it is done.
 fn segment_speed(segment: Segment, start: i32, count: i32, speed_now: f64, dt: f64) -> Option<f64> {

@@ -2,10 +2,11 @@
 //! change on the plant actually present (eqs. 9, 14-16 with that plant's constants), driven
 //! bang-bang at the full supply voltage with braking, through the board's duty ramp.
 
-use plant_emulator::controller::{ramp, CONTROL_TICK};
+use plant_emulator::controller::CONTROL_TICK;
 use plant_emulator::{LegId, Plant, PlantError, DUTY_FULL_SCALE};
 use platform_ctl::run::metrics::DEFAULT_BAND_FRACTION;
 use platform_ctl::LEGS;
+use platform_model::duty_ramp::tick as ramp;
 use thiserror::Error;
 
 use crate::scenario::Scenario;
